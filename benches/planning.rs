@@ -1,0 +1,2 @@
+//! Planning benchmarks (placeholder until the learning core lands).
+fn main() {}

@@ -1,0 +1,193 @@
+//! Transitions, per-task datasets and random-action data collection.
+
+use rand::Rng;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use serde::{Deserialize, Serialize};
+
+use crate::env::{EnvError, Environment};
+
+/// One observed transition `(s, a, s')`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Transition {
+    /// State before the action.
+    pub state: Vec<f32>,
+    /// Action taken.
+    pub action: Vec<f32>,
+    /// State after the action.
+    pub next_state: Vec<f32>,
+}
+
+/// Transitions of one task, stored as flat row-major arrays.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Dataset {
+    /// State length.
+    pub state_dim: usize,
+    /// Action length.
+    pub action_dim: usize,
+    /// `len × state_dim` states.
+    pub states: Vec<f32>,
+    /// `len × action_dim` actions.
+    pub actions: Vec<f32>,
+    /// `len × state_dim` next states.
+    pub next_states: Vec<f32>,
+}
+
+impl Dataset {
+    /// An empty dataset.
+    pub fn new(state_dim: usize, action_dim: usize) -> Self {
+        Self {
+            state_dim,
+            action_dim,
+            ..Self::default()
+        }
+    }
+
+    /// Number of transitions.
+    pub fn len(&self) -> usize {
+        self.states.len() / self.state_dim.max(1)
+    }
+
+    /// Whether there is no transition.
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    /// Appends a transition given in f64 (as environments produce them).
+    pub fn push(&mut self, state: &[f64], action: &[f64], next_state: &[f64]) {
+        debug_assert_eq!(state.len(), self.state_dim);
+        debug_assert_eq!(action.len(), self.action_dim);
+        self.states.extend(state.iter().map(|&v| v as f32));
+        self.actions.extend(action.iter().map(|&v| v as f32));
+        self.next_states
+            .extend(next_state.iter().map(|&v| v as f32));
+    }
+
+    /// Appends a transition in f32.
+    pub fn push_transition(&mut self, t: &Transition) {
+        self.states.extend_from_slice(&t.state);
+        self.actions.extend_from_slice(&t.action);
+        self.next_states.extend_from_slice(&t.next_state);
+    }
+
+    /// Transition `i`.
+    pub fn get(&self, i: usize) -> Transition {
+        let (s, a) = (self.state_dim, self.action_dim);
+        Transition {
+            state: self.states[i * s..(i + 1) * s].to_vec(),
+            action: self.actions[i * a..(i + 1) * a].to_vec(),
+            next_state: self.next_states[i * s..(i + 1) * s].to_vec(),
+        }
+    }
+
+    /// Appends all transitions of `other` (same dimensions).
+    pub fn extend(&mut self, other: &Dataset) {
+        self.states.extend_from_slice(&other.states);
+        self.actions.extend_from_slice(&other.actions);
+        self.next_states.extend_from_slice(&other.next_states);
+    }
+
+    /// Rows `idx` gathered into contiguous `(states, actions, next_states)` buffers.
+    pub fn gather(&self, idx: &[usize]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let (s, a) = (self.state_dim, self.action_dim);
+        let mut st = Vec::with_capacity(idx.len() * s);
+        let mut ac = Vec::with_capacity(idx.len() * a);
+        let mut nx = Vec::with_capacity(idx.len() * s);
+        for &i in idx {
+            st.extend_from_slice(&self.states[i * s..(i + 1) * s]);
+            ac.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            nx.extend_from_slice(&self.next_states[i * s..(i + 1) * s]);
+        }
+        (st, ac, nx)
+    }
+}
+
+/// Settings of random-action data collection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CollectConfig {
+    /// Number of rollouts. Default 10.
+    pub rollouts: usize,
+    /// Control steps per rollout (a rollout also stops early when the episode ends). Default 200.
+    pub rollout_len: usize,
+    /// Seed of the action sampler and of the environment resets. Default 0.
+    pub seed: u64,
+}
+
+impl Default for CollectConfig {
+    fn default() -> Self {
+        Self {
+            rollouts: 10,
+            rollout_len: 200,
+            seed: 0,
+        }
+    }
+}
+
+/// Collects transitions with actions drawn uniformly from the action space.
+///
+/// `progress` is called after each rollout with `(done, total)`.
+pub fn collect_random<E: Environment + ?Sized>(
+    env: &mut E,
+    cfg: &CollectConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Dataset, EnvError> {
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let space = env.action_space().clone();
+    let mut data = Dataset::new(env.observation_dim(), space.dim());
+    let mut action = vec![0.0; space.dim()];
+    for r in 0..cfg.rollouts {
+        let mut obs = env.reset(Some(
+            cfg.seed.wrapping_mul(1_000_003).wrapping_add(r as u64),
+        ))?;
+        for _ in 0..cfg.rollout_len {
+            for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
+                *a = rng.random_range(*lo..=*hi);
+            }
+            let step = env.step(&action)?;
+            data.push(&obs, &action, &step.obs);
+            if step.done() {
+                break;
+            }
+            obs = step.obs;
+        }
+        progress(r + 1, cfg.rollouts);
+    }
+    Ok(data)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed, so an
+/// interrupted run never leaves a half-written file under the final name.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".tmp{}", std::process::id()));
+    let tmp = std::path::PathBuf::from(tmp);
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gather_picks_rows() {
+        let mut d = Dataset::new(2, 1);
+        d.push(&[0.0, 1.0], &[0.5], &[1.0, 2.0]);
+        d.push(&[3.0, 4.0], &[-0.5], &[5.0, 6.0]);
+        assert_eq!(d.len(), 2);
+        let (s, a, n) = d.gather(&[1, 0]);
+        assert_eq!(s, vec![3.0, 4.0, 0.0, 1.0]);
+        assert_eq!(a, vec![-0.5, 0.5]);
+        assert_eq!(n, vec![5.0, 6.0, 1.0, 2.0]);
+        assert_eq!(d.get(1).next_state, vec![5.0, 6.0]);
+    }
+}

@@ -1,0 +1,55 @@
+//! # mac-rl
+//!
+//! Model-based meta-reinforcement learning for robots: the Meta Adaptation Controller (MAC) of
+//! Daaboul, Ikels and Zöllner, "Robotic Control Using Model Based Meta Adaption", with its
+//! baselines, on any physics engine that implements [`physics::Physics`].
+//!
+//! ## What is inside
+//! - [`physics`], [`task`], [`env`]: the contracts. A backend implements `Physics`; tasks are
+//!   written once against it; [`env::ControlEnv`] joins them with Gymnasium step semantics.
+//! - [`model`]: running normaliser, MLP and Embedding Neural Network (ENN) dynamics models on
+//!   candle, FAMLE online adaptation (most likely embedding, then gradient steps on weights and
+//!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
+//! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
+//! - [`planner`]: random shooting and CEM MPC, and MAC (paper Alg. 3) with a reference policy.
+//! - [`policy`]: the `Policy` trait and closure policies.
+//! - [`data`]: transitions, per-task datasets, random-action collection.
+//! - [`testing`]: a physics-free toy robot and the conformance suite every backend runs.
+//!
+//! ## Features
+//! - Every random draw comes from a generator seeded by the caller: the same seed gives
+//!   bit-identical training and actions.
+//! - Planners score the whole population with one batched model call per horizon step.
+//!
+//! ## Limitations
+//! - CPU only (candle's CPU device); at the paper's scale a MAC step takes seconds on 2 cores,
+//!   so the CPU presets shrink population, horizon and width.
+//! - The core ships no physics engine: see the `mac-mujoco` and `mac-rapier` crates.
+
+pub mod data;
+pub mod env;
+pub mod meta;
+pub mod model;
+pub mod nn;
+pub mod physics;
+pub mod planner;
+pub mod policy;
+pub mod task;
+pub mod testing;
+
+/// The names most programs need.
+pub mod prelude {
+    pub use crate::data::{CollectConfig, Dataset, Transition, collect_random};
+    pub use crate::env::{ControlEnv, EnvError, Environment, Step};
+    pub use crate::meta::{ReptileConfig, reptile_train};
+    pub use crate::model::{
+        AdaptConfig, Context, DynamicsModel, EmbeddingSelection, ModelConfig, NeuralModel, Window,
+    };
+    pub use crate::nn::Activation;
+    pub use crate::physics::{Perturbation, Physics, PhysicsError, TaskParams};
+    pub use crate::planner::{
+        Cem, CemConfig, Mac, MacConfig, Planner, RandomShooting, ShootingConfig,
+    };
+    pub use crate::policy::{FnPolicy, Policy};
+    pub use crate::task::{MetaTask, Task, TaskFamily};
+}

@@ -1,0 +1,119 @@
+//! Dynamics models: the [`DynamicsModel`] contract, the normaliser, the MLP and the ENN, online
+//! adaptation (FAMLE) and the fused inference network planners run on.
+//!
+//! Both learned models predict the next state as a normalised delta `(s' − s − μ_Δ) / σ_Δ` from
+//! normalised inputs. For planning, a model is *frozen* into a [`FrozenNet`]: normalisation, the
+//! task embedding and the residual `s + Δ` are folded into the weights, so one control step costs
+//! one GEMM per layer over the whole population and nothing else.
+
+mod adapt;
+mod dynamics;
+mod frozen;
+mod normalizer;
+
+pub use adapt::{AdaptConfig, EmbeddingSelection, Window};
+pub use dynamics::{ModelConfig, NeuralModel};
+pub use frozen::FrozenNet;
+pub use normalizer::Normalizer;
+
+use std::sync::Arc;
+
+/// Errors of model construction, training, adaptation and prediction.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// A tensor operation failed.
+    #[error("tensor error: {0}")]
+    Tensor(#[from] candle_core::Error),
+    /// Buffers of the wrong size were given.
+    #[error("{what}: expected {expected} values, got {got}")]
+    Shape {
+        /// Which buffer.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// A non-finite value in the input.
+    #[error("{0} contains a non-finite value")]
+    NonFinite(&'static str),
+    /// The context does not fit this model.
+    #[error("context: {0}")]
+    Context(String),
+    /// Bad configuration.
+    #[error("invalid model configuration: {0}")]
+    Config(String),
+    /// Reading or writing a model file failed.
+    #[error("model file {path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// No data to train or adapt on.
+    #[error("no data: {0}")]
+    NoData(String),
+}
+
+/// The adapted model a planner predicts with (FAMLE's `φ_test, h_test`), produced by
+/// [`DynamicsModel::adapt`] every control step.
+#[derive(Debug, Clone, Default)]
+pub struct Context {
+    /// The adapted network with embedding and normalisation folded in (`None` for models that
+    /// predict without one, such as the toy ground truth).
+    pub net: Option<Arc<FrozenNet>>,
+    /// The embedding used (after adaptation), for ENN models.
+    pub embedding: Option<Vec<f32>>,
+    /// Index of the most likely training embedding, for ENN models.
+    pub likely_task: Option<usize>,
+    /// Mean squared normalised prediction error on the window before adaptation.
+    pub loss_before: Option<f32>,
+    /// The same after adaptation.
+    pub loss_after: Option<f32>,
+}
+
+/// A learned or known model of `s' = f(s, a)` that predicts whole populations at once.
+pub trait DynamicsModel: Send + Sync {
+    /// State length.
+    fn state_dim(&self) -> usize;
+    /// Action length.
+    fn action_dim(&self) -> usize;
+    /// Predicts next states for `n` rows: `states` is `n × state_dim`, `actions` `n × action_dim`,
+    /// `out` `n × state_dim`, all row-major.
+    fn predict(
+        &self,
+        ctx: &Context,
+        states: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ModelError>;
+    /// Adapts to the recent transitions in `window`, returning the context to plan with.
+    fn adapt(&self, window: &Window) -> Result<Context, ModelError>;
+}
+
+/// Checks the buffer sizes of a batched prediction; returns the row count.
+pub fn check_batch(
+    state_dim: usize,
+    action_dim: usize,
+    states: &[f32],
+    actions: &[f32],
+    out: &[f32],
+) -> Result<usize, ModelError> {
+    let n = states.len() / state_dim.max(1);
+    let checks = [
+        ("states", n * state_dim, states.len()),
+        ("actions", n * action_dim, actions.len()),
+        ("out", n * state_dim, out.len()),
+    ];
+    for (what, expected, got) in checks {
+        if expected != got {
+            return Err(ModelError::Shape {
+                what,
+                expected,
+                got,
+            });
+        }
+    }
+    Ok(n)
+}

@@ -1,0 +1,295 @@
+//! The engine-facing contract: [`Physics`], its errors and the perturbations a task applies.
+//!
+//! A backend (MuJoCo, Rapier, the toy point mass of [`crate::testing`]) implements [`Physics`]
+//! once; every [`crate::task::Task`] is written against this trait only, so the same task runs on
+//! every engine. The trait is object safe: tasks see `&dyn Physics`.
+
+use std::any::Any;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+/// Errors raised by a physics backend.
+#[derive(Debug, thiserror::Error)]
+pub enum PhysicsError {
+    /// The state became non-finite or left the backend's stability bounds.
+    #[error("simulation diverged at t = {time:.4} s: {reason}")]
+    Diverged {
+        /// Simulation time when the divergence was detected.
+        time: f64,
+        /// What was out of bounds.
+        reason: String,
+    },
+    /// The engine cannot apply this perturbation or answer this query.
+    #[error("unsupported by the {backend} backend: {what}")]
+    Unsupported {
+        /// Backend name.
+        backend: &'static str,
+        /// What was asked.
+        what: String,
+    },
+    /// A name (body, joint, geom, actuator) that the model does not have.
+    #[error("unknown {kind} `{name}` in the model")]
+    UnknownName {
+        /// "body", "joint", "geom", "actuator".
+        kind: &'static str,
+        /// The name asked for.
+        name: String,
+    },
+    /// A slice of the wrong length was given.
+    #[error("{what}: expected length {expected}, got {got}")]
+    Length {
+        /// Which argument.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// A non-finite value was given where a finite one is required.
+    #[error("{what} contains a non-finite value at index {index}")]
+    NonFinite {
+        /// Which argument.
+        what: &'static str,
+        /// First offending index.
+        index: usize,
+    },
+    /// The model file could not be read or compiled.
+    #[error("model {path}: {message}")]
+    Model {
+        /// The file (or `<string>`).
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A snapshot from another backend or model was given to `restore`.
+    #[error("snapshot does not belong to this physics instance")]
+    ForeignSnapshot,
+}
+
+/// Result alias for physics calls.
+pub type PhysicsResult<T> = Result<T, PhysicsError>;
+
+/// An opaque saved state of a [`Physics`], restored with [`Physics::restore`].
+///
+/// Backends put whatever they need inside (MuJoCo: the full `mjSTATE_INTEGRATION` vector;
+/// Rapier: cloned body and joint sets). Cloning is cheap (shared pointer).
+#[derive(Clone)]
+pub struct Snapshot(Arc<dyn Any + Send + Sync>);
+
+impl Snapshot {
+    /// Wraps a backend-specific state.
+    pub fn new<T: Any + Send + Sync>(state: T) -> Self {
+        Self(Arc::new(state))
+    }
+
+    /// The backend-specific state, if it is of type `T`.
+    pub fn downcast_ref<T: Any>(&self) -> Option<&T> {
+        self.0.downcast_ref::<T>()
+    }
+}
+
+impl std::fmt::Debug for Snapshot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Snapshot(..)")
+    }
+}
+
+/// One perturbation of the nominal model that defines a meta-task.
+///
+/// Perturbations are absolute with respect to the nominal model: applying a new
+/// [`TaskParams`] first undoes the previous one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Perturbation {
+    /// World gravity vector in m/s².
+    Gravity {
+        /// (x, y, z) in m/s², Z up.
+        value: [f64; 3],
+    },
+    /// Multiply actuator `index`'s control by `gain` (0 blocks it, negative reverses it).
+    ActuatorGain {
+        /// Actuator index in the backend's actuator order.
+        index: usize,
+        /// Multiplier applied to the control.
+        gain: f64,
+    },
+    /// Set the viscous damping of a named joint (N·m·s/rad or N·s/m).
+    JointDamping {
+        /// Joint name.
+        joint: String,
+        /// New damping coefficient.
+        damping: f64,
+    },
+    /// Scale the geometry of a body and its descendants (a "limb").
+    LimbScale {
+        /// Root body of the limb.
+        body: String,
+        /// Scale of the geoms' radii and sizes.
+        size: f64,
+        /// Scale of the limb's lengths (geom extents along the limb and child offsets);
+        /// 1.0 keeps the lengths.
+        length: f64,
+    },
+}
+
+/// The parameters of one meta-task: a list of perturbations of the nominal model.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TaskParams {
+    /// Perturbations, applied in order to the nominal model.
+    pub perturbations: Vec<Perturbation>,
+}
+
+impl TaskParams {
+    /// The nominal model (no perturbation).
+    pub fn nominal() -> Self {
+        Self::default()
+    }
+
+    /// Adds a perturbation (builder style).
+    pub fn with(mut self, p: Perturbation) -> Self {
+        self.perturbations.push(p);
+        self
+    }
+
+    /// The gravity this task sets, if any (the last one wins).
+    pub fn gravity(&self) -> Option<[f64; 3]> {
+        self.perturbations.iter().rev().find_map(|p| match p {
+            Perturbation::Gravity { value } => Some(*value),
+            _ => None,
+        })
+    }
+
+    /// Per-actuator gains for `n` actuators (1.0 where the task sets none).
+    pub fn actuator_gains(&self, n: usize) -> Vec<f64> {
+        let mut g = vec![1.0; n];
+        for p in &self.perturbations {
+            if let Perturbation::ActuatorGain { index, gain } = p
+                && *index < n
+            {
+                g[*index] = *gain;
+            }
+        }
+        g
+    }
+}
+
+/// A physics engine instance holding one robot model and its state.
+///
+/// Generalised coordinates follow the backend's own convention (MuJoCo's `qpos`/`qvel`;
+/// free joints as position + unit quaternion `w, x, y, z` in `qpos` and linear + angular
+/// velocity in `qvel`). Tasks that should run on several backends use the same robot
+/// structure on each, so the layouts agree.
+pub trait Physics: Send {
+    /// Short backend name ("mujoco", "rapier", "toy"), used in error messages.
+    fn backend(&self) -> &'static str;
+    /// Physics time step in seconds.
+    fn timestep(&self) -> f64;
+    /// Simulation time in seconds since the last reset.
+    fn time(&self) -> f64;
+    /// Number of actuators (length of the control vector).
+    fn n_actuators(&self) -> usize;
+    /// Sets the control vector, applied on every following substep until changed.
+    /// Backends apply actuator gains from [`Perturbation::ActuatorGain`] here.
+    fn set_control(&mut self, ctrl: &[f64]) -> PhysicsResult<()>;
+    /// Advances `n_substeps` physics steps. A non-finite or diverging state is an error.
+    fn step(&mut self, n_substeps: usize) -> PhysicsResult<()>;
+    /// Generalised positions.
+    fn qpos(&self) -> Vec<f64>;
+    /// Generalised velocities.
+    fn qvel(&self) -> Vec<f64>;
+    /// The model's nominal generalised positions (MuJoCo's `qpos0`).
+    fn qpos0(&self) -> Vec<f64>;
+    /// Sets generalised positions and velocities (zeroing controls and time-derivatives
+    /// that the backend keeps) and recomputes derived quantities.
+    fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> PhysicsResult<()>;
+    /// Resets to the nominal state (`qpos0`, zero velocity, time 0), keeping the perturbation.
+    fn reset(&mut self) -> PhysicsResult<()>;
+    /// World position of a named body's frame.
+    fn body_position(&self, name: &str) -> PhysicsResult<[f64; 3]>;
+    /// World orientation of a named body as a unit quaternion `w, x, y, z`.
+    fn body_orientation(&self, name: &str) -> PhysicsResult<[f64; 4]>;
+    /// World linear velocity of a named body's frame.
+    fn body_linear_velocity(&self, name: &str) -> PhysicsResult<[f64; 3]>;
+    /// Saves the full dynamic state.
+    fn snapshot(&self) -> Snapshot;
+    /// Restores a state saved by [`Physics::snapshot`] on this instance.
+    fn restore(&mut self, snapshot: &Snapshot) -> PhysicsResult<()>;
+    /// Applies a meta-task's perturbations to the nominal model (replacing earlier ones) and
+    /// resets. Returns [`PhysicsError::Unsupported`] for perturbations the engine cannot do.
+    fn apply(&mut self, params: &TaskParams) -> PhysicsResult<()>;
+    /// A stable hash of the model as compiled after the current perturbation (for provenance).
+    fn model_hash(&self) -> u64;
+}
+
+/// Checks that `values` has length `expected` and is finite.
+pub fn check_vector(what: &'static str, values: &[f64], expected: usize) -> PhysicsResult<()> {
+    if values.len() != expected {
+        return Err(PhysicsError::Length {
+            what,
+            expected,
+            got: values.len(),
+        });
+    }
+    if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+        return Err(PhysicsError::NonFinite { what, index });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn later_gain_wins_and_out_of_range_is_ignored() {
+        let p = TaskParams::nominal()
+            .with(Perturbation::ActuatorGain {
+                index: 1,
+                gain: 0.0,
+            })
+            .with(Perturbation::ActuatorGain {
+                index: 1,
+                gain: -1.0,
+            })
+            .with(Perturbation::ActuatorGain {
+                index: 9,
+                gain: 0.0,
+            });
+        assert_eq!(p.actuator_gains(3), vec![1.0, -1.0, 1.0]);
+    }
+
+    #[test]
+    fn params_round_trip_through_toml() {
+        let p = TaskParams::nominal()
+            .with(Perturbation::Gravity {
+                value: [0.0, 0.0, -3.0],
+            })
+            .with(Perturbation::LimbScale {
+                body: "leg".into(),
+                size: 0.5,
+                length: 1.0,
+            });
+        let text = toml::to_string(&p).expect("serialise");
+        let back: TaskParams = toml::from_str(&text).expect("parse");
+        assert_eq!(p, back);
+        assert_eq!(back.gravity(), Some([0.0, 0.0, -3.0]));
+    }
+
+    #[test]
+    fn check_vector_reports_length_and_nan() {
+        assert!(matches!(
+            check_vector("ctrl", &[0.0], 2),
+            Err(PhysicsError::Length {
+                expected: 2,
+                got: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            check_vector("ctrl", &[0.0, f64::NAN], 2),
+            Err(PhysicsError::NonFinite { index: 1, .. })
+        ));
+        assert!(check_vector("ctrl", &[0.0, 1.0], 2).is_ok());
+    }
+}
