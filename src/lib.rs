@@ -12,6 +12,7 @@
 //!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
 //! - [`planner`]: random shooting and CEM MPC, and MAC (paper Alg. 3) with a reference policy.
+//! - [`agent`]: the meta-testing loop (adapt every step, plan, act).
 //! - [`policy`]: the `Policy` trait and closure policies.
 //! - [`data`]: transitions, per-task datasets, random-action collection.
 //! - [`testing`]: a physics-free toy robot and the conformance suite every backend runs.
@@ -26,6 +27,7 @@
 //!   so the CPU presets shrink population, horizon and width.
 //! - The core ships no physics engine: see the `mac-mujoco` and `mac-rapier` crates.
 
+pub mod agent;
 pub mod data;
 pub mod env;
 pub mod meta;
@@ -39,6 +41,7 @@ pub mod testing;
 
 /// The names most programs need.
 pub mod prelude {
+    pub use crate::agent::{Agent, StepRecord};
     pub use crate::data::{CollectConfig, Dataset, Transition, collect_random};
     pub use crate::env::{ControlEnv, EnvError, Environment, Step};
     pub use crate::meta::{ReptileConfig, reptile_train};

@@ -358,7 +358,7 @@ fn drag(joint: &str, damping: f64) -> Perturbation {
     }
 }
 
-/// The toy meta-task family: six training tasks (nominal, weak x, reversed y, heavy x drag,
+/// The toy meta-task family: six training tasks (nominal, weak x, reversed y, 4× x drag,
 /// reversed x, weak y), two unseen test tasks, and the nominal robot as reference.
 pub fn toy_family() -> TaskFamily {
     let n = TaskParams::nominal;
@@ -366,7 +366,7 @@ pub fn toy_family() -> TaskFamily {
         MetaTask::new("nominal", n()),
         MetaTask::new("x gain 0.5", n().with(gain(0, 0.5))),
         MetaTask::new("y reversed", n().with(gain(1, -1.0))),
-        MetaTask::new("x drag 3", n().with(drag("x", 3.0))),
+        MetaTask::new("x drag 4", n().with(drag("x", 4.0))),
         MetaTask::new("x reversed", n().with(gain(0, -1.0))),
         MetaTask::new("y gain 0.5", n().with(gain(1, 0.5))),
     ];
@@ -461,6 +461,56 @@ impl DynamicsModel for ToyModel {
     }
     fn adapt(&self, _window: &Window) -> Result<Context, ModelError> {
         Ok(Context::default())
+    }
+}
+
+/// Random-action datasets, one per training task of `family`, collected on the toy physics
+/// (`rollouts` × `len` steps each, seeded by `seed` and the task index).
+pub fn toy_datasets(
+    task: Arc<dyn Task>,
+    family: &TaskFamily,
+    rollouts: usize,
+    len: usize,
+    seed: u64,
+) -> Result<Vec<crate::data::Dataset>, EnvError> {
+    family
+        .train
+        .iter()
+        .enumerate()
+        .map(|(i, mt)| {
+            let mut env = toy_env(task.clone(), &mt.params)?;
+            let cfg = crate::data::CollectConfig {
+                rollouts,
+                rollout_len: len,
+                seed: seed.wrapping_add(i as u64 * 7919),
+            };
+            crate::data::collect_random(&mut env, &cfg, |_, _| {})
+        })
+        .collect()
+}
+
+/// The reference behaviour of the toy family for [`ToyRun`]: a proportional controller that runs
+/// diagonally, towards velocity `(1.5, 1.5)` — a "gait" the reward (which only pays for `vx`)
+/// does not ask for.
+pub fn toy_reference_policy() -> crate::policy::FnPolicy<impl Fn(&[f64]) -> Vec<f64> + Send + Sync>
+{
+    crate::policy::FnPolicy::new(2, 2, |o: &[f64]| {
+        vec![
+            (1.5 * (1.5 - o[0])).clamp(-1.0, 1.0),
+            (1.5 * (1.5 - o[1])).clamp(-1.0, 1.0),
+        ]
+    })
+}
+
+/// Cosine similarity of two vectors (1 when either is zero).
+pub fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let na: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let nb: f64 = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if na * nb > 1e-12 {
+        dot / (na * nb)
+    } else {
+        1.0
     }
 }
 

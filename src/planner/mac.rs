@@ -34,9 +34,12 @@ pub enum Similarity {
     Raw,
     /// Cosine of the states standardised with the model's state statistics, so components with
     /// large units (positions) do not drown the rest.
-    #[default]
     Standardized,
-    /// Cosine of the predicted changes `s' − s`, standardised with the delta statistics.
+    /// Cosine of the predicted changes `s' − s`, standardised with the delta statistics. Both
+    /// next states are predicted from the same `s`, and over one control step `s'` differs from
+    /// `s` only a little, so cosines of whole states are all close to 1 and barely rank the
+    /// candidates; their changes do.
+    #[default]
     Delta,
 }
 
@@ -55,7 +58,7 @@ pub struct MacConfig {
     pub reward_weight: f32,
     /// Discount of later horizon steps in the score. Default 0.99.
     pub discount: f32,
-    /// Comparison space. Default `Standardized`.
+    /// Comparison space. Default `Delta`.
     pub similarity: Similarity,
     /// EMA rate of the sampling distribution towards the elites. Default 0.1 (the paper's code).
     pub ema: f32,
@@ -78,7 +81,7 @@ impl Default for MacConfig {
             elites: 64,
             reward_weight: 0.1,
             discount: 0.99,
-            similarity: Similarity::Standardized,
+            similarity: Similarity::Delta,
             ema: 0.1,
             init_std: 0.5,
             min_std: 0.05,
