@@ -3,6 +3,21 @@
 //! Anything that maps an observation to an action can be a [`Policy`]: a trained network, a
 //! classical feedback controller, or a closure wrapped in [`FnPolicy`]. The batched
 //! [`Policy::act_batch`] is what MAC calls on its whole population of imagined states.
+//!
+//! [`Sac`] (soft actor-critic) trains a network policy on any
+//! [`Environment`](crate::env::Environment) and yields a [`SacPolicy`]; [`evaluate`] scores
+//! any policy over seeded episodes.
+
+mod eval;
+mod replay;
+pub mod sac;
+
+pub use eval::{EvalError, evaluate};
+pub use replay::{Batch, ReplayBuffer, ReplayParts};
+pub use sac::{
+    EpisodeRecord, EvalRecord, History, Sac, SacConfig, SacError, SacPolicy, TrainConfig,
+    TrainEvent, UpdateStats,
+};
 
 use std::sync::Arc;
 
