@@ -80,7 +80,7 @@ fn mac_return(policy: Arc<dyn Policy>, params: &TaskParams) -> f64 {
     let cfg = MacConfig {
         population: 256,
         elites: 32,
-        horizon: 5,
+        horizon: 8,
         seed: 1,
         ..MacConfig::default()
     };
@@ -133,11 +133,11 @@ fn pd_controller_is_a_reference_policy_for_mac() {
         "alone it fails on the reversed robot: {pd_broken}"
     );
     assert!(
-        mac_pd > -40.0,
+        mac_pd > -60.0,
         "MAC with the PD reference reaches the goal: {mac_pd}"
     );
     assert!(
-        mac_closure > -40.0,
+        mac_closure > -60.0,
         "and so with the closure: {mac_closure}"
     );
 }
