@@ -1,2 +1,262 @@
-//! Planning benchmarks (placeholder until the learning core lands).
-fn main() {}
+//! Planner hot-path benchmarks.
+//!
+//! - `forward`: one batched prediction of a 3 × 512 ENN (HalfCheetah sizes: 18 states, 6
+//!   actions, embedding 10) through the fused [`FrozenNet`] and through candle (`matmul` +
+//!   broadcast bias + activation per layer, what a candle-nn `Linear` stack does).
+//! - `control_step`: one control step of random-shooting MPC and of MAC at population 1024 and
+//!   8192, horizon 10 and 20.
+//! - `reptile`: one REPTILE meta-iteration (k = 20 inner SGD steps at batch 32).
+//!
+//! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s; a summary
+//! with model rows per second and GFLOP/s is printed first. Compare with this machine's f32
+//! GEMM limit (about 84 GFLOP/s on 2 cores).
+
+use std::hint::black_box;
+use std::sync::Arc;
+use std::time::Instant;
+
+use candle_core::Tensor;
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use mac_rl::data::Dataset;
+use mac_rl::meta::{ReptileConfig, reptile_train};
+use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
+use mac_rl::physics::{Physics, PhysicsResult};
+use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use mac_rl::policy::FnPolicy;
+use mac_rl::task::Task;
+use rand::rngs::StdRng;
+use rand::{Rng, RngCore, SeedableRng};
+
+const S: usize = 18;
+const A: usize = 6;
+const EMB: usize = 10;
+
+/// A HalfCheetah-sized task: reward = forward velocity − control cost, computed per row.
+struct BenchTask;
+
+impl Task for BenchTask {
+    fn name(&self) -> &str {
+        "bench"
+    }
+    fn observation_dim(&self) -> usize {
+        S
+    }
+    fn action_dim(&self) -> usize {
+        A
+    }
+    fn control_dt(&self) -> f64 {
+        0.05
+    }
+    fn initialize(&self, _: &mut dyn Physics, _: &mut dyn RngCore) -> PhysicsResult<()> {
+        Ok(())
+    }
+    fn observe(&self, p: &dyn Physics) -> PhysicsResult<Vec<f64>> {
+        Ok(p.qpos())
+    }
+    fn reward(&self, obs: &[f64], action: &[f64], next: &[f64]) -> f64 {
+        (next[0] - obs[0]) / 0.05 - 0.05 * action.iter().map(|a| a * a).sum::<f64>()
+    }
+}
+
+fn model() -> NeuralModel {
+    let cfg = ModelConfig {
+        embedding_dim: EMB,
+        ..ModelConfig::default()
+    };
+    let mut m = NeuralModel::new(S, A, 5, cfg).expect("model");
+    m.update_normalizer(&[data(2000, 1)]);
+    m
+}
+
+fn data(n: usize, seed: u64) -> Dataset {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut d = Dataset::new(S, A);
+    for _ in 0..n {
+        let s: Vec<f64> = (0..S).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f64> = (0..A).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let s2: Vec<f64> = s.iter().map(|v| v + rng.random_range(-0.1..0.1)).collect();
+        d.push(&s, &a, &s2);
+    }
+    d
+}
+
+fn candle_forward(m: &NeuralModel, x: &Tensor) -> Tensor {
+    m.forward(x, None).expect("forward")
+}
+
+fn summary(label: &str, flops: f64, rows: f64, mut f: impl FnMut()) {
+    f();
+    let reps = 3;
+    let t = Instant::now();
+    for _ in 0..reps {
+        f();
+    }
+    let dt = t.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "{label:<34} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  ({:.0}% of 84)",
+        dt * 1e3,
+        rows / dt,
+        flops / dt / 1e9,
+        flops / dt / 1e9 / 84.0 * 100.0
+    );
+}
+
+fn benches(c: &mut Criterion) {
+    let m = model();
+    let ctx = m.task_context(1).expect("context");
+    let net = ctx.net.clone().expect("net");
+    let fpr = net.flops_per_row() as f64;
+    let task: Arc<dyn Task> = Arc::new(BenchTask);
+    let policy = Arc::new(FnPolicy::new(S, A, |o: &[f64]| {
+        o[..A].iter().map(|v| v.tanh()).collect()
+    }));
+    let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
+
+    println!("== summary (mean of 3 after one warm-up) ==");
+    for n in [1024usize, 8192] {
+        let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
+        let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut out = vec![0.0f32; n * S];
+        summary(
+            &format!("forward fused  n={n}"),
+            fpr * n as f64,
+            n as f64,
+            || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
+        );
+        // candle path (the ENN's training forward without embedding: same 3 × 512 layers).
+        let x = Tensor::from_vec(
+            (0..n * (S + A + EMB))
+                .map(|i| (i as f32 * 0.37).sin())
+                .collect::<Vec<f32>>(),
+            (n, S + A + EMB),
+            &candle_core::Device::Cpu,
+        )
+        .expect("tensor");
+        let cm = {
+            let cfg = ModelConfig {
+                embedding_dim: 0,
+                ..ModelConfig::default()
+            };
+            NeuralModel::new(S + EMB, A, 1, cfg).expect("model")
+        };
+        let cf = cm
+            .net()
+            .sizes
+            .windows(2)
+            .map(|w| 2 * w[0] * w[1])
+            .sum::<usize>() as f64;
+        summary(
+            &format!("forward candle n={n}"),
+            cf * n as f64,
+            n as f64,
+            || {
+                black_box(candle_forward(&cm, &x));
+            },
+        );
+    }
+    for (n, h) in [(1024usize, 10usize), (1024, 20), (8192, 10), (8192, 20)] {
+        let mut mpc = RandomShooting::new(
+            ShootingConfig {
+                population: n,
+                horizon: h,
+                ..ShootingConfig::default()
+            },
+            task.clone(),
+        )
+        .expect("mpc");
+        summary(
+            &format!("MPC step n={n} H={h}"),
+            fpr * (n * h) as f64,
+            (n * h) as f64,
+            || {
+                black_box(mpc.plan(&obs, &m, &ctx).expect("plan"));
+            },
+        );
+        let elites = n / 16;
+        let mut mac = mac_planner(&m, task.clone(), policy.clone(), n, h, elites);
+        let ref_rows = 1 + elites * (h - 1);
+        let rows = (n * h + ref_rows) as f64;
+        summary(&format!("MAC step n={n} H={h}"), fpr * rows, rows, || {
+            black_box(mac.plan(&obs, &m, &ctx).expect("plan"));
+        });
+    }
+
+    let mut g = c.benchmark_group("forward");
+    g.sample_size(10);
+    for n in [1024usize, 8192] {
+        let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
+        let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut out = vec![0.0f32; n * S];
+        g.throughput(Throughput::Elements((fpr * n as f64) as u64));
+        g.bench_function(format!("fused/{n}"), |b| {
+            b.iter(|| m.predict(&ctx, &st, &ac, &mut out).expect("predict"))
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("control_step");
+    g.sample_size(10);
+    for (n, h) in [(1024usize, 10usize), (1024, 20), (8192, 10), (8192, 20)] {
+        let mut mpc = RandomShooting::new(
+            ShootingConfig {
+                population: n,
+                horizon: h,
+                ..ShootingConfig::default()
+            },
+            task.clone(),
+        )
+        .expect("mpc");
+        g.throughput(Throughput::Elements((fpr * (n * h) as f64) as u64));
+        g.bench_function(format!("mpc/{n}x{h}"), |b| {
+            b.iter(|| mpc.plan(&obs, &m, &ctx).expect("plan"))
+        });
+        let elites = n / 16;
+        let mut mac = mac_planner(&m, task.clone(), policy.clone(), n, h, elites);
+        let rows = n * h + 1 + elites * (h - 1);
+        g.throughput(Throughput::Elements((fpr * rows as f64) as u64));
+        g.bench_function(format!("mac/{n}x{h}"), |b| {
+            b.iter(|| mac.plan(&obs, &m, &ctx).expect("plan"))
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("reptile");
+    g.sample_size(10);
+    let datasets: Vec<Dataset> = (0..5).map(|i| data(1000, 10 + i)).collect();
+    let inner = 20;
+    g.throughput(Throughput::Elements(inner as u64));
+    let mut it = 0usize;
+    let mut rm = model();
+    g.bench_function("meta_iteration_k20_b32 (elem = inner SGD steps)", |b| {
+        b.iter(|| {
+            let cfg = ReptileConfig {
+                iterations: it + 1,
+                inner_steps: inner,
+                ..ReptileConfig::default()
+            };
+            reptile_train(&mut rm, &datasets, &cfg, it, |_, _| true).expect("train");
+            it += 1;
+        })
+    });
+    g.finish();
+}
+
+fn mac_planner(
+    m: &NeuralModel,
+    task: Arc<dyn Task>,
+    policy: Arc<dyn mac_rl::policy::Policy>,
+    n: usize,
+    h: usize,
+    elites: usize,
+) -> Mac {
+    let cfg = MacConfig {
+        population: n,
+        horizon: h,
+        elites,
+        ..MacConfig::default()
+    };
+    Mac::for_model(cfg, task, policy, m, 0).expect("mac")
+}
+
+criterion_group!(planning, benches);
+criterion_main!(planning);

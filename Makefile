@@ -1,0 +1,25 @@
+# mac-rl: the two commands a fresh clone needs.
+#   make run   — set up, then run the main job (release build)
+#   make test  — set up, then build and run the whole test suite
+# Set-up (idempotent, reused when present): the MuJoCo 3.17.0 library from the pinned PyPI wheel
+# into .mujoco/lib (scripts/setup-mujoco.sh).
+
+CARGO ?= cargo
+
+.PHONY: run test setup bench lint
+
+setup:
+	@bash scripts/setup-mujoco.sh
+
+run: setup
+	$(CARGO) run --release --example toy_meta
+
+test: setup
+	$(CARGO) test --workspace
+
+bench: setup
+	$(CARGO) bench --workspace
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
