@@ -90,5 +90,24 @@ fn most_likely_embedding_identifies_training_tasks_and_adaptation_helps() {
             "{}: window loss {before} -> {after}",
             mt.name
         );
+        // The planner's network must carry the adaptation (the released code trains a stale copy):
+        // its predictions on the window beat θ* with the chosen embedding.
+        let unadapted = model.task_context(ctx.likely_task.unwrap()).unwrap();
+        let d = w.to_dataset(2, 2);
+        let err = |c: &Context| {
+            let mut out = vec![0.0; d.states.len()];
+            model.predict(c, &d.states, &d.actions, &mut out).unwrap();
+            out.iter()
+                .zip(&d.next_states)
+                .map(|(p, t)| (p - t).powi(2))
+                .sum::<f32>()
+        };
+        let (e0, e1) = (err(&unadapted), err(&ctx));
+        eprintln!("{}: planner-network window error {e0} -> {e1}", mt.name);
+        assert!(
+            e1 < 0.8 * e0,
+            "{}: planner network error {e0} -> {e1}",
+            mt.name
+        );
     }
 }
