@@ -41,9 +41,11 @@ thread_local! {
     static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// Rows per block: big enough for the GEMM kernel to run at full speed, small enough that a
-/// block's activations (rows × 512 floats) stay in the core's L2 cache.
-pub const DEFAULT_BLOCK_ROWS: usize = 128;
+/// Rows per block: big enough that packing the weights (which `gemm` redoes per call) is paid
+/// over many rows, small enough that a block's activations (rows × 512 floats) stay in cache.
+/// Measured on this machine (n = 8192, 3 × 512, quiet): 64 → 79, 128 → 81, 256 → 84,
+/// 512 → 84 GFLOP/s.
+pub const DEFAULT_BLOCK_ROWS: usize = 256;
 
 impl FrozenNet {
     /// Builds the network from raw layer parameters: `weights[i]` is `(in_i, out_i)` row-major,
