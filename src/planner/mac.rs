@@ -114,6 +114,7 @@ pub struct Mac {
     mean: Vec<f32>,
     std: Vec<f32>,
     stats: MacStats,
+    best: Vec<f32>,
 }
 
 impl Mac {
@@ -166,6 +167,7 @@ impl Mac {
             state_scale: None,
             delta_scale: None,
             stats: MacStats::default(),
+            best: Vec::new(),
         })
     }
 
@@ -200,6 +202,12 @@ impl Mac {
     /// Statistics of the last plan.
     pub fn stats(&self) -> MacStats {
         self.stats
+    }
+
+    /// The whole action sequence (`horizon × action_dim`) whose first action the last plan
+    /// returned.
+    pub fn last_sequence(&self) -> &[f32] {
+        &self.best
     }
 
     /// Cosine similarity of rows `a` and `b` (both predicted from state `s`) in the configured space.
@@ -351,6 +359,7 @@ impl Planner for Mac {
             similarity: sim_sum[best] / h as f32,
             reward: rew_sum[best],
         };
+        self.best = hist[best * h * ad..(best + 1) * h * ad].to_vec();
         let action: Vec<f64> = hist[best * h * ad..best * h * ad + ad]
             .iter()
             .map(|&v| f64::from(v))
@@ -385,5 +394,116 @@ impl Planner for Mac {
     fn reset(&mut self) {
         self.mean.clear();
         self.std.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{ToyModel, ToyParams, ToyRun, toy_family, toy_reference_policy};
+
+    /// Regression for the released code's defect: it re-sorted actions at every horizon step,
+    /// so the executed first action did not belong to the sequence that scored best. Here the
+    /// chosen sequence, replayed through the model, must reproduce the score MAC reported.
+    #[test]
+    fn chosen_sequence_is_one_coherent_rollout() {
+        let fam = toy_family();
+        let params = ToyParams::from_task(&fam.test[0].params).unwrap();
+        let model = ToyModel::new(params, 2);
+        let reference = ToyModel::new(ToyParams::default(), 2);
+        let task: Arc<dyn Task> = Arc::new(ToyRun);
+        let cfg = MacConfig {
+            population: 256,
+            horizon: 5,
+            elites: 16,
+            similarity: Similarity::Raw,
+            seed: 1,
+            ..MacConfig::default()
+        };
+        // Reference predictions through a second true model: wrap it as the reference context by
+        // running MAC with a model that dispatches on the context's `likely_task` tag.
+        struct Two(ToyModel, ToyModel);
+        impl DynamicsModel for Two {
+            fn state_dim(&self) -> usize {
+                2
+            }
+            fn action_dim(&self) -> usize {
+                2
+            }
+            fn predict(
+                &self,
+                ctx: &Context,
+                s: &[f32],
+                a: &[f32],
+                out: &mut [f32],
+            ) -> Result<(), crate::model::ModelError> {
+                if ctx.likely_task == Some(0) {
+                    self.1.predict(ctx, s, a, out)
+                } else {
+                    self.0.predict(ctx, s, a, out)
+                }
+            }
+            fn adapt(&self, _: &crate::model::Window) -> Result<Context, crate::model::ModelError> {
+                Ok(Context::default())
+            }
+        }
+        let both = Two(model.clone(), reference);
+        let ref_ctx = Context {
+            likely_task: Some(0),
+            ..Context::default()
+        };
+        let policy = Arc::new(toy_reference_policy());
+        let mut mac = Mac::new(cfg.clone(), task.clone(), policy.clone(), ref_ctx.clone()).unwrap();
+        let obs = [0.3, -0.2];
+        let first = mac.plan(&obs, &both, &Context::default()).unwrap();
+        let seq = mac.last_sequence().to_vec();
+        assert_eq!(seq.len(), 5 * 2);
+        assert_eq!(first, vec![f64::from(seq[0]), f64::from(seq[1])]);
+        // Replay the sequence.
+        let mut s = vec![obs[0] as f32, obs[1] as f32];
+        let (mut sim, mut rew, mut g) = (0.0f32, 0.0f32, 1.0f32);
+        for t in 0..5 {
+            let a = &seq[t * 2..t * 2 + 2];
+            let mut a_ref = [0.0f32; 2];
+            policy.act_batch(&s, &mut a_ref);
+            let mut s_ref = [0.0f32; 2];
+            both.predict(&ref_ctx, &s, &a_ref, &mut s_ref).unwrap();
+            let mut s2 = [0.0f32; 2];
+            both.predict(&Context::default(), &s, a, &mut s2).unwrap();
+            let mut r = [0.0f32];
+            task.reward_batch(&s, a, &s2, &mut r);
+            sim += mac.similarity(&s, &s2, &s_ref);
+            rew += g * r[0];
+            g *= cfg.discount;
+            s = s2.to_vec();
+        }
+        let stats = mac.stats();
+        assert!(
+            (stats.similarity - sim / 5.0).abs() < 1e-4,
+            "{} vs {}",
+            stats.similarity,
+            sim / 5.0
+        );
+        assert!(
+            (stats.reward - rew).abs() < 1e-3,
+            "{} vs {rew}",
+            stats.reward
+        );
+    }
+
+    #[test]
+    fn bad_configs_are_errors() {
+        let task: Arc<dyn Task> = Arc::new(ToyRun);
+        let policy = Arc::new(toy_reference_policy());
+        let cfg = MacConfig {
+            population: 8,
+            elites: 9,
+            ..MacConfig::default()
+        };
+        assert!(Mac::new(cfg, task.clone(), policy.clone(), Context::default()).is_err());
+        let wrong = Arc::new(crate::policy::FnPolicy::new(3, 2, |_: &[f64]| {
+            vec![0.0, 0.0]
+        }));
+        assert!(Mac::new(MacConfig::default(), task, wrong, Context::default()).is_err());
     }
 }
