@@ -6,6 +6,10 @@
 //! bundles a task with the perturbations ([`TaskParams`]) that define its meta-training,
 //! meta-test and reference tasks.
 
+pub mod ant;
+pub mod cheetah;
+pub mod paper;
+
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
