@@ -15,6 +15,7 @@
 //! - [`agent`]: the meta-testing loop (adapt every step, plan, act).
 //! - [`policy`]: the `Policy` trait and closure policies.
 //! - [`data`]: transitions, per-task datasets, random-action collection.
+//! - [`runner`]: the paper benchmark runner (Table I), physics-agnostic through `EnvFactory`.
 //! - [`testing`]: a physics-free toy robot and the conformance suite every backend runs.
 //!
 //! ## Features
@@ -36,6 +37,7 @@ pub mod nn;
 pub mod physics;
 pub mod planner;
 pub mod policy;
+pub mod runner;
 pub mod task;
 pub mod testing;
 

@@ -1,0 +1,322 @@
+//! The paper benchmark runner: reproduces the paper's Table I (meta-test total reward of RMPC,
+//! FMPC and MAC) on any backend, stage by stage, with checkpoints, and writes our numbers beside
+//! the paper's.
+//!
+//! The runner is physics-agnostic: a backend plugs in through [`EnvFactory`] (build the
+//! environment of a family's meta-task and report the compiled model's hash). The program
+//! `examples/paper.rs` wires the MuJoCo and Rapier backends; [`ToyFactory`] runs the whole
+//! pipeline on the toy family of [`crate::testing`] in seconds.
+//!
+//! ## Stages
+//! For every family of [`RunConfig::families`]:
+//! 1. **data**: random-action rollouts in every meta-training task ([`crate::data::collect_random`]);
+//! 2. **models**: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC);
+//! 3. **reference**: the reference policy of the reference task (SAC trained there, a saved SAC
+//!    folder, or the backend's hand-written controller), only when MAC is run;
+//! 4. **meta-test**: every method × test task × seed, [`TestConfig::steps_per_task`] control steps
+//!    with online adaptation every step ([`crate::agent::Agent`]).
+//!
+//! Each stage's output lives under `cache/<family>/` in a folder named after a hash of the
+//! configuration it depends on (and of the robot models as compiled), so a rerun with the same
+//! configuration reuses it and a change of, say, the MAC horizon reruns only MAC's meta-test.
+//! Every file is written atomically ([`crate::data::write_atomic`]); datasets are saved per task,
+//! REPTILE every [`CheckpointConfig::reptile_every`] iterations (resumed through the `start`
+//! argument of [`crate::meta::reptile_train`]), and meta-test results per (method, task, seed)
+//! episode, so an interrupted run loses at most one episode (or one checkpoint period of
+//! training) and resumes where it stopped.
+//!
+//! ## Outputs (in the run folder)
+//! - `table.md`, `table.csv`, `table.json`: Table I with our total reward (mean ± standard
+//!   deviation over seeds, on the paper's scale — see [`report`]) beside the paper's numbers;
+//! - `rewards/<family>.csv`: per-step rewards of every episode, so anyone can recompute the table;
+//! - `plots/<family>-task<i>.svg`: reward per step of each method (mean over seeds);
+//! - `manifest.json`: git commit, crate and library versions, the resolved configuration of every
+//!   family, all seeds, the hash of every robot model as compiled after its task's perturbation,
+//!   stage keys and wall times;
+//! - `config.toml`: the resolved configuration, loadable with `--preset <run>/config.toml`.
+//!
+//! ## Features
+//! - Presets are TOML files ([`RunConfig::from_toml`]); any field can be overridden with
+//!   `key.path=value` ([`ConfigLoader::set`]), per family through `[overrides.<family>]` tables.
+//! - Unknown fields, unknown families and impossible values are errors naming the field.
+//! - The upside-down / rolling count for floating-base robots ([`Posture`]) tests the paper's claim
+//!   that MAC keeps the Ant from jumping and rolling in low gravity.
+//!
+//! ## Limitations
+//! - Episodes run one after another (the planners already use both cores of the target machine).
+//! - A stage folder is trusted once its completion marker exists; delete `cache/` to force a rerun.
+
+mod config;
+mod metatest;
+pub mod paper;
+mod pipeline;
+mod plot;
+pub mod report;
+mod store;
+mod toy;
+
+pub use config::{
+    CheckpointConfig, ConfigLoader, FamilyConfig, Method, PlotConfig, PostureConfig,
+    ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
+};
+pub use metatest::EpisodeResult;
+pub use pipeline::{Run, RunSummary, StageRecord, StageStatus, run};
+pub use toy::ToyFactory;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use crate::env::Environment;
+use crate::physics::TaskParams;
+use crate::policy::Policy;
+use crate::task::{Task, TaskFamily};
+
+/// Errors of the runner.
+#[derive(Debug, thiserror::Error)]
+pub enum RunnerError {
+    /// The configuration is invalid (the message names the field).
+    #[error("configuration: {0}")]
+    Config(String),
+    /// A family the backend does not offer.
+    #[error("unknown family `{name}` for the {backend} backend (available: {available})")]
+    UnknownFamily {
+        /// The name asked for.
+        name: String,
+        /// Backend name.
+        backend: String,
+        /// Comma-separated names the backend offers.
+        available: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {message}")]
+    File {
+        /// The file or folder.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// An environment failed.
+    #[error("environment of {family} / {task}: {source}")]
+    Env {
+        /// Family name.
+        family: String,
+        /// Meta-task name.
+        task: String,
+        /// The error.
+        source: Box<crate::env::EnvError>,
+    },
+    /// A model failed.
+    #[error(transparent)]
+    Model(Box<crate::model::ModelError>),
+    /// A planner could not be built.
+    #[error(transparent)]
+    Plan(Box<crate::planner::PlanError>),
+    /// The meta-test loop failed.
+    #[error("meta-test {family} / {method} / task {task} / seed {seed}: {source}")]
+    Agent {
+        /// Family name.
+        family: String,
+        /// Method.
+        method: Method,
+        /// Test task index.
+        task: usize,
+        /// Environment seed.
+        seed: u64,
+        /// The error.
+        source: Box<crate::agent::AgentError>,
+    },
+    /// Training the reference policy failed.
+    #[error("reference policy of {family}: {message}")]
+    Reference {
+        /// Family name.
+        family: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Drawing a plot failed.
+    #[error("plot {path}: {message}")]
+    Plot {
+        /// The SVG file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The observer asked to stop; finished stages and episodes are kept for the next run.
+    #[error("interrupted; rerun the same command to resume")]
+    Interrupted,
+}
+
+impl From<crate::model::ModelError> for RunnerError {
+    fn from(e: crate::model::ModelError) -> Self {
+        Self::Model(Box::new(e))
+    }
+}
+
+impl From<crate::planner::PlanError> for RunnerError {
+    fn from(e: crate::planner::PlanError) -> Self {
+        Self::Plan(Box::new(e))
+    }
+}
+
+/// Result alias of the runner.
+pub type RunnerResult<T> = Result<T, RunnerError>;
+
+/// An environment built by an [`EnvFactory`], with the hash of its robot model as compiled after
+/// the meta-task's perturbation ([`crate::physics::Physics::model_hash`]).
+pub struct BuiltEnv {
+    /// The environment, perturbation applied.
+    pub env: Box<dyn Environment + Send>,
+    /// Hash of the compiled, perturbed model (for provenance and stage keys).
+    pub model_hash: u64,
+}
+
+/// The robot's torso orientation in one observation, for counting upside-down or rolling steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Posture {
+    /// World z component of the torso's up axis (1 upright, < 0 upside down).
+    pub up_z: f64,
+    /// Torso angular speed about horizontal world axes (rad/s): tumbling and rolling, as opposed
+    /// to turning about the vertical.
+    pub tilt_rate: f64,
+}
+
+impl Posture {
+    /// The posture of a free-joint torso from its orientation quaternion `w, x, y, z` and its
+    /// angular velocity in the body frame (MuJoCo's free-joint `qvel[3..6]`).
+    pub fn from_free_joint(quat: [f64; 4], body_angvel: [f64; 3]) -> Self {
+        let [w, x, y, z] = quat;
+        let n = (w * w + x * x + y * y + z * z).sqrt().max(1e-12);
+        let (w, x, y, z) = (w / n, x / n, y / n, z / n);
+        // Rotation matrix rows 0 and 1 give the world x/y components of a body-frame vector;
+        // row 2, column 2 is the world z of the body's z axis.
+        let r = [
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - w * z),
+                2.0 * (x * z + w * y),
+            ],
+            [
+                2.0 * (x * y + w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - w * x),
+            ],
+        ];
+        let up_z = 1.0 - 2.0 * (x * x + y * y);
+        let wx: f64 = (0..3).map(|k| r[0][k] * body_angvel[k]).sum();
+        let wy: f64 = (0..3).map(|k| r[1][k] * body_angvel[k]).sum();
+        Self {
+            up_z,
+            tilt_rate: (wx * wx + wy * wy).sqrt(),
+        }
+    }
+}
+
+/// A family's task and meta-task split, as a backend offers it.
+#[derive(Clone)]
+pub struct FamilySpec {
+    /// The task (observation, reward, termination).
+    pub task: Arc<dyn Task>,
+    /// Train / test / reference meta-tasks.
+    pub family: TaskFamily,
+}
+
+/// What the runner needs from a physics backend.
+pub trait EnvFactory: Sync {
+    /// Backend name ("mujoco", "rapier", "toy").
+    fn backend(&self) -> &str;
+    /// Names of the families this backend can build, in table order.
+    fn families(&self) -> Vec<String>;
+    /// The task and meta-task split of family `name`.
+    fn family(&self, name: &str) -> RunnerResult<FamilySpec>;
+    /// An environment of family `family` with meta-task `params` applied.
+    fn make(&self, family: &str, params: &TaskParams) -> RunnerResult<BuiltEnv>;
+    /// The torso posture in observation `obs`, for families with a floating torso (`None`
+    /// otherwise, and then no upside-down count is reported).
+    fn posture(&self, _family: &str, _obs: &[f64]) -> Option<Posture> {
+        None
+    }
+    /// A hand-written reference controller of the family's reference task, used when
+    /// [`ReferenceConfig::kind`] is [`ReferenceKind::Builtin`].
+    fn builtin_reference(&self, _family: &str) -> Option<Arc<dyn Policy>> {
+        None
+    }
+    /// Versions of the engine and its crates for the manifest, e.g. `("mujoco library", "3.17.0")`.
+    fn versions(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
+}
+
+/// A progress bar of one long stage, made by an [`Observer`].
+pub trait StageProgress {
+    /// Work done so far (in the unit of the total given to [`Observer::stage`]).
+    fn set(&self, done: u64);
+    /// A short status line (current task, loss…).
+    fn message(&self, _msg: &str) {}
+    /// The stage is over; `summary` says how it went.
+    fn finish(&self, _summary: &str) {}
+}
+
+/// Receives the runner's progress: one bar per long stage, and notes. The example program shows
+/// them with indicatif; tests use [`Silent`].
+pub trait Observer: Sync {
+    /// A long stage starts: `label` names it, `total` is its amount of work.
+    fn stage(&self, label: &str, total: u64) -> Box<dyn StageProgress + '_>;
+    /// A line for the log (stage reused, file written…).
+    fn note(&self, _line: &str) {}
+    /// Whether the run should stop at the next safe point (between episodes or checkpoints).
+    fn interrupted(&self) -> bool {
+        false
+    }
+}
+
+/// An [`Observer`] that shows nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+struct NoBar;
+
+impl StageProgress for NoBar {
+    fn set(&self, _done: u64) {}
+}
+
+impl Observer for Silent {
+    fn stage(&self, _label: &str, _total: u64) -> Box<dyn StageProgress + '_> {
+        Box::new(NoBar)
+    }
+}
+
+/// Facts about the build and the checkout that only the program knows, for the manifest.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct Provenance {
+    /// `git rev-parse HEAD` of the checkout, if known.
+    pub git_commit: Option<String>,
+    /// Whether the checkout had uncommitted changes.
+    pub git_dirty: Option<bool>,
+    /// The compiler that built the program.
+    pub rustc: Option<String>,
+    /// Crate versions (`mac-rl`, `candle-core`, `mujoco-rs`, `rapier3d`…) as resolved in
+    /// `Cargo.lock`.
+    pub crates: Vec<(String, String)>,
+    /// The command line.
+    pub command: Vec<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn posture_of_upright_flipped_and_rolling_torsos() {
+        let up = Posture::from_free_joint([1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0]);
+        assert!((up.up_z - 1.0).abs() < 1e-12);
+        assert!(up.tilt_rate < 1e-12, "yaw is not rolling");
+        // Half a turn about x: upside down.
+        let flipped = Posture::from_free_joint([0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0]);
+        assert!((flipped.up_z + 1.0).abs() < 1e-12);
+        // Rolling about the body x axis while yawed 90°: still a horizontal rotation.
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let rolling = Posture::from_free_joint([s, 0.0, 0.0, s], [2.0, 0.0, 0.0]);
+        assert!((rolling.tilt_rate - 2.0).abs() < 1e-9);
+        assert!((rolling.up_z - 1.0).abs() < 1e-9);
+    }
+}

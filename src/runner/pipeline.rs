@@ -1,0 +1,848 @@
+//! The stage pipeline: data → models → reference policy → meta-test, each stage cached under a
+//! key of what it depends on, then the reports.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::metatest::{EpisodeSpec, run_episode};
+use super::report::{self, FamilyOutcome, TaskRecord};
+use super::store::{
+    Layout, derive_seed, ensure_dir, load_dataset, read_json, save_dataset, stage_key, write_json,
+    write_text,
+};
+use super::{
+    EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, Observer, Provenance,
+    ReferenceKind, RunConfig, RunnerError, RunnerResult,
+};
+use crate::data::{CollectConfig, Dataset, collect_random};
+use crate::meta::reptile_train;
+use crate::model::{AdaptConfig, ModelConfig, NeuralModel};
+use crate::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use crate::policy::Policy;
+use crate::task::MetaTask;
+
+/// What to run and where.
+pub struct Run<'a> {
+    /// The configuration.
+    pub config: &'a RunConfig,
+    /// The backend.
+    pub factory: &'a dyn EnvFactory,
+    /// The run folder (tables, plots, manifest).
+    pub out_dir: PathBuf,
+    /// The stage cache; `None` uses `<out_dir>/cache`.
+    pub cache_dir: Option<PathBuf>,
+    /// Progress display.
+    pub observer: &'a dyn Observer,
+    /// Build and checkout facts for the manifest.
+    pub provenance: Provenance,
+}
+
+/// How a stage was obtained in this run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StageStatus {
+    /// Computed from scratch.
+    Computed,
+    /// Continued from a checkpoint of an earlier, interrupted run.
+    Resumed,
+    /// Loaded: an earlier run with the same key finished it.
+    Reused,
+    /// Nothing to compute: taken from the backend or a given file.
+    Loaded,
+}
+
+/// One stage of one family.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageRecord {
+    /// Family name.
+    pub family: String,
+    /// Stage name ("data", "model mlp", "model enn", "reference", "meta-test mac").
+    pub stage: String,
+    /// Stage key (folder suffix).
+    pub key: String,
+    /// How it was obtained.
+    pub status: StageStatus,
+    /// Wall time spent on it in this run, seconds.
+    pub seconds: f64,
+    /// Wall time of the work over all runs that contributed to it, seconds.
+    pub work_seconds: f64,
+}
+
+/// The result of [`run`].
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// The run folder.
+    pub out_dir: PathBuf,
+    /// Every stage of every family, in order.
+    pub stages: Vec<StageRecord>,
+    /// Meta-test episodes computed in this run.
+    pub episodes_computed: usize,
+    /// Meta-test episodes loaded from earlier runs.
+    pub episodes_reused: usize,
+    /// The results table as Markdown (also in `table.md`).
+    pub table_markdown: String,
+}
+
+/// Marker of a finished stage, with the wall time the work took.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Done {
+    seconds: f64,
+    #[serde(default)]
+    detail: String,
+}
+
+/// Sidecar of a REPTILE checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TrainProgress {
+    iteration: usize,
+    seconds: f64,
+    losses: Vec<f32>,
+}
+
+/// Runs every stage of every family of the configuration and writes the reports.
+pub fn run(run: &Run<'_>) -> RunnerResult<RunSummary> {
+    let cfg = run.config;
+    cfg.validate()?;
+    if cfg.backend != run.factory.backend() {
+        return Err(RunnerError::Config(format!(
+            "backend: the configuration asks for `{}` but the program was given the `{}` backend",
+            cfg.backend,
+            run.factory.backend()
+        )));
+    }
+    let available = run.factory.families();
+    for f in &cfg.families {
+        if !available.contains(f) {
+            return Err(RunnerError::UnknownFamily {
+                name: f.clone(),
+                backend: cfg.backend.clone(),
+                available: available.join(", "),
+            });
+        }
+    }
+    let layout = Layout {
+        out: run.out_dir.clone(),
+        cache: run
+            .cache_dir
+            .clone()
+            .unwrap_or_else(|| run.out_dir.join("cache")),
+    };
+    ensure_dir(&layout.out)?;
+    write_text(&layout.out.join("config.toml"), &cfg.to_toml()?)?;
+    let mut ctx = Pipeline {
+        run,
+        layout,
+        stages: Vec::new(),
+        episodes_computed: 0,
+        episodes_reused: 0,
+    };
+    let mut outcomes = Vec::new();
+    for family in &cfg.families {
+        outcomes.push(ctx.family(family)?);
+    }
+    let table_markdown = report::write_reports(
+        &ctx.layout.out,
+        &outcomes,
+        &ctx.stages,
+        run.factory,
+        &run.provenance,
+        cfg,
+    )?;
+    Ok(RunSummary {
+        out_dir: ctx.layout.out.clone(),
+        stages: ctx.stages,
+        episodes_computed: ctx.episodes_computed,
+        episodes_reused: ctx.episodes_reused,
+        table_markdown,
+    })
+}
+
+struct Pipeline<'r, 'a> {
+    run: &'r Run<'a>,
+    layout: Layout,
+    stages: Vec<StageRecord>,
+    episodes_computed: usize,
+    episodes_reused: usize,
+}
+
+fn hex(h: u64) -> String {
+    format!("{h:016x}")
+}
+
+/// Which trained model a method runs on.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ModelKind {
+    Mlp,
+    Enn,
+}
+
+impl ModelKind {
+    fn name(self) -> &'static str {
+        match self {
+            ModelKind::Mlp => "mlp",
+            ModelKind::Enn => "enn",
+        }
+    }
+}
+
+impl<'a> Pipeline<'_, 'a> {
+    fn observer(&self) -> &'a dyn Observer {
+        self.run.observer
+    }
+
+    fn check_interrupt(&self) -> RunnerResult<()> {
+        if self.observer().interrupted() {
+            Err(RunnerError::Interrupted)
+        } else {
+            Ok(())
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        family: &str,
+        stage: &str,
+        key: &str,
+        status: StageStatus,
+        seconds: f64,
+        work_seconds: f64,
+    ) {
+        self.observer().note(&format!(
+            "{family} · {stage}: {} ({seconds:.1} s here, {work_seconds:.1} s of work) [{key}]",
+            match status {
+                StageStatus::Computed => "computed",
+                StageStatus::Resumed => "resumed",
+                StageStatus::Reused => "reused",
+                StageStatus::Loaded => "loaded",
+            }
+        ));
+        self.stages.push(StageRecord {
+            family: family.to_string(),
+            stage: stage.to_string(),
+            key: key.to_string(),
+            status,
+            seconds,
+            work_seconds,
+        });
+    }
+
+    fn task_records(&self, name: &str, tasks: &[MetaTask]) -> RunnerResult<Vec<TaskRecord>> {
+        tasks
+            .iter()
+            .map(|t| {
+                let built = self.run.factory.make(name, &t.params)?;
+                Ok(TaskRecord {
+                    name: t.name.clone(),
+                    params: t.params.clone(),
+                    model_hash: hex(built.model_hash),
+                })
+            })
+            .collect()
+    }
+
+    fn family(&mut self, name: &str) -> RunnerResult<FamilyOutcome> {
+        let cfg = self.run.config.resolve(name)?;
+        let spec = self.run.factory.family(name)?;
+        let fam = &spec.family;
+        let n_train = fam.train.len();
+        if n_train == 0 || fam.test.is_empty() {
+            return Err(RunnerError::Config(format!(
+                "family {name} has {n_train} training and {} test tasks; it needs at least one of each",
+                fam.test.len()
+            )));
+        }
+        if let Some(&bad) = cfg.test.tasks.iter().find(|&&t| t >= fam.test.len()) {
+            return Err(RunnerError::Config(format!(
+                "family {name}: test.tasks lists task {bad} but the family has {} test tasks (0..{})",
+                fam.test.len(),
+                fam.test.len()
+            )));
+        }
+        if cfg.adapt.default_task >= n_train {
+            return Err(RunnerError::Config(format!(
+                "family {name}: adapt.default_task = {} but there are {n_train} training tasks",
+                cfg.adapt.default_task
+            )));
+        }
+        let reference_index = fam.reference_index();
+        let methods = cfg.test.methods.clone();
+        if methods.contains(&Method::Mac) && reference_index.is_none() {
+            return Err(RunnerError::Config(format!(
+                "family {name}: MAC needs the reference task `{}` among the training tasks (its \
+                 embedding predicts the reference behaviour)",
+                fam.reference.name
+            )));
+        }
+        let train = self.task_records(name, &fam.train)?;
+        let test = self.task_records(name, &fam.test)?;
+        let reference = self
+            .task_records(name, std::slice::from_ref(&fam.reference))?
+            .remove(0);
+
+        let (data, data_key) = self.data_stage(name, &spec, &cfg, &train)?;
+        let mut models: BTreeMap<&'static str, (NeuralModel, String)> = BTreeMap::new();
+        for kind in [ModelKind::Mlp, ModelKind::Enn] {
+            let needed = methods
+                .iter()
+                .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
+            if needed {
+                let (mut model, key) =
+                    self.model_stage(name, &spec, &cfg, kind, &data, &data_key)?;
+                *model.adapt_config_mut() = cfg.adapt.clone();
+                models.insert(kind.name(), (model, key));
+            }
+        }
+        drop(data);
+        let reference_policy = if methods.contains(&Method::Mac) {
+            Some(self.reference_stage(name, &spec, &cfg, &reference)?)
+        } else {
+            None
+        };
+        let tasks: Vec<usize> = if cfg.test.tasks.is_empty() {
+            (0..fam.test.len()).collect()
+        } else {
+            cfg.test.tasks.clone()
+        };
+        let mut episodes: BTreeMap<Method, Vec<EpisodeResult>> = BTreeMap::new();
+        for &method in &methods {
+            let kind = if method.uses_enn() {
+                ModelKind::Enn
+            } else {
+                ModelKind::Mlp
+            };
+            let Some((model, model_key)) = models.get(kind.name()) else {
+                return Err(RunnerError::Config(format!(
+                    "internal: no {} model for {method}",
+                    kind.name()
+                )));
+            };
+            let eps = self.metatest_stage(
+                name,
+                &spec,
+                &cfg,
+                method,
+                model,
+                model_key,
+                reference_policy.as_ref(),
+                reference_index.unwrap_or(0),
+                &tasks,
+                &test,
+            )?;
+            episodes.insert(method, eps);
+        }
+        let stage_keys = self
+            .stages
+            .iter()
+            .filter(|s| s.family == name)
+            .map(|s| (s.stage.clone(), s.key.clone()))
+            .collect();
+        Ok(FamilyOutcome {
+            name: name.to_string(),
+            config: cfg,
+            task_name: spec.task.name().to_string(),
+            train,
+            test,
+            reference,
+            reference_index,
+            tasks,
+            episodes,
+            has_posture: false,
+            stage_keys,
+        }
+        .with_posture_flag())
+    }
+
+    fn data_stage(
+        &mut self,
+        name: &str,
+        spec: &FamilySpec,
+        cfg: &FamilyConfig,
+        train: &[TaskRecord],
+    ) -> RunnerResult<(Vec<Dataset>, String)> {
+        let started = Instant::now();
+        let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
+        let key = stage_key(&(
+            "data",
+            self.run.factory.backend(),
+            name,
+            spec.task.name(),
+            sd,
+            ad,
+            &cfg.data,
+            train,
+        ))?;
+        let dir = self.layout.stage(name, "data", &key);
+        let done_path = dir.join("done.json");
+        let task_file = |i: usize| dir.join(format!("task{i}.safetensors"));
+        if let Some(done) = read_json::<Done>(&done_path)? {
+            let data = (0..train.len())
+                .map(|i| load_dataset(&task_file(i), sd, ad))
+                .collect::<RunnerResult<Vec<_>>>()?;
+            let secs = started.elapsed().as_secs_f64();
+            self.record(name, "data", &key, StageStatus::Reused, secs, done.seconds);
+            return Ok((data, key));
+        }
+        ensure_dir(&dir)?;
+        let per_task = cfg.data.rollouts as u64;
+        let bar = self
+            .observer()
+            .stage(&format!("{name} · data"), per_task * train.len() as u64);
+        let mut data = Vec::with_capacity(train.len());
+        let mut resumed = false;
+        let mut work = 0.0;
+        for (i, t) in train.iter().enumerate() {
+            let path = task_file(i);
+            let side = dir.join(format!("task{i}.json"));
+            if let (true, Some(done)) = (path.exists(), read_json::<Done>(&side)?) {
+                data.push(load_dataset(&path, sd, ad)?);
+                work += done.seconds;
+                resumed = true;
+                bar.set((i as u64 + 1) * per_task);
+                continue;
+            }
+            self.check_interrupt()?;
+            let t0 = Instant::now();
+            bar.message(&t.name);
+            let mut built = self.run.factory.make(name, &t.params)?;
+            let collect = CollectConfig {
+                seed: derive_seed(cfg.data.seed, &[i as u64]),
+                ..cfg.data.clone()
+            };
+            let d = collect_random(built.env.as_mut(), &collect, |r, _| {
+                bar.set(i as u64 * per_task + r as u64);
+            })
+            .map_err(|source| RunnerError::Env {
+                family: name.to_string(),
+                task: t.name.clone(),
+                source: Box::new(source),
+            })?;
+            save_dataset(&path, &d)?;
+            let secs = t0.elapsed().as_secs_f64();
+            work += secs;
+            write_json(
+                &side,
+                &Done {
+                    seconds: secs,
+                    detail: format!("{} transitions", d.len()),
+                },
+            )?;
+            data.push(d);
+        }
+        let total: usize = data.iter().map(Dataset::len).sum();
+        bar.finish(&format!("{total} transitions"));
+        write_json(
+            &done_path,
+            &Done {
+                seconds: work,
+                detail: format!("{total} transitions"),
+            },
+        )?;
+        let status = if resumed {
+            StageStatus::Resumed
+        } else {
+            StageStatus::Computed
+        };
+        let secs = started.elapsed().as_secs_f64();
+        self.record(name, "data", &key, status, secs, work);
+        Ok((data, key))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn model_stage(
+        &mut self,
+        name: &str,
+        spec: &FamilySpec,
+        cfg: &FamilyConfig,
+        kind: ModelKind,
+        data: &[Dataset],
+        data_key: &str,
+    ) -> RunnerResult<(NeuralModel, String)> {
+        let started = Instant::now();
+        let stage = format!("model {}", kind.name());
+        let mcfg = ModelConfig {
+            embedding_dim: match kind {
+                ModelKind::Mlp => 0,
+                ModelKind::Enn => cfg.model.embedding_dim,
+            },
+            adapt: AdaptConfig::default(),
+            ..cfg.model.clone()
+        };
+        let key = stage_key(&("model", data_key, kind.name(), &mcfg, &cfg.reptile))?;
+        let dir = self
+            .layout
+            .stage(name, &format!("model-{}", kind.name()), &key);
+        let final_path = dir.join("model.safetensors");
+        let done_path = dir.join("done.json");
+        if let Some(done) = read_json::<Done>(&done_path)? {
+            let model = NeuralModel::load(&final_path)?;
+            let secs = started.elapsed().as_secs_f64();
+            self.record(name, &stage, &key, StageStatus::Reused, secs, done.seconds);
+            return Ok((model, key));
+        }
+        ensure_dir(&dir)?;
+        let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
+        let latest = latest_checkpoint(&dir)?;
+        let (mut model, start, mut losses, prior) = match &latest {
+            Some((iter, path)) => {
+                let p: TrainProgress =
+                    read_json(&path.with_extension("json"))?.unwrap_or(TrainProgress {
+                        iteration: *iter,
+                        seconds: 0.0,
+                        losses: Vec::new(),
+                    });
+                (NeuralModel::load(path)?, *iter, p.losses, p.seconds)
+            }
+            None => (
+                NeuralModel::new(sd, ad, data.len(), mcfg)?,
+                0,
+                Vec::new(),
+                0.0,
+            ),
+        };
+        let total = cfg.reptile.iterations;
+        let bar = self.observer().stage(
+            &format!("{name} · REPTILE {}", kind.name().to_uppercase()),
+            total as u64,
+        );
+        bar.set(start as u64);
+        let every = cfg.checkpoints.reptile_every;
+        let t0 = Instant::now();
+        let mut failure: Option<RunnerError> = None;
+        let mut interrupted = false;
+        let observer = self.observer();
+        reptile_train(&mut model, data, &cfg.reptile, start, |m, p| {
+            losses.push(p.loss);
+            bar.set(p.iteration as u64);
+            if p.iteration % 10 == 0 || p.iteration == p.iterations {
+                bar.message(&format!("loss {:.4}", p.loss));
+            }
+            let stop = observer.interrupted();
+            let due = every > 0 && p.iteration % every == 0 && p.iteration < p.iterations;
+            if due || (stop && p.iteration < p.iterations) {
+                let path = dir.join(format!("partial-{:09}.safetensors", p.iteration));
+                let progress = TrainProgress {
+                    iteration: p.iteration,
+                    seconds: prior + t0.elapsed().as_secs_f64(),
+                    losses: losses.clone(),
+                };
+                let saved = m
+                    .save(&path)
+                    .map_err(RunnerError::from)
+                    .and_then(|()| write_json(&path.with_extension("json"), &progress))
+                    .and_then(|()| prune_checkpoints(&dir, p.iteration));
+                if let Err(e) = saved {
+                    failure = Some(e);
+                    return false;
+                }
+            }
+            if stop {
+                interrupted = true;
+                return false;
+            }
+            true
+        })?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        if interrupted {
+            return Err(RunnerError::Interrupted);
+        }
+        let work = prior + t0.elapsed().as_secs_f64();
+        let last = losses.last().copied().unwrap_or(f32::NAN);
+        bar.finish(&format!("final loss {last:.4}"));
+        model.save(&final_path)?;
+        write_json(
+            &dir.join("losses.json"),
+            &TrainProgress {
+                iteration: total,
+                seconds: work,
+                losses,
+            },
+        )?;
+        write_json(
+            &done_path,
+            &Done {
+                seconds: work,
+                detail: format!("final inner loss {last}"),
+            },
+        )?;
+        prune_checkpoints(&dir, usize::MAX)?;
+        let status = if start > 0 {
+            StageStatus::Resumed
+        } else {
+            StageStatus::Computed
+        };
+        let secs = started.elapsed().as_secs_f64();
+        self.record(name, &stage, &key, status, secs, work);
+        Ok((model, key))
+    }
+
+    fn reference_stage(
+        &mut self,
+        name: &str,
+        spec: &FamilySpec,
+        cfg: &FamilyConfig,
+        reference: &TaskRecord,
+    ) -> RunnerResult<(Arc<dyn Policy>, String)> {
+        let started = Instant::now();
+        let rc = &cfg.reference;
+        let key = stage_key(&(
+            "reference",
+            self.run.factory.backend(),
+            name,
+            spec.task.name(),
+            reference,
+            rc,
+        ))?;
+        let fail = |message: String| RunnerError::Reference {
+            family: name.to_string(),
+            message,
+        };
+        let policy: Arc<dyn Policy> = match (rc.kind, &rc.load) {
+            (ReferenceKind::Builtin, _) => {
+                self.run.factory.builtin_reference(name).ok_or_else(|| {
+                    fail(format!(
+                        "the {} backend has no built-in reference controller for {name}; \
+                         use reference.kind = \"sac\"",
+                        self.run.factory.backend()
+                    ))
+                })?
+            }
+            (ReferenceKind::Sac, _) => {
+                return Err(fail(
+                    "SAC is not available in this build yet; set reference.kind = \"builtin\""
+                        .into(),
+                ));
+            }
+        };
+        if policy.observation_dim() != spec.task.observation_dim()
+            || policy.action_dim() != spec.task.action_dim()
+        {
+            return Err(fail(format!(
+                "the policy maps {} → {} values but the task has {} observations and {} actions",
+                policy.observation_dim(),
+                policy.action_dim(),
+                spec.task.observation_dim(),
+                spec.task.action_dim()
+            )));
+        }
+        let secs = started.elapsed().as_secs_f64();
+        self.record(name, "reference", &key, StageStatus::Loaded, secs, 0.0);
+        Ok((policy, key))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn metatest_stage(
+        &mut self,
+        name: &str,
+        spec: &FamilySpec,
+        cfg: &FamilyConfig,
+        method: Method,
+        model: &NeuralModel,
+        model_key: &str,
+        reference: Option<&(Arc<dyn Policy>, String)>,
+        reference_index: usize,
+        tasks: &[usize],
+        test: &[TaskRecord],
+    ) -> RunnerResult<Vec<EpisodeResult>> {
+        #[derive(Serialize)]
+        enum PlannerKey<'a> {
+            Shooting(&'a ShootingConfig),
+            Mac(&'a MacConfig, &'a str),
+        }
+        let started = Instant::now();
+        let planner_key = match method {
+            Method::Rmpc => PlannerKey::Shooting(&cfg.rmpc),
+            Method::Fmpc => PlannerKey::Shooting(&cfg.fmpc),
+            Method::Mac => PlannerKey::Mac(
+                &cfg.mac,
+                reference.map(|r| r.1.as_str()).unwrap_or_default(),
+            ),
+        };
+        let key = stage_key(&(
+            "metatest",
+            method,
+            model_key,
+            planner_key,
+            &cfg.adapt,
+            cfg.test.steps_per_task,
+            test,
+        ))?;
+        let stage = format!("meta-test {}", method.as_str());
+        let dir = self
+            .layout
+            .stage(name, &format!("metatest-{}", method.as_str()), &key);
+        ensure_dir(&dir)?;
+        let seeds = cfg.test.env_seeds();
+        let steps = cfg.test.steps_per_task;
+        let total = (tasks.len() * seeds.len() * steps) as u64;
+        let bar = self
+            .observer()
+            .stage(&format!("{name} · meta-test {}", method.label()), total);
+        let mut out = Vec::new();
+        let (mut computed, mut reused) = (0usize, 0usize);
+        let mut work = 0.0;
+        let mut done_steps = 0u64;
+        for &t in tasks {
+            for &seed in &seeds {
+                let path = dir.join(format!("task{t}-seed{seed}.json"));
+                if let Some(ep) = read_json::<EpisodeResult>(&path)?
+                    && ep.rewards.len() == steps
+                {
+                    work += ep.seconds;
+                    reused += 1;
+                    done_steps += steps as u64;
+                    bar.set(done_steps);
+                    out.push(ep);
+                    continue;
+                }
+                self.check_interrupt()?;
+                let mt = &spec.family.test[t];
+                let planner_seed = derive_seed(
+                    match method {
+                        Method::Rmpc => cfg.rmpc.seed,
+                        Method::Fmpc => cfg.fmpc.seed,
+                        Method::Mac => cfg.mac.seed,
+                    },
+                    &[t as u64, seed],
+                );
+                let mut planner: Box<dyn Planner> = match method {
+                    Method::Rmpc | Method::Fmpc => {
+                        let base = if method == Method::Rmpc {
+                            &cfg.rmpc
+                        } else {
+                            &cfg.fmpc
+                        };
+                        Box::new(RandomShooting::new(
+                            ShootingConfig {
+                                seed: planner_seed,
+                                ..base.clone()
+                            },
+                            spec.task.clone(),
+                        )?)
+                    }
+                    Method::Mac => {
+                        let Some((policy, _)) = reference else {
+                            return Err(RunnerError::Config(
+                                "internal: MAC without a reference policy".into(),
+                            ));
+                        };
+                        Box::new(Mac::for_model(
+                            MacConfig {
+                                seed: planner_seed,
+                                ..cfg.mac.clone()
+                            },
+                            spec.task.clone(),
+                            policy.clone(),
+                            model,
+                            reference_index,
+                        )?)
+                    }
+                };
+                let built = self.run.factory.make(name, &mt.params)?;
+                bar.message(&format!("task {t} ({}) seed {seed}", mt.name));
+                let ep_spec = EpisodeSpec {
+                    family: name,
+                    method,
+                    task: (t, &mt.name),
+                    seed,
+                    planner_seed,
+                    steps,
+                    window: cfg.adapt.window,
+                };
+                let base = done_steps;
+                let mut running = 0.0;
+                let ep = run_episode(
+                    &ep_spec,
+                    built,
+                    self.run.factory,
+                    model,
+                    planner.as_mut(),
+                    |i, r| {
+                        running += r;
+                        let pos = base + i as u64 + 1;
+                        bar.set(pos);
+                        if i % 25 == 24 {
+                            bar.message(&format!(
+                                "task {t} seed {seed}: step {} reward so far {running:.1}",
+                                i + 1
+                            ));
+                        }
+                    },
+                )?;
+                write_json(&path, &ep)?;
+                done_steps += steps as u64;
+                work += ep.seconds;
+                computed += 1;
+                out.push(ep);
+            }
+        }
+        let totals: f64 = out.iter().map(EpisodeResult::total).sum();
+        bar.finish(&format!("{} episodes, total reward {totals:.1}", out.len()));
+        self.episodes_computed += computed;
+        self.episodes_reused += reused;
+        let status = match (computed, reused) {
+            (0, _) => StageStatus::Reused,
+            (_, 0) => StageStatus::Computed,
+            _ => StageStatus::Resumed,
+        };
+        let secs = started.elapsed().as_secs_f64();
+        self.record(name, &stage, &key, status, secs, work);
+        Ok(out)
+    }
+}
+
+/// The REPTILE checkpoint with the most iterations in `dir`, if any.
+fn latest_checkpoint(dir: &Path) -> RunnerResult<Option<(usize, PathBuf)>> {
+    let mut best: Option<(usize, PathBuf)> = None;
+    for (iter, path) in checkpoints(dir)? {
+        if best.as_ref().is_none_or(|(b, _)| iter > *b) {
+            best = Some((iter, path));
+        }
+    }
+    Ok(best)
+}
+
+fn checkpoints(dir: &Path) -> RunnerResult<Vec<(usize, PathBuf)>> {
+    let rd = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => {
+            return Err(RunnerError::File {
+                path: dir.to_path_buf(),
+                message: e.to_string(),
+            });
+        }
+    };
+    let mut out = Vec::new();
+    for entry in rd.flatten() {
+        let path = entry.path();
+        let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+            continue;
+        };
+        if let Some(iter) = name
+            .strip_prefix("partial-")
+            .and_then(|r| r.strip_suffix(".safetensors"))
+            .and_then(|n| n.parse::<usize>().ok())
+        {
+            out.push((iter, path));
+        }
+    }
+    Ok(out)
+}
+
+/// Deletes REPTILE checkpoints older than iteration `keep` (all of them for `usize::MAX`).
+fn prune_checkpoints(dir: &Path, keep: usize) -> RunnerResult<()> {
+    for (iter, path) in checkpoints(dir)? {
+        if iter < keep || keep == usize::MAX {
+            std::fs::remove_file(&path).ok();
+            std::fs::remove_file(path.with_extension("json")).ok();
+        }
+    }
+    Ok(())
+}

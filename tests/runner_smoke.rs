@@ -1,0 +1,263 @@
+//! The whole benchmark pipeline on the toy family at a tiny scale: the files it writes, the
+//! table's shape, and that interrupted runs resume (REPTILE from its checkpoint, the meta-test
+//! from the last finished episode) to the same result as an uninterrupted run, while a rerun of a
+//! finished run reuses every stage.
+
+#![allow(clippy::unwrap_used)] // test helpers: a failure should panic with its message
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use mac_rl::runner::{
+    ConfigLoader, Observer, Provenance, Run, RunConfig, RunSummary, RunnerError, Silent,
+    StageProgress, StageStatus, ToyFactory, run,
+};
+
+const TINY: &str = r#"
+backend = "toy"
+families = ["toy"]
+[data]
+rollouts = 3
+rollout_len = 40
+[model]
+hidden = [16, 16]
+embedding_dim = 2
+[reptile]
+iterations = 30
+inner_steps = 3
+inner_lr = 0.01
+[adapt]
+window = 8
+steps = 2
+[rmpc]
+population = 64
+horizon = 3
+[fmpc]
+population = 64
+horizon = 3
+[mac]
+population = 64
+horizon = 3
+elites = 8
+[reference]
+kind = "builtin"
+[test]
+steps_per_task = 20
+seeds = 2
+[checkpoints]
+reptile_every = 10
+"#;
+
+fn config() -> RunConfig {
+    RunConfig::from_toml(TINY, "tiny").unwrap()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mac-rl-smoke-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    d
+}
+
+fn go(cfg: &RunConfig, out: &Path, observer: &dyn Observer) -> Result<RunSummary, RunnerError> {
+    run(&Run {
+        config: cfg,
+        factory: &ToyFactory,
+        out_dir: out.to_path_buf(),
+        cache_dir: None,
+        observer,
+        provenance: Provenance::default(),
+    })
+}
+
+/// Asks to stop once a stage whose label contains `label` has started and `interrupted` has
+/// been asked `after` more times.
+struct StopIn {
+    label: &'static str,
+    after: usize,
+    state: Mutex<(bool, usize)>,
+}
+
+impl StopIn {
+    fn new(label: &'static str, after: usize) -> Self {
+        Self {
+            label,
+            after,
+            state: Mutex::new((false, 0)),
+        }
+    }
+}
+
+struct NoBar;
+impl StageProgress for NoBar {
+    fn set(&self, _done: u64) {}
+}
+
+impl Observer for StopIn {
+    fn stage(&self, label: &str, _total: u64) -> Box<dyn StageProgress + '_> {
+        if label.contains(self.label) {
+            self.state.lock().unwrap().0 = true;
+        }
+        Box::new(NoBar)
+    }
+    fn interrupted(&self) -> bool {
+        let mut s = self.state.lock().unwrap();
+        if s.0 {
+            s.1 += 1;
+        }
+        s.0 && s.1 > self.after
+    }
+}
+
+fn status(summary: &RunSummary, stage: &str) -> StageStatus {
+    summary
+        .stages
+        .iter()
+        .find(|s| s.stage == stage)
+        .unwrap_or_else(|| panic!("no stage {stage} in {:?}", summary.stages))
+        .status
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn pipeline_writes_the_table_and_resumes() {
+    let cfg = config();
+
+    // Reference: one uninterrupted run.
+    let fresh = temp_dir("fresh");
+    let s = go(&cfg, &fresh, &Silent).unwrap();
+    assert_eq!(s.episodes_computed, 3 * 2 * 2);
+    for st in &s.stages {
+        let want = if st.stage == "reference" {
+            StageStatus::Loaded
+        } else {
+            StageStatus::Computed
+        };
+        assert_eq!(st.status, want, "{st:?}");
+    }
+    for f in [
+        "table.md",
+        "table.csv",
+        "table.json",
+        "manifest.json",
+        "config.toml",
+        "rewards/toy.csv",
+        "plots/toy-task0.svg",
+        "plots/toy-task1.svg",
+    ] {
+        assert!(fresh.join(f).is_file(), "missing {f}");
+    }
+    // Table shape: header + one line per method; env steps = 2 tasks × 20 steps × 2 seeds.
+    let csv = read(&fresh.join("table.csv"));
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 4, "{csv}");
+    for (line, m) in lines[1..].iter().zip(["rmpc", "fmpc", "mac"]) {
+        let cols: Vec<&str> = line.split(',').collect();
+        assert_eq!(&cols[..5], &["toy", "toy", "2", "80", m], "{line}");
+        let total: f64 = cols[5].parse().unwrap();
+        assert!(total.is_finite() && total != 0.0, "{line}");
+    }
+    let table: serde_json::Value = serde_json::from_str(&read(&fresh.join("table.json"))).unwrap();
+    let row = &table["rows"][0];
+    assert_eq!(row["env_steps"], 80);
+    assert_eq!(row["methods"].as_array().unwrap().len(), 3);
+    assert_eq!(row["methods"][0]["per_seed"].as_array().unwrap().len(), 2);
+    // The total is the sum of the per-step rewards file.
+    let rewards = read(&fresh.join("rewards/toy.csv"));
+    assert_eq!(rewards.lines().count(), 1 + 3 * 2 * 2 * 20);
+    let mac_sum: f64 = rewards
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("mac"))
+        .map(|l| l.rsplit(',').nth(3).unwrap().parse::<f64>().unwrap())
+        .sum();
+    let mac_total = row["methods"][2]["total"].as_f64().unwrap();
+    assert!((mac_sum - mac_total).abs() < 1e-6 * mac_total.abs().max(1.0));
+    let md = read(&fresh.join("table.md"));
+    assert!(md.contains("| toy | 2 | 80 |"), "{md}");
+    assert!(read(&fresh.join("plots/toy-task0.svg")).contains("<svg"));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&read(&fresh.join("manifest.json"))).unwrap();
+    let fam = &manifest["families"][0];
+    assert_eq!(fam["test"].as_array().unwrap().len(), 2);
+    assert_eq!(fam["test"][0]["model_hash"].as_str().unwrap().len(), 16);
+    assert_eq!(fam["seeds"]["env"], serde_json::json!([0, 1]));
+
+    // A rerun reuses everything and gives the same table.
+    let again = go(&cfg, &fresh, &Silent).unwrap();
+    assert_eq!(again.episodes_computed, 0);
+    assert_eq!(again.episodes_reused, 12);
+    assert!(
+        again
+            .stages
+            .iter()
+            .all(|s| matches!(s.status, StageStatus::Reused | StageStatus::Loaded)),
+        "{:?}",
+        again.stages
+    );
+    assert_eq!(read(&fresh.join("table.csv")), csv);
+
+    // Interrupted in the middle of REPTILE, then in the middle of the FMPC meta-test.
+    let resumed = temp_dir("resumed");
+    let err = go(&cfg, &resumed, &StopIn::new("REPTILE MLP", 14)).unwrap_err();
+    assert!(matches!(err, RunnerError::Interrupted), "{err}");
+    let err = go(&cfg, &resumed, &StopIn::new("meta-test FMPC", 1)).unwrap_err();
+    assert!(matches!(err, RunnerError::Interrupted), "{err}");
+    let s = go(&cfg, &resumed, &Silent).unwrap();
+    assert_eq!(status(&s, "data"), StageStatus::Reused);
+    assert_eq!(status(&s, "model mlp"), StageStatus::Reused);
+    assert_eq!(status(&s, "meta-test rmpc"), StageStatus::Reused);
+    assert_eq!(status(&s, "meta-test fmpc"), StageStatus::Resumed);
+    assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
+    assert_eq!(s.episodes_reused, 4 + 1);
+    assert_eq!(s.episodes_computed, 3 + 4);
+    // Resuming changed nothing: the same numbers as the uninterrupted run.
+    assert_eq!(read(&resumed.join("table.csv")), csv);
+
+    // A changed MAC setting reruns only MAC's meta-test.
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    l.set("mac.horizon=2").unwrap();
+    let s = go(&l.build().unwrap(), &fresh, &Silent).unwrap();
+    assert_eq!(status(&s, "meta-test fmpc"), StageStatus::Reused);
+    assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
+    assert_eq!(s.episodes_computed, 4);
+
+    std::fs::remove_dir_all(&fresh).ok();
+    std::fs::remove_dir_all(&resumed).ok();
+}
+
+#[test]
+fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
+    let cfg = config();
+    let out = temp_dir("reptile");
+    let err = go(&cfg, &out, &StopIn::new("REPTILE MLP", 14)).unwrap_err();
+    assert!(matches!(err, RunnerError::Interrupted));
+    // The checkpoint of the last finished iteration is on disk.
+    let dirs: Vec<PathBuf> = std::fs::read_dir(out.join("cache/toy"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mlp = dirs
+        .iter()
+        .find(|d| {
+            d.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("model-mlp-")
+        })
+        .unwrap();
+    let partial: Vec<String> = std::fs::read_dir(mlp)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("partial-") && n.ends_with(".safetensors"))
+        .collect();
+    assert_eq!(partial, vec!["partial-000000015.safetensors".to_string()]);
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    l.set("test.methods=[\"rmpc\"]").unwrap();
+    let s = go(&l.build().unwrap(), &out, &Silent).unwrap();
+    assert_eq!(status(&s, "model mlp"), StageStatus::Resumed);
+    assert!(s.stages.iter().all(|st| st.stage != "model enn"));
+    std::fs::remove_dir_all(&out).ok();
+}
