@@ -127,7 +127,8 @@ fn run_raw(pair: &Pair, data: &mut Raw, cur: &mut Cursor, n: usize) -> Duration 
     spent
 }
 
-/// Alternates the two loops in chunks (so machine load affects both alike) and prints the rates.
+/// Alternates the two loops over the same short chunks of the schedule (so machine load hits
+/// both alike) and prints the rates and the median per-chunk overhead.
 fn paired(robot: &str, pair: &mut Pair) {
     let mut raw = pair.raw_data();
     let (mut ce, mut cr) = (Cursor::default(), Cursor::default());
@@ -135,18 +136,29 @@ fn paired(robot: &str, pair: &mut Pair) {
     pair.run_env(&mut ce, 300);
     run_raw(pair, &mut raw, &mut cr, 300);
     let same = pair.env.physics().qpos() == raw.qpos();
+    let (chunk, rounds) = (50, 400);
     let (mut te, mut tr) = (Duration::ZERO, Duration::ZERO);
-    let (chunk, rounds) = (500, 24);
-    for _ in 0..rounds {
-        te += pair.run_env(&mut ce, chunk);
-        tr += run_raw(pair, &mut raw, &mut cr, chunk);
+    let mut ratios = Vec::with_capacity(rounds);
+    for r in 0..rounds {
+        // Alternate which loop goes first; both run the same 50 steps of the schedule.
+        let (e, w) = if r % 2 == 0 {
+            let e = pair.run_env(&mut ce, chunk);
+            (e, run_raw(pair, &mut raw, &mut cr, chunk))
+        } else {
+            let w = run_raw(pair, &mut raw, &mut cr, chunk);
+            (pair.run_env(&mut ce, chunk), w)
+        };
+        te += e;
+        tr += w;
+        ratios.push(e.as_secs_f64() / w.as_secs_f64());
     }
+    ratios.sort_by(f64::total_cmp);
     let steps = (chunk * rounds) as f64;
     let (se, sr) = (steps / te.as_secs_f64(), steps / tr.as_secs_f64());
     println!(
-        "{robot}: environment {se:.0} steps/s, raw mujoco-rs {sr:.0} steps/s, overhead {:.2}% \
-         (identical trajectories: {same})",
-        100.0 * (sr / se - 1.0)
+        "{robot}: environment {se:.0} steps/s, raw mujoco-rs {sr:.0} steps/s; median per-chunk \
+         overhead {:.2}% (identical trajectories: {same})",
+        100.0 * (ratios[rounds / 2] - 1.0)
     );
 }
 

@@ -98,7 +98,10 @@ impl MujocoPhysics {
             Err(e) => return Err(model_error(&label, format!("cannot be read: {e}"))),
         }
         if path.to_str().is_none_or(|s| s.contains('\0')) {
-            return Err(model_error(&label, "path is not valid UTF-8 text"));
+            return Err(model_error(
+                &label,
+                "path is not valid UTF-8 or contains a NUL byte",
+            ));
         }
         Self::new(Source::File(path))
     }
