@@ -1,0 +1,39 @@
+//! The runner's factory builds every benchmark on MuJoCo and reports the Ant's posture.
+
+use mac_mujoco::MujocoFactory;
+use mac_rl::runner::{EnvFactory, RunnerError};
+use mac_rl::task::paper::BENCHMARKS;
+
+#[test]
+fn factory_builds_every_family_and_names_unknown_ones() {
+    let f = MujocoFactory;
+    assert_eq!(f.backend(), "mujoco");
+    assert_eq!(f.families(), BENCHMARKS.map(String::from).to_vec());
+    for name in f.families() {
+        let spec = f.family(&name).expect("family");
+        let mut hashes = Vec::new();
+        for mt in spec.family.train.iter().chain(&spec.family.test) {
+            let mut built = f.make(&name, &mt.params).expect("environment");
+            let obs = built.env.reset(Some(3)).expect("reset");
+            assert_eq!(obs.len(), spec.task.observation_dim());
+            let posture = f.posture(&name, &obs);
+            if name.starts_with("ant") {
+                let p = posture.expect("the ant has a free torso");
+                assert!(p.up_z > 0.9, "{name}: upright after reset ({})", p.up_z);
+            } else {
+                assert!(posture.is_none());
+            }
+            hashes.push(built.model_hash);
+        }
+        // Every meta-task of a family is a different robot (or a different control mask).
+        let n = hashes.len();
+        hashes.sort_unstable();
+        hashes.dedup();
+        assert_eq!(hashes.len(), n, "{name}: meta-tasks must hash differently");
+    }
+    assert!(matches!(
+        f.family("walker"),
+        Err(RunnerError::UnknownFamily { .. })
+    ));
+    assert!(f.versions().iter().any(|(_, v)| v == "3.17.0"));
+}
