@@ -1,0 +1,182 @@
+//! Loader and simulation options: small documented structs where each field states its default.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+/// How the URDF's root link is attached to the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Base {
+    /// The root link is welded to the world (robot arms, planar robots built on dummy slide
+    /// joints such as the half-cheetah). Generalised coordinates are the joints only.
+    #[default]
+    Fixed,
+    /// The root link moves freely (legged robots). `qpos` starts with the root pose
+    /// `[x, y, z, qw, qx, qy, qz]` and `qvel` with `[vx, vy, vz, wx, wy, wz]`, as MuJoCo's free
+    /// joint: linear velocity of the root frame's origin in the world frame, angular velocity in
+    /// the root body's frame.
+    Floating,
+}
+
+/// The pose of the root link at `qpos0`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BasePose {
+    /// Position in metres. Default `(0, 0, 0)`.
+    pub position: [f64; 3],
+    /// Orientation as a unit quaternion `w, x, y, z` (normalised on load). Default identity.
+    pub orientation: [f64; 4],
+}
+
+impl Default for BasePose {
+    fn default() -> Self {
+        Self {
+            position: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// One actuator: a motor producing `gear × gain × clamp(ctrl, ctrl_range)` on a joint (a torque
+/// on revolute joints, a force on prismatic ones), like MuJoCo's `<motor>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    /// The URDF joint it drives (revolute, continuous or prismatic).
+    pub joint: String,
+    /// Torque (N·m) or force (N) per unit control.
+    pub gear: f64,
+    /// Controls are clamped into this range before the gear is applied.
+    pub ctrl_range: [f64; 2],
+}
+
+impl ActuatorSpec {
+    /// A motor on `joint` with gear `gear` and control range `[-1, 1]`.
+    pub fn new(joint: impl Into<String>, gear: f64) -> Self {
+        Self {
+            joint: joint.into(),
+            gear,
+            ctrl_range: [-1.0, 1.0],
+        }
+    }
+}
+
+/// Joint properties URDF cannot express (or that override its `<dynamics>`).
+///
+/// `None` keeps the URDF value (damping, friction) or zero (armature, stiffness).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct JointExtras {
+    /// Viscous damping (N·m·s/rad or N·s/m); overrides `<dynamics damping>`.
+    pub damping: Option<f64>,
+    /// Dry friction (MuJoCo's `frictionloss`); overrides `<dynamics friction>`.
+    pub friction: Option<f64>,
+    /// Reflected rotor inertia added to the joint's diagonal of the mass matrix (MuJoCo's
+    /// `armature`).
+    pub armature: Option<f64>,
+    /// Passive spring stiffness towards `spring_ref` (MuJoCo's `stiffness`).
+    pub stiffness: Option<f64>,
+    /// Rest position of the spring. Default 0.
+    pub spring_ref: Option<f64>,
+}
+
+/// A flat floor under the robot (URDF describes robots, not worlds).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Floor {
+    /// Height of the floor surface in metres. Default 0.
+    pub height: f64,
+    /// Coulomb friction coefficient. Pairs combine with the maximum of both coefficients, as
+    /// MuJoCo does. Default 1.0.
+    pub friction: f64,
+}
+
+impl Default for Floor {
+    fn default() -> Self {
+        Self {
+            height: 0.0,
+            friction: 1.0,
+        }
+    }
+}
+
+/// Bounds of the divergence watchdog: a step whose state leaves them is a
+/// [`mac_rl::physics::PhysicsError::Diverged`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Watchdog {
+    /// Largest allowed |generalised velocity| component (m/s or rad/s). Default 1000.
+    pub max_velocity: f64,
+    /// Largest allowed |generalised position| component (m, rad or quaternion). Default 1e4.
+    pub max_position: f64,
+}
+
+impl Default for Watchdog {
+    fn default() -> Self {
+        Self {
+            max_velocity: 1e3,
+            max_position: 1e4,
+        }
+    }
+}
+
+/// Everything [`crate::RapierPhysics`] needs besides the URDF itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RapierOptions {
+    /// Physics step in seconds. Default 0.01 (MuJoCo's robots' step).
+    pub timestep: f64,
+    /// Rapier's solver iterations (its internal substeps) per physics step. Default 4.
+    pub solver_iterations: usize,
+    /// World gravity in m/s², Z up. Default `(0, 0, -9.81)`.
+    pub gravity: [f64; 3],
+    /// Fixed or floating root. Default [`Base::Fixed`].
+    pub base: Base,
+    /// Root pose at `qpos0`. Default: the origin, identity orientation.
+    pub base_pose: BasePose,
+    /// Joint positions at `qpos0` (rad or m), by joint name; unnamed joints start at 0.
+    /// Default: none.
+    pub initial_joints: BTreeMap<String, f64>,
+    /// Actuators in control-vector order. `None` (the default) puts one motor on every revolute,
+    /// continuous and prismatic joint in URDF order, with gear = the joint's `<limit effort>`
+    /// (1 when the effort is 0) and control range `[-1, 1]`.
+    pub actuators: Option<Vec<ActuatorSpec>>,
+    /// Per-joint extras (armature, stiffness) and overrides of `<dynamics>`. Default: none.
+    pub joints: BTreeMap<String, JointExtras>,
+    /// Armature of every joint without an explicit one. Default 0.
+    pub default_armature: f64,
+    /// Friction coefficient of the robot's collision shapes. Default 1.0.
+    pub friction: f64,
+    /// Collisions between the robot's own links (MuJoCo's gym robots have none). Default false.
+    pub self_collisions: bool,
+    /// A floor to stand on. Default `Some(Floor::default())`, a plane at z = 0.
+    pub floor: Option<Floor>,
+    /// Directory meshes are resolved against. Default: the URDF file's directory (the current
+    /// directory for URDF given as a string).
+    pub mesh_dir: Option<PathBuf>,
+    /// Divergence bounds.
+    pub watchdog: Watchdog,
+}
+
+impl Default for RapierOptions {
+    fn default() -> Self {
+        Self {
+            timestep: 0.01,
+            solver_iterations: 4,
+            gravity: [0.0, 0.0, -9.81],
+            base: Base::Fixed,
+            base_pose: BasePose::default(),
+            initial_joints: BTreeMap::new(),
+            actuators: None,
+            joints: BTreeMap::new(),
+            default_armature: 0.0,
+            friction: 1.0,
+            self_collisions: false,
+            floor: Some(Floor::default()),
+            mesh_dir: None,
+            watchdog: Watchdog::default(),
+        }
+    }
+}

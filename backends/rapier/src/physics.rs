@@ -1,0 +1,552 @@
+//! [`RapierPhysics`]: the [`Physics`] implementation.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mac_rl::physics::{
+    Perturbation, Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector,
+};
+use rapier3d::prelude::*;
+
+use crate::geom::{quat_wxyz, to_quat};
+use crate::load::{self, JointKind, Model, Source, World, fnv};
+use crate::options::RapierOptions;
+use crate::scale::scale_limb;
+
+const BACKEND: &str = "rapier";
+
+/// What a snapshot holds: the whole dynamic world of one build.
+struct SavedState {
+    build_id: u64,
+    world: World,
+}
+
+/// A URDF robot simulated by Rapier's reduced-coordinate multibody solver.
+///
+/// Generalised coordinates follow MuJoCo's layout: a fixed base gives one coordinate per
+/// revolute, continuous or prismatic joint in URDF order; a floating base prepends the root pose
+/// `[x, y, z, qw, qx, qy, qz]` to `qpos` and `[vx, vy, vz, wx, wy, wz]` to `qvel` (linear
+/// velocity of the root frame's origin in the world frame, angular velocity in the root frame,
+/// as MuJoCo's free joint). Body names are URDF link names (links the loader merged away,
+/// empty frames on fixed joints, have no body).
+pub struct RapierPhysics {
+    source: Arc<Source>,
+    options: RapierOptions,
+    nominal: Arc<Model>,
+    model: Model,
+    world: World,
+    pipeline: PhysicsPipeline,
+    ccd: CCDSolver,
+    params: IntegrationParameters,
+    gravity: [f64; 3],
+    gains: Vec<f64>,
+    applied: TaskParams,
+    hash: u64,
+}
+
+impl Clone for RapierPhysics {
+    fn clone(&self) -> Self {
+        Self {
+            source: self.source.clone(),
+            options: self.options.clone(),
+            nominal: self.nominal.clone(),
+            model: self.model.clone(),
+            world: self.world.clone(),
+            // Pipelines hold only per-step workspaces.
+            pipeline: PhysicsPipeline::new(),
+            ccd: CCDSolver::new(),
+            params: self.params,
+            gravity: self.gravity,
+            gains: self.gains.clone(),
+            applied: self.applied.clone(),
+            hash: self.hash,
+        }
+    }
+}
+
+impl std::fmt::Debug for RapierPhysics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RapierPhysics")
+            .field("urdf", &self.source.label)
+            .field("joints", &self.joint_names())
+            .field("actuators", &self.model.actuators.len())
+            .field("time", &self.world.time)
+            .finish()
+    }
+}
+
+impl RapierPhysics {
+    /// Loads a URDF file. Meshes are looked up in `options.mesh_dir`, or beside the file.
+    pub fn from_urdf_file(
+        path: impl AsRef<Path>,
+        options: RapierOptions,
+    ) -> PhysicsResult<Self> {
+        let src = Source::read(path.as_ref(), options.mesh_dir.clone())?;
+        Self::from_source(src, options)
+    }
+
+    /// Loads URDF text. Errors name the robot as `<string>`.
+    pub fn from_urdf_str(urdf: &str, options: RapierOptions) -> PhysicsResult<Self> {
+        Self::from_urdf_str_named(urdf, "<string>", options)
+    }
+
+    /// Loads URDF text whose errors name it `label` (a file name the text came from).
+    pub fn from_urdf_str_named(
+        urdf: &str,
+        label: &str,
+        options: RapierOptions,
+    ) -> PhysicsResult<Self> {
+        let dir = options.mesh_dir.clone().unwrap_or_else(|| PathBuf::from("."));
+        let src = Source::parse(urdf, label, dir)?;
+        Self::from_source(src, options)
+    }
+
+    fn from_source(src: Source, options: RapierOptions) -> PhysicsResult<Self> {
+        load::validate(&src, &options)?;
+        let model = load::build(&src, &src.robot, &options)?;
+        let params = IntegrationParameters {
+            dt: options.timestep as Real,
+            num_solver_iterations: options.solver_iterations,
+            ..IntegrationParameters::default()
+        };
+        let nu = model.actuators.len();
+        let mut p = Self {
+            source: Arc::new(src),
+            gravity: options.gravity,
+            options,
+            world: model.template.clone(),
+            nominal: Arc::new(model.clone()),
+            model,
+            pipeline: PhysicsPipeline::new(),
+            ccd: CCDSolver::new(),
+            params,
+            gains: vec![1.0; nu],
+            applied: TaskParams::nominal(),
+            hash: 0,
+        };
+        p.hash = p.compute_hash();
+        Ok(p)
+    }
+
+    /// The file (or `<string>`) the robot came from.
+    pub fn source_label(&self) -> &str {
+        &self.source.label
+    }
+
+    /// The options the robot was loaded with.
+    pub fn options(&self) -> &RapierOptions {
+        &self.options
+    }
+
+    /// Names of the movable joints, in `qpos` order (after the root pose, if floating).
+    pub fn joint_names(&self) -> Vec<&str> {
+        self.model.joints.iter().map(|j| j.name.as_str()).collect()
+    }
+
+    /// Names of the actuated joints, in control order.
+    pub fn actuator_joints(&self) -> Vec<&str> {
+        self.model
+            .actuators
+            .iter()
+            .map(|a| self.model.joints[a.joint].name.as_str())
+            .collect()
+    }
+
+    /// Names of the bodies (URDF links) that [`Physics::body_position`] knows.
+    pub fn body_names(&self) -> Vec<&str> {
+        let mut v: Vec<&str> = self.model.bodies.keys().map(String::as_str).collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// Whether the root moves freely.
+    pub fn is_floating(&self) -> bool {
+        self.model.floating
+    }
+
+    /// The world gravity in force.
+    pub fn gravity(&self) -> [f64; 3] {
+        self.gravity
+    }
+
+    /// Total mass of the robot's links in kg.
+    pub fn total_mass(&self) -> f64 {
+        self.model
+            .link_bodies
+            .iter()
+            .map(|h| f64::from(self.world.bodies[*h].mass()))
+            .sum()
+    }
+
+    /// The current viscous damping of a joint.
+    pub fn joint_damping(&self, joint: &str) -> PhysicsResult<f64> {
+        let j = self.joint(joint)?;
+        let dof = self.model.joints[j].dof;
+        Ok(f64::from(
+            self.world.multibody(self.model.multibody).damping()[dof],
+        ))
+    }
+
+    fn joint(&self, name: &str) -> PhysicsResult<usize> {
+        self.model
+            .joint_index
+            .get(name)
+            .copied()
+            .ok_or_else(|| PhysicsError::UnknownName {
+                kind: "joint",
+                name: name.to_string(),
+            })
+    }
+
+    fn body(&self, name: &str) -> PhysicsResult<load::BodySlot> {
+        self.model
+            .bodies
+            .get(name)
+            .copied()
+            .ok_or_else(|| PhysicsError::UnknownName {
+                kind: "body",
+                name: name.to_string(),
+            })
+    }
+
+    fn compute_hash(&self) -> u64 {
+        let text = format!("{:?}|{:?}", self.options, self.applied);
+        fnv(text.as_bytes(), self.source.text_hash)
+    }
+
+    /// Puts the actuator torques (or forces) on the links for the next substep. User forces
+    /// persist in Rapier between steps, so they are cleared first.
+    fn apply_controls(&mut self) {
+        let World {
+            bodies,
+            ctrl,
+            ..
+        } = &mut self.world;
+        for h in &self.model.link_bodies {
+            if let Some(rb) = bodies.get_mut(*h) {
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+            }
+        }
+        for ((a, c), g) in self.model.actuators.iter().zip(ctrl.iter()).zip(&self.gains) {
+            let u = a.gear * g * c.clamp(a.range[0], a.range[1]);
+            if u == 0.0 {
+                continue;
+            }
+            let j = &self.model.joints[a.joint];
+            let pose = *bodies[j.child].position();
+            let axis = pose.rotation * j.axis_in_child;
+            let u = u as Real;
+            match j.kind {
+                // Equal and opposite torques on the two links: a pure joint torque, which the
+                // multibody maps onto this joint's degree of freedom only.
+                JointKind::Revolute => {
+                    bodies[j.child].add_torque(axis * u, false);
+                    bodies[j.parent].add_torque(-axis * u, false);
+                }
+                // Equal and opposite forces at one point: no moment on the ancestors' joints.
+                JointKind::Prismatic => {
+                    let p = pose * j.anchor_in_child;
+                    bodies[j.child].add_force_at_point(axis * u, p, false);
+                    bodies[j.parent].add_force_at_point(-axis * u, p, false);
+                }
+            }
+        }
+    }
+
+    fn check_state(&self) -> PhysicsResult<()> {
+        let diverged = |reason: String| PhysicsError::Diverged {
+            time: self.world.time,
+            reason,
+        };
+        let quarantine = self.pipeline.quarantine();
+        if !quarantine.is_empty() {
+            return Err(diverged(format!(
+                "rapier disabled {} body(ies) whose state became non-finite",
+                quarantine.bodies().len()
+            )));
+        }
+        let wd = self.options.watchdog;
+        let mb = self.world.multibody(self.model.multibody);
+        for (i, v) in mb.generalized_velocity().iter().enumerate() {
+            if !v.is_finite() || f64::from(v.abs()) > wd.max_velocity {
+                return Err(diverged(format!(
+                    "generalised velocity {i} is {v} (bound {})",
+                    wd.max_velocity
+                )));
+            }
+        }
+        let root = self.world.bodies[self.model.root.handle].translation();
+        for (i, v) in [root.x, root.y, root.z].iter().enumerate() {
+            if !v.is_finite() || f64::from(v.abs()) > wd.max_position {
+                return Err(diverged(format!("root position {i} is {v}")));
+            }
+        }
+        for j in &self.model.joints {
+            let c = mb.link(j.link).map(|l| l.joint.coords()[j.axis]).unwrap_or(0.0);
+            if !c.is_finite() || f64::from(c.abs()) > wd.max_position {
+                return Err(diverged(format!("joint `{}` position is {c}", j.name)));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Physics for RapierPhysics {
+    fn backend(&self) -> &'static str {
+        BACKEND
+    }
+
+    fn timestep(&self) -> f64 {
+        self.options.timestep
+    }
+
+    fn time(&self) -> f64 {
+        self.world.time
+    }
+
+    fn n_actuators(&self) -> usize {
+        self.model.actuators.len()
+    }
+
+    fn set_control(&mut self, ctrl: &[f64]) -> PhysicsResult<()> {
+        check_vector("control", ctrl, self.model.actuators.len())?;
+        self.world.ctrl.copy_from_slice(ctrl);
+        Ok(())
+    }
+
+    fn step(&mut self, n_substeps: usize) -> PhysicsResult<()> {
+        let g = self.gravity;
+        let gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
+        for _ in 0..n_substeps {
+            self.apply_controls();
+            let w = &mut self.world;
+            self.pipeline.step(
+                gravity,
+                &self.params,
+                &mut w.islands,
+                &mut w.broad_phase,
+                &mut w.narrow_phase,
+                &mut w.bodies,
+                &mut w.colliders,
+                &mut w.impulse_joints,
+                &mut w.multibody_joints,
+                &mut w.soft_bodies,
+                &mut self.ccd,
+                &(),
+                &(),
+            );
+            w.time += self.options.timestep;
+            self.check_state()?;
+        }
+        Ok(())
+    }
+
+    fn qpos(&self) -> Vec<f64> {
+        load::read_qpos(&self.model, &self.world)
+    }
+
+    fn qvel(&self) -> Vec<f64> {
+        load::read_qvel(&self.model, &self.world)
+    }
+
+    fn qpos0(&self) -> Vec<f64> {
+        self.model.qpos0.clone()
+    }
+
+    fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> PhysicsResult<()> {
+        let nj = self.model.joints.len();
+        let (nq, nv) = if self.model.floating {
+            (nj + 7, nj + 6)
+        } else {
+            (nj, nj)
+        };
+        check_vector("qpos", qpos, nq)?;
+        check_vector("qvel", qvel, nv)?;
+        let (jq, jv) = if self.model.floating {
+            (&qpos[7..], &qvel[6..])
+        } else {
+            (qpos, qvel)
+        };
+        if self.model.floating && qpos[3..7].iter().map(|v| v * v).sum::<f64>() < 1e-18 {
+            return Err(PhysicsError::NonFinite {
+                what: "qpos root quaternion (zero norm)",
+                index: 3,
+            });
+        }
+        // Start from the template (no stale contacts), keeping the clock.
+        let time = self.world.time;
+        let mut w = self.model.template.clone();
+        w.time = time;
+        let root = self.model.root.handle;
+        if self.model.floating {
+            let pose = Pose::from_parts(
+                Vector::new(qpos[0] as Real, qpos[1] as Real, qpos[2] as Real),
+                to_quat([qpos[3], qpos[4], qpos[5], qpos[6]]),
+            );
+            w.bodies[root].set_position(pose, false);
+        }
+        let q0 = if self.model.floating {
+            &self.model.qpos0[7..]
+        } else {
+            &self.model.qpos0[..]
+        };
+        let mb_index = self.model.multibody;
+        {
+            let World {
+                bodies,
+                multibody_joints,
+                ..
+            } = &mut w;
+            let mb = multibody_joints
+                .get_multibody_mut(mb_index)
+                .unwrap_or_else(|| unreachable!("the robot's multibody exists"));
+            let mut disp = vec![0.0 as Real; mb.ndofs()];
+            for (j, (q, q0)) in self.model.joints.iter().zip(jq.iter().zip(q0)) {
+                disp[j.dof] = (q - q0) as Real;
+            }
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(bodies, true);
+            mb.update_rigid_bodies(bodies, true);
+            let mut vel = mb.generalized_velocity_mut();
+            vel.fill(0.0);
+            if self.model.floating {
+                let rb = &bodies[root];
+                let pose = *rb.position();
+                let w_world = pose.rotation
+                    * Vector::new(qvel[3] as Real, qvel[4] as Real, qvel[5] as Real);
+                let v_origin = Vector::new(qvel[0] as Real, qvel[1] as Real, qvel[2] as Real);
+                let v_com = v_origin + w_world.cross(rb.center_of_mass() - pose.translation);
+                for k in 0..3 {
+                    vel[k] = v_com[k];
+                    vel[3 + k] = w_world[k];
+                }
+            }
+            for (j, v) in self.model.joints.iter().zip(jv) {
+                vel[j.dof] = *v as Real;
+            }
+        }
+        self.world = w;
+        Ok(())
+    }
+
+    fn reset(&mut self) -> PhysicsResult<()> {
+        self.world = self.model.template.clone();
+        Ok(())
+    }
+
+    fn body_position(&self, name: &str) -> PhysicsResult<[f64; 3]> {
+        let b = self.body(name)?;
+        let t = self.world.bodies[b.handle].translation();
+        Ok([t.x, t.y, t.z].map(f64::from))
+    }
+
+    fn body_orientation(&self, name: &str) -> PhysicsResult<[f64; 4]> {
+        let b = self.body(name)?;
+        Ok(quat_wxyz(*self.world.bodies[b.handle].rotation()))
+    }
+
+    fn body_linear_velocity(&self, name: &str) -> PhysicsResult<[f64; 3]> {
+        let b = self.body(name)?;
+        let rb = &self.world.bodies[b.handle];
+        if !rb.is_dynamic() {
+            return Ok([0.0; 3]);
+        }
+        // From the multibody's own state (rigid-body velocities lag a `set_state`).
+        let mb = self.world.multibody(self.model.multibody);
+        let mut jac = rapier3d::math::Jacobian::zeros(0);
+        mb.forward_kinematics_single_link(&self.world.bodies, b.link, None, Some(&mut jac));
+        let twist = &jac * mb.generalized_velocity();
+        let v_com = Vector::new(twist[0], twist[1], twist[2]);
+        let w = Vector::new(twist[3], twist[4], twist[5]);
+        let v = v_com + w.cross(rb.translation() - rb.center_of_mass());
+        Ok([v.x, v.y, v.z].map(f64::from))
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot::new(SavedState {
+            build_id: self.model.build_id,
+            world: self.world.clone(),
+        })
+    }
+
+    fn restore(&mut self, snapshot: &Snapshot) -> PhysicsResult<()> {
+        let s = snapshot
+            .downcast_ref::<SavedState>()
+            .filter(|s| s.build_id == self.model.build_id)
+            .ok_or(PhysicsError::ForeignSnapshot)?;
+        self.world = s.world.clone();
+        Ok(())
+    }
+
+    fn apply(&mut self, params: &TaskParams) -> PhysicsResult<()> {
+        // Geometry first: a limb scale needs a rebuilt multibody.
+        let scales: Vec<(&str, f64, f64)> = params
+            .perturbations
+            .iter()
+            .filter_map(|p| match p {
+                Perturbation::LimbScale { body, size, length } => {
+                    Some((body.as_str(), *size, *length))
+                }
+                _ => None,
+            })
+            .collect();
+        let mut model = if scales.is_empty() {
+            (*self.nominal).clone()
+        } else {
+            let mut robot = self.source.robot.clone();
+            for (body, size, length) in &scales {
+                scale_limb(&mut robot, body, *size, *length)?;
+            }
+            load::build(&self.source, &robot, &self.options)?
+        };
+        let mut gravity = self.options.gravity;
+        let mut gains = vec![1.0; model.actuators.len()];
+        for p in &params.perturbations {
+            match p {
+                Perturbation::Gravity { value } => {
+                    check_vector("gravity", value, 3)?;
+                    gravity = *value;
+                }
+                Perturbation::ActuatorGain { index, gain } => {
+                    if *index >= gains.len() || !gain.is_finite() {
+                        return Err(PhysicsError::UnknownName {
+                            kind: "actuator",
+                            name: index.to_string(),
+                        });
+                    }
+                    gains[*index] = *gain;
+                }
+                Perturbation::JointDamping { joint, damping } => {
+                    let j = *model.joint_index.get(joint).ok_or_else(|| {
+                        PhysicsError::UnknownName {
+                            kind: "joint",
+                            name: joint.clone(),
+                        }
+                    })?;
+                    if !damping.is_finite() || *damping < 0.0 {
+                        return Err(PhysicsError::NonFinite {
+                            what: "joint damping (must be finite and non-negative)",
+                            index: j,
+                        });
+                    }
+                    model.joints[j].damping = *damping;
+                    let dof = model.joints[j].dof;
+                    model.template.multibody_mut(model.multibody).damping_mut()[dof] =
+                        *damping as Real;
+                }
+                Perturbation::LimbScale { .. } => {}
+            }
+        }
+        self.model = model;
+        self.gravity = gravity;
+        self.gains = gains;
+        self.applied = params.clone();
+        self.hash = self.compute_hash();
+        self.reset()
+    }
+
+    fn model_hash(&self) -> u64 {
+        self.hash
+    }
+}

@@ -1,0 +1,157 @@
+//! The robots shipped in `robots/urdf/`, embedded in the crate, with the options that make them
+//! match their MuJoCo twins in `robots/mujoco/`.
+//!
+//! | robot | base | qpos | actuators |
+//! |---|---|---|---|
+//! | [`half_cheetah`] | fixed, root chain `rootx`, `rootz`, `rooty` | 9 | 6 |
+//! | [`ant`] | floating, torso at z 0.75 | 15 | 8 |
+//! | [`pendulum`] | fixed, pivot at z 2 | 1 | 1 |
+//! | [`two_link_arm`] | fixed, shoulder at z 2 | 2 | 2 |
+
+use std::collections::BTreeMap;
+
+use mac_rl::physics::PhysicsResult;
+
+use crate::{ActuatorSpec, Base, BasePose, Floor, JointExtras, RapierOptions, RapierPhysics};
+
+/// `robots/urdf/half_cheetah.urdf`.
+pub const HALF_CHEETAH_URDF: &str = include_str!("../../../robots/urdf/half_cheetah.urdf");
+/// `robots/urdf/ant.urdf`.
+pub const ANT_URDF: &str = include_str!("../../../robots/urdf/ant.urdf");
+/// `robots/urdf/pendulum.urdf`.
+pub const PENDULUM_URDF: &str = include_str!("../../../robots/urdf/pendulum.urdf");
+/// `robots/urdf/two_link_arm.urdf`.
+pub const TWO_LINK_ARM_URDF: &str = include_str!("../../../robots/urdf/two_link_arm.urdf");
+
+/// HalfCheetah leg joints with MuJoCo's stiffness and gear, in actuator order.
+const CHEETAH_LEGS: [(&str, f64, f64); 6] = [
+    ("bthigh", 240.0, 120.0),
+    ("bshin", 180.0, 90.0),
+    ("bfoot", 120.0, 60.0),
+    ("fthigh", 180.0, 120.0),
+    ("fshin", 120.0, 60.0),
+    ("ffoot", 60.0, 30.0),
+];
+
+/// Options of the half-cheetah: MuJoCo's step 0.01 s, armature 0.1 and joint stiffness on the
+/// legs, gears 120/90/60/120/60/30, friction 0.4, floor at z 0. Damping comes from the URDF.
+pub fn half_cheetah_options() -> RapierOptions {
+    let joints: BTreeMap<String, JointExtras> = CHEETAH_LEGS
+        .iter()
+        .map(|(name, stiffness, _)| {
+            (
+                name.to_string(),
+                JointExtras {
+                    armature: Some(0.1),
+                    stiffness: Some(*stiffness),
+                    ..JointExtras::default()
+                },
+            )
+        })
+        .collect();
+    RapierOptions {
+        timestep: 0.01,
+        base: Base::Fixed,
+        actuators: Some(
+            CHEETAH_LEGS
+                .iter()
+                .map(|(name, _, gear)| ActuatorSpec::new(*name, *gear))
+                .collect(),
+        ),
+        joints,
+        friction: 0.4,
+        floor: Some(Floor {
+            height: 0.0,
+            friction: 0.4,
+        }),
+        ..RapierOptions::default()
+    }
+}
+
+/// The half-cheetah: `qpos = [rootx, rootz, rooty, bthigh, bshin, bfoot, fthigh, fshin, ffoot]`,
+/// controls in MuJoCo's actuator order.
+pub fn half_cheetah() -> PhysicsResult<RapierPhysics> {
+    half_cheetah_with(half_cheetah_options())
+}
+
+/// The half-cheetah with custom options.
+pub fn half_cheetah_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
+    RapierPhysics::from_urdf_str_named(HALF_CHEETAH_URDF, "robots/urdf/half_cheetah.urdf", options)
+}
+
+/// Options of the ant: floating torso at z 0.75, armature 1 on every hinge (damping 1 comes
+/// from the URDF), gear 150 in MuJoCo's actuator order (hip_4, ankle_4, hip_1, …), friction 1.
+pub fn ant_options() -> RapierOptions {
+    let order = [4, 1, 2, 3];
+    let mut actuators = Vec::new();
+    for k in order {
+        actuators.push(ActuatorSpec::new(format!("hip_{k}"), 150.0));
+        actuators.push(ActuatorSpec::new(format!("ankle_{k}"), 150.0));
+    }
+    RapierOptions {
+        timestep: 0.01,
+        base: Base::Floating,
+        base_pose: BasePose {
+            position: [0.0, 0.0, 0.75],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        },
+        actuators: Some(actuators),
+        default_armature: 1.0,
+        friction: 1.0,
+        floor: Some(Floor {
+            height: 0.0,
+            friction: 1.0,
+        }),
+        ..RapierOptions::default()
+    }
+}
+
+/// The ant: `qpos = [x, y, z, qw, qx, qy, qz, hip_1, ankle_1, …, hip_4, ankle_4]`.
+pub fn ant() -> PhysicsResult<RapierPhysics> {
+    ant_with(ant_options())
+}
+
+/// The ant with custom options.
+pub fn ant_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
+    RapierPhysics::from_urdf_str_named(ANT_URDF, "robots/urdf/ant.urdf", options)
+}
+
+/// Options of the pendulum: a 1 kg bob 1 m below a pivot at z 2 turning about +y, one motor of
+/// gear 2 N·m, no floor contact possible.
+pub fn pendulum_options() -> RapierOptions {
+    RapierOptions {
+        actuators: Some(vec![ActuatorSpec::new("hinge", 2.0)]),
+        ..RapierOptions::default()
+    }
+}
+
+/// The pendulum: `qpos = [hinge]`, 0 hanging down.
+pub fn pendulum() -> PhysicsResult<RapierPhysics> {
+    pendulum_with(pendulum_options())
+}
+
+/// The pendulum with custom options.
+pub fn pendulum_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
+    RapierPhysics::from_urdf_str_named(PENDULUM_URDF, "robots/urdf/pendulum.urdf", options)
+}
+
+/// Options of the two-link arm: shoulder and elbow motors, gears 5 and 2 N·m.
+pub fn two_link_arm_options() -> RapierOptions {
+    RapierOptions {
+        actuators: Some(vec![
+            ActuatorSpec::new("shoulder", 5.0),
+            ActuatorSpec::new("elbow", 2.0),
+        ]),
+        ..RapierOptions::default()
+    }
+}
+
+/// The two-link arm: `qpos = [shoulder, elbow]`, 0 hanging down.
+pub fn two_link_arm() -> PhysicsResult<RapierPhysics> {
+    two_link_arm_with(two_link_arm_options())
+}
+
+/// The two-link arm with custom options.
+pub fn two_link_arm_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
+    RapierPhysics::from_urdf_str_named(TWO_LINK_ARM_URDF, "robots/urdf/two_link_arm.urdf", options)
+}
