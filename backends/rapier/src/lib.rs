@@ -54,6 +54,7 @@ mod options;
 mod physics;
 pub mod robots;
 mod scale;
+pub mod tasks;
 
 pub use options::{ActuatorSpec, Base, BasePose, Floor, JointExtras, RapierOptions, Watchdog};
 pub use physics::RapierPhysics;

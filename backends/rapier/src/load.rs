@@ -494,7 +494,9 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         .ok_or_else(|| err("no root link after loading".into()))?;
     let root_handle = handles.links[root_pos].body;
     let mb_link = *multibody_joints.rigid_body_link(root_handle).ok_or_else(|| {
-        err("the robot has no movable joint and no floating base: nothing to simulate".into())
+        err("the robot has no movable or fixed joint: the rapier backend simulates \
+             articulated robots, not single free bodies"
+            .into())
     })?;
     let multibody = mb_link.multibody;
     {

@@ -1,0 +1,102 @@
+//! Bad input gets a clear `PhysicsError::Model` naming the file and the problem.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::path::PathBuf;
+
+use mac_rapier::{ActuatorSpec, RapierOptions, RapierPhysics};
+use mac_rl::physics::PhysicsError;
+
+fn temp_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mac-rapier-bad-input-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Loads `text` from a file called `name` and returns the error message.
+fn error_of(name: &str, text: &str, opts: RapierOptions) -> String {
+    let path = temp_file(name, text);
+    match RapierPhysics::from_urdf_file(&path, opts) {
+        Err(e @ PhysicsError::Model { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.contains(name), "the error must name the file: {msg}");
+            msg
+        }
+        Err(e) => panic!("{name}: expected a Model error, got {e}"),
+        Ok(_) => panic!("{name}: loading must fail"),
+    }
+}
+
+fn expect(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "`{msg}` should mention `{p}`");
+    }
+}
+
+#[test]
+fn malformed_xml_is_reported() {
+    let msg = error_of("broken.urdf", "<robot name=\"x\"><link name=\"a\">", RapierOptions::default());
+    expect(&msg, &["malformed URDF"]);
+}
+
+#[test]
+fn a_joint_naming_a_missing_link_is_reported() {
+    let text = common::one_joint_urdf("revolute", "0 0 1").replace("<child link=\"arm\"/>", "<child link=\"elbow\"/>");
+    let msg = error_of("missing_link.urdf", &text, RapierOptions::default());
+    expect(&msg, &["joint `j`", "child link `elbow`"]);
+}
+
+#[test]
+fn an_unknown_actuated_joint_is_reported() {
+    let opts = RapierOptions {
+        actuators: Some(vec![ActuatorSpec::new("knee", 1.0)]),
+        ..RapierOptions::default()
+    };
+    let msg = error_of("unknown_actuator.urdf", &common::one_joint_urdf("revolute", "0 0 1"), opts);
+    expect(&msg, &["actuated joint `knee`", "movable joints: j"]);
+}
+
+#[test]
+fn unsupported_joint_types_and_mimic_are_refused() {
+    let msg = error_of("planar.urdf", &common::one_joint_urdf("planar", "0 0 1"), RapierOptions::default());
+    expect(&msg, &["joint `j`", "planar", "cannot model"]);
+    let msg = error_of("floating.urdf", &common::one_joint_urdf("floating", "0 0 1"), RapierOptions::default());
+    expect(&msg, &["floating"]);
+    let mimic = common::one_joint_urdf("revolute", "0 0 1")
+        .replace("</joint>", "<mimic joint=\"other\" multiplier=\"2\"/></joint>");
+    let msg = error_of("mimic.urdf", &mimic, RapierOptions::default());
+    expect(&msg, &["mimic", "`other`"]);
+}
+
+#[test]
+fn a_missing_mesh_file_is_reported() {
+    let text = common::one_joint_urdf("revolute", "0 0 1")
+        .replace("<box size=\"1 0.1 0.1\"/>", "<mesh filename=\"meshes/arm.stl\"/>");
+    let msg = error_of("missing_mesh.urdf", &text, RapierOptions::default());
+    expect(&msg, &["link `arm`", "meshes/arm.stl", "does not exist"]);
+}
+
+#[test]
+fn a_missing_file_and_bad_options_are_reported() {
+    let err = RapierPhysics::from_urdf_file("/nonexistent/robot.urdf", RapierOptions::default()).unwrap_err();
+    expect(&err.to_string(), &["/nonexistent/robot.urdf", "cannot read"]);
+    let text = common::one_joint_urdf("revolute", "0 0 1");
+    let opts = RapierOptions {
+        initial_joints: [("elbow".to_string(), 0.3)].into(),
+        ..RapierOptions::default()
+    };
+    let msg = error_of("bad_initial.urdf", &text, opts);
+    expect(&msg, &["initial_joints", "`elbow`"]);
+    let opts = RapierOptions {
+        timestep: 0.0,
+        ..RapierOptions::default()
+    };
+    expect(&error_of("bad_dt.urdf", &text, opts), &["timestep"]);
+    // A string is named `<string>`.
+    let err = RapierPhysics::from_urdf_str("<robot", RapierOptions::default()).unwrap_err();
+    expect(&err.to_string(), &["<string>"]);
+}
