@@ -262,11 +262,14 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
             let a = j.axis.xyz.0;
             let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
             if !(n.is_finite() && n > 1e-9) {
-                return Err(err(format!("joint `{}` has a zero or invalid axis", j.name)));
+                return Err(err(format!(
+                    "joint `{}` has a zero or invalid axis",
+                    j.name
+                )));
             }
         }
         if matches!(j.joint_type, JointType::Revolute | JointType::Prismatic)
-            && !(j.limit.lower <= j.limit.upper)
+            && (j.limit.lower.is_nan() || j.limit.upper.is_nan() || j.limit.lower > j.limit.upper)
         {
             return Err(err(format!(
                 "joint `{}` has limit lower {} > upper {}",
@@ -365,7 +368,10 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
         }
     }
     for (what, names) in [
-        ("initial_joints", opts.initial_joints.keys().collect::<Vec<_>>()),
+        (
+            "initial_joints",
+            opts.initial_joints.keys().collect::<Vec<_>>(),
+        ),
         ("joints", opts.joints.keys().collect::<Vec<_>>()),
     ] {
         for n in names {
@@ -460,8 +466,12 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
     } else {
         UrdfMultibodyOptions::DISABLE_SELF_CONTACTS
     };
-    let handles =
-        urdf.insert_using_multibody_joints(&mut bodies, &mut colliders, &mut multibody_joints, mb_opts);
+    let handles = urdf.insert_using_multibody_joints(
+        &mut bodies,
+        &mut colliders,
+        &mut multibody_joints,
+        mb_opts,
+    );
     let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
     // Rapier computes mass properties lazily at the first step; the start pose and the
     // velocities of `set_state` need them now.
@@ -493,11 +503,15 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         .position(|n| !children.contains(n.as_str()))
         .ok_or_else(|| err("no root link after loading".into()))?;
     let root_handle = handles.links[root_pos].body;
-    let mb_link = *multibody_joints.rigid_body_link(root_handle).ok_or_else(|| {
-        err("the robot has no movable or fixed joint: the rapier backend simulates \
+    let mb_link = *multibody_joints
+        .rigid_body_link(root_handle)
+        .ok_or_else(|| {
+            err(
+                "the robot has no movable or fixed joint: the rapier backend simulates \
              articulated robots, not single free bodies"
-            .into())
-    })?;
+                    .into(),
+            )
+        })?;
     let multibody = mb_link.multibody;
     {
         let mb = multibody_joints
@@ -518,13 +532,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
                     link_names[root_pos]
                 ))
             })?;
-        body_map.insert(
-            name.clone(),
-            BodySlot {
-                handle: *h,
-                link,
-            },
-        );
+        body_map.insert(name.clone(), BodySlot { handle: *h, link });
     }
 
     // Movable joints in URDF order.
@@ -613,7 +621,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
             }
         }
         // Start pose: move the joints from q = 0 (where the loader leaves them).
-        let mut disp = vec![0.0 as Real; mb.ndofs()];
+        let mut disp = vec![Real::default(); mb.ndofs()];
         for j in &joints {
             if let Some(q) = opts.initial_joints.get(&j.name) {
                 disp[j.dof] = *q as Real;
@@ -693,7 +701,10 @@ pub(crate) fn read_qpos(model: &Model, world: &World) -> Vec<f64> {
         q.extend(quat_wxyz(pose.rotation));
     }
     for j in &model.joints {
-        let c = mb.link(j.link).map(|l| l.joint.coords()[j.axis]).unwrap_or(0.0);
+        let c = mb
+            .link(j.link)
+            .map(|l| l.joint.coords()[j.axis])
+            .unwrap_or(0.0);
         q.push(f64::from(c));
     }
     q

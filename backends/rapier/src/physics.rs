@@ -77,10 +77,7 @@ impl std::fmt::Debug for RapierPhysics {
 
 impl RapierPhysics {
     /// Loads a URDF file. Meshes are looked up in `options.mesh_dir`, or beside the file.
-    pub fn from_urdf_file(
-        path: impl AsRef<Path>,
-        options: RapierOptions,
-    ) -> PhysicsResult<Self> {
+    pub fn from_urdf_file(path: impl AsRef<Path>, options: RapierOptions) -> PhysicsResult<Self> {
         let src = Source::read(path.as_ref(), options.mesh_dir.clone())?;
         Self::from_source(src, options)
     }
@@ -96,7 +93,10 @@ impl RapierPhysics {
         label: &str,
         options: RapierOptions,
     ) -> PhysicsResult<Self> {
-        let dir = options.mesh_dir.clone().unwrap_or_else(|| PathBuf::from("."));
+        let dir = options
+            .mesh_dir
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("."));
         let src = Source::parse(urdf, label, dir)?;
         Self::from_source(src, options)
     }
@@ -217,18 +217,20 @@ impl RapierPhysics {
     /// Puts the actuator torques (or forces) on the links for the next substep. User forces
     /// persist in Rapier between steps, so they are cleared first.
     fn apply_controls(&mut self) {
-        let World {
-            bodies,
-            ctrl,
-            ..
-        } = &mut self.world;
+        let World { bodies, ctrl, .. } = &mut self.world;
         for h in &self.model.link_bodies {
             if let Some(rb) = bodies.get_mut(*h) {
                 rb.reset_forces(false);
                 rb.reset_torques(false);
             }
         }
-        for ((a, c), g) in self.model.actuators.iter().zip(ctrl.iter()).zip(&self.gains) {
+        for ((a, c), g) in self
+            .model
+            .actuators
+            .iter()
+            .zip(ctrl.iter())
+            .zip(&self.gains)
+        {
             let u = a.gear * g * c.clamp(a.range[0], a.range[1]);
             if u == 0.0 {
                 continue;
@@ -283,7 +285,10 @@ impl RapierPhysics {
             }
         }
         for j in &self.model.joints {
-            let c = mb.link(j.link).map(|l| l.joint.coords()[j.axis]).unwrap_or(0.0);
+            let c = mb
+                .link(j.link)
+                .map(|l| l.joint.coords()[j.axis])
+                .unwrap_or(0.0);
             if !c.is_finite() || f64::from(c.abs()) > wd.max_position {
                 return Err(diverged(format!("joint `{}` position is {c}", j.name)));
             }
@@ -401,7 +406,7 @@ impl Physics for RapierPhysics {
             let mb = multibody_joints
                 .get_multibody_mut(mb_index)
                 .unwrap_or_else(|| unreachable!("the robot's multibody exists"));
-            let mut disp = vec![0.0 as Real; mb.ndofs()];
+            let mut disp = vec![Real::default(); mb.ndofs()];
             for (j, (q, q0)) in self.model.joints.iter().zip(jq.iter().zip(q0)) {
                 disp[j.dof] = (q - q0) as Real;
             }
@@ -413,8 +418,8 @@ impl Physics for RapierPhysics {
             if self.model.floating {
                 let rb = &bodies[root];
                 let pose = *rb.position();
-                let w_world = pose.rotation
-                    * Vector::new(qvel[3] as Real, qvel[4] as Real, qvel[5] as Real);
+                let w_world =
+                    pose.rotation * Vector::new(qvel[3] as Real, qvel[4] as Real, qvel[5] as Real);
                 let v_origin = Vector::new(qvel[0] as Real, qvel[1] as Real, qvel[2] as Real);
                 let v_com = v_origin + w_world.cross(rb.center_of_mass() - pose.translation);
                 for k in 0..3 {
@@ -518,12 +523,14 @@ impl Physics for RapierPhysics {
                     gains[*index] = *gain;
                 }
                 Perturbation::JointDamping { joint, damping } => {
-                    let j = *model.joint_index.get(joint).ok_or_else(|| {
-                        PhysicsError::UnknownName {
-                            kind: "joint",
-                            name: joint.clone(),
-                        }
-                    })?;
+                    let j =
+                        *model
+                            .joint_index
+                            .get(joint)
+                            .ok_or_else(|| PhysicsError::UnknownName {
+                                kind: "joint",
+                                name: joint.clone(),
+                            })?;
                     if !damping.is_finite() || *damping < 0.0 {
                         return Err(PhysicsError::NonFinite {
                             what: "joint damping (must be finite and non-negative)",

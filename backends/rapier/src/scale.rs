@@ -17,9 +17,7 @@ fn scale_geometry(g: &mut Geometry, size: f64, length: f64) {
         Geometry::Sphere { radius } => *radius *= size,
         Geometry::Box { size: s } => {
             // The longest side is taken to run along the limb.
-            let long = (0..3)
-                .max_by(|a, b| s[*a].total_cmp(&s[*b]))
-                .unwrap_or(0);
+            let long = (0..3).max_by(|a, b| s[*a].total_cmp(&s[*b])).unwrap_or(0);
             for (i, v) in s.0.iter_mut().enumerate() {
                 *v *= if i == long { length } else { size };
             }
@@ -38,7 +36,12 @@ fn scale_geometry(g: &mut Geometry, size: f64, length: f64) {
 /// offsets) by `length`. Mass follows the geometry: each scaled link keeps the density implied
 /// by its URDF mass and unscaled collision shapes; a link with meshes or no collision shape has
 /// its mass scaled by `size² × length` instead.
-pub(crate) fn scale_limb(robot: &mut Robot, body: &str, size: f64, length: f64) -> PhysicsResult<()> {
+pub(crate) fn scale_limb(
+    robot: &mut Robot,
+    body: &str,
+    size: f64,
+    length: f64,
+) -> PhysicsResult<()> {
     if !robot.links.iter().any(|l| l.name == body) {
         return Err(PhysicsError::UnknownName {
             kind: "body",

@@ -39,13 +39,18 @@ fn expect(msg: &str, parts: &[&str]) {
 
 #[test]
 fn malformed_xml_is_reported() {
-    let msg = error_of("broken.urdf", "<robot name=\"x\"><link name=\"a\">", RapierOptions::default());
+    let msg = error_of(
+        "broken.urdf",
+        "<robot name=\"x\"><link name=\"a\">",
+        RapierOptions::default(),
+    );
     expect(&msg, &["malformed URDF"]);
 }
 
 #[test]
 fn a_joint_naming_a_missing_link_is_reported() {
-    let text = common::one_joint_urdf("revolute", "0 0 1").replace("<child link=\"arm\"/>", "<child link=\"elbow\"/>");
+    let text = common::one_joint_urdf("revolute", "0 0 1")
+        .replace("<child link=\"arm\"/>", "<child link=\"elbow\"/>");
     let msg = error_of("missing_link.urdf", &text, RapierOptions::default());
     expect(&msg, &["joint `j`", "child link `elbow`"]);
 }
@@ -56,34 +61,54 @@ fn an_unknown_actuated_joint_is_reported() {
         actuators: Some(vec![ActuatorSpec::new("knee", 1.0)]),
         ..RapierOptions::default()
     };
-    let msg = error_of("unknown_actuator.urdf", &common::one_joint_urdf("revolute", "0 0 1"), opts);
+    let msg = error_of(
+        "unknown_actuator.urdf",
+        &common::one_joint_urdf("revolute", "0 0 1"),
+        opts,
+    );
     expect(&msg, &["actuated joint `knee`", "movable joints: j"]);
 }
 
 #[test]
 fn unsupported_joint_types_and_mimic_are_refused() {
-    let msg = error_of("planar.urdf", &common::one_joint_urdf("planar", "0 0 1"), RapierOptions::default());
+    let msg = error_of(
+        "planar.urdf",
+        &common::one_joint_urdf("planar", "0 0 1"),
+        RapierOptions::default(),
+    );
     expect(&msg, &["joint `j`", "planar", "cannot model"]);
-    let msg = error_of("floating.urdf", &common::one_joint_urdf("floating", "0 0 1"), RapierOptions::default());
+    let msg = error_of(
+        "floating.urdf",
+        &common::one_joint_urdf("floating", "0 0 1"),
+        RapierOptions::default(),
+    );
     expect(&msg, &["floating"]);
-    let mimic = common::one_joint_urdf("revolute", "0 0 1")
-        .replace("</joint>", "<mimic joint=\"other\" multiplier=\"2\"/></joint>");
+    let mimic = common::one_joint_urdf("revolute", "0 0 1").replace(
+        "</joint>",
+        "<mimic joint=\"other\" multiplier=\"2\"/></joint>",
+    );
     let msg = error_of("mimic.urdf", &mimic, RapierOptions::default());
     expect(&msg, &["mimic", "`other`"]);
 }
 
 #[test]
 fn a_missing_mesh_file_is_reported() {
-    let text = common::one_joint_urdf("revolute", "0 0 1")
-        .replace("<box size=\"1 0.1 0.1\"/>", "<mesh filename=\"meshes/arm.stl\"/>");
+    let text = common::one_joint_urdf("revolute", "0 0 1").replace(
+        "<box size=\"1 0.1 0.1\"/>",
+        "<mesh filename=\"meshes/arm.stl\"/>",
+    );
     let msg = error_of("missing_mesh.urdf", &text, RapierOptions::default());
     expect(&msg, &["link `arm`", "meshes/arm.stl", "does not exist"]);
 }
 
 #[test]
 fn a_missing_file_and_bad_options_are_reported() {
-    let err = RapierPhysics::from_urdf_file("/nonexistent/robot.urdf", RapierOptions::default()).unwrap_err();
-    expect(&err.to_string(), &["/nonexistent/robot.urdf", "cannot read"]);
+    let err = RapierPhysics::from_urdf_file("/nonexistent/robot.urdf", RapierOptions::default())
+        .unwrap_err();
+    expect(
+        &err.to_string(),
+        &["/nonexistent/robot.urdf", "cannot read"],
+    );
     let text = common::one_joint_urdf("revolute", "0 0 1");
     let opts = RapierOptions {
         initial_joints: [("elbow".to_string(), 0.3)].into(),

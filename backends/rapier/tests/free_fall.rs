@@ -45,13 +45,35 @@ fn free_fall_matches_half_g_t_squared() {
     let v = p.qvel();
     let drop = 10.0 - q[2];
     let expected = 0.5 * g * t * t;
-    eprintln!("drop {drop:.4} m vs {expected:.4} m; vz {:.4} vs {:.4}", v[2], -g * t);
-    assert!((drop - expected).abs() < 0.01 * expected, "drop {drop} vs {expected}");
-    assert!((v[2] + g * t).abs() < 0.005 * g * t, "vz {} vs {}", v[2], -g * t);
-    assert!((q[0] - 1.0).abs() < 1e-4 && (q[1] + 2.0).abs() < 1e-4, "no sideways drift");
-    assert!((q[3] - 1.0).abs() < 1e-4, "orientation unchanged: {:?}", &q[3..7]);
+    eprintln!(
+        "drop {drop:.4} m vs {expected:.4} m; vz {:.4} vs {:.4}",
+        v[2],
+        -g * t
+    );
+    assert!(
+        (drop - expected).abs() < 0.01 * expected,
+        "drop {drop} vs {expected}"
+    );
+    assert!(
+        (v[2] + g * t).abs() < 0.005 * g * t,
+        "vz {} vs {}",
+        v[2],
+        -g * t
+    );
+    assert!(
+        (q[0] - 1.0).abs() < 1e-4 && (q[1] + 2.0).abs() < 1e-4,
+        "no sideways drift"
+    );
+    assert!(
+        (q[3] - 1.0).abs() < 1e-4,
+        "orientation unchanged: {:?}",
+        &q[3..7]
+    );
     let body = p.body_linear_velocity("body").unwrap();
-    assert!((body[2] - v[2]).abs() < 1e-4, "body velocity {body:?} vs qvel {v:?}");
+    assert!(
+        (body[2] - v[2]).abs() < 1e-4,
+        "body velocity {body:?} vs qvel {v:?}"
+    );
 }
 
 #[test]
@@ -75,12 +97,20 @@ fn floating_state_round_trips_through_set_state() {
         assert!((a - b).abs() < 1e-5, "qvel {:?} vs {qvel:?}", p.qvel());
     }
     let v = p.body_linear_velocity("body").unwrap();
-    assert!((v[0] - 1.0).abs() < 1e-5 && (v[2] - 0.5).abs() < 1e-5, "{v:?}");
+    assert!(
+        (v[0] - 1.0).abs() < 1e-5 && (v[2] - 0.5).abs() < 1e-5,
+        "{v:?}"
+    );
     // The angular velocity is in the body frame: after the 90° yaw body x is world y, and a spin
     // about body x leaves that axis in place (a world-frame reading would tilt it).
     p.step(10).unwrap();
     let o = p.body_orientation("body").unwrap();
-    let rot = mac_rapier::rapier3d::math::Rotation::from_xyzw(o[1] as f32, o[2] as f32, o[3] as f32, o[0] as f32);
+    let rot = mac_rapier::rapier3d::math::Rotation::from_xyzw(
+        o[1] as f32,
+        o[2] as f32,
+        o[3] as f32,
+        o[0] as f32,
+    );
     let body_x = rot * mac_rapier::rapier3d::math::Vector::X;
     // The body x axis is the spin axis: it stays along world y.
     assert!((body_x.y - 1.0).abs() < 1e-3, "body x axis {body_x:?}");

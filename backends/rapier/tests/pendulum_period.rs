@@ -49,7 +49,10 @@ fn small_angle_period_matches_the_formula() {
         let expected = 2.0 * std::f64::consts::PI * (1.0 / g).sqrt();
         let t = measured_period(g);
         let err = (t - expected).abs() / expected;
-        eprintln!("g = {g}: period {t:.4} s, formula {expected:.4} s, error {:.3}%", 100.0 * err);
+        eprintln!(
+            "g = {g}: period {t:.4} s, formula {expected:.4} s, error {:.3}%",
+            100.0 * err
+        );
         assert!(err < 0.02, "g = {g}: period {t} vs {expected}");
     }
 }

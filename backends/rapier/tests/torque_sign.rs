@@ -33,7 +33,10 @@ fn positive_torque_follows_the_urdf_axis() {
         // Magnitude: I about the joint = 0.01 + 2 × 0.5² = 0.51; q = ½ (τ / I) t².
         let t = p.time();
         let expected = 0.5 * (0.5 / 0.51) * t * t;
-        assert!((q - expected).abs() < 0.05 * expected, "axis {axis}: q {q} vs {expected}");
+        assert!(
+            (q - expected).abs() < 0.05 * expected,
+            "axis {axis}: q {q} vs {expected}"
+        );
     }
 }
 
@@ -48,7 +51,10 @@ fn torque_stops_when_the_control_returns_to_zero() {
     p.step(30).unwrap();
     let v2 = p.qvel()[0];
     assert!(v1 > 0.1);
-    assert!((v2 - v1).abs() < 1e-3 * v1, "speed changed without torque: {v1} -> {v2}");
+    assert!(
+        (v2 - v1).abs() < 1e-3 * v1,
+        "speed changed without torque: {v1} -> {v2}"
+    );
 }
 
 #[test]
@@ -63,7 +69,13 @@ fn positive_force_pushes_a_prismatic_joint_along_its_axis() {
         let t = p.time();
         // F = 2 N on 2 kg: q = ½ t².
         let expected = 0.5 * t * t;
-        assert!((q - expected).abs() < 0.05 * expected, "axis {axis}: q {q} vs {expected}");
-        assert!((dx - dir * q).abs() < 1e-4, "axis {axis}: moved {dx}, q {q}");
+        assert!(
+            (q - expected).abs() < 0.05 * expected,
+            "axis {axis}: q {q} vs {expected}"
+        );
+        assert!(
+            (dx - dir * q).abs() < 1e-4,
+            "axis {axis}: moved {dx}, q {q}"
+        );
     }
 }

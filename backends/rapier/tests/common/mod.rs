@@ -10,26 +10,26 @@ use mac_rl::env::ControlEnv;
 use mac_rl::physics::{Physics, TaskParams};
 use mac_rl::task::{Task, TaskFamily};
 
-/// The pendulum with a strong motor (10 N·m), so it can hold any angle below 60° in every task
-/// of [`pendulum_family`].
+/// The pendulum with a 5 N·m motor: too weak to spin it over the top against the gravities of
+/// [`pendulum_family`] (the angle stays in one well), strong enough to hold 0.3 rad in all.
 pub fn strong_pendulum() -> RapierPhysics {
     robots::pendulum_with(RapierOptions {
-        actuators: Some(vec![ActuatorSpec::new("hinge", 10.0)]),
+        actuators: Some(vec![ActuatorSpec::new("hinge", 5.0)]),
         ..robots::pendulum_options()
     })
     .unwrap()
 }
 
-/// Hold the pendulum at 0.8 rad: the torque needed grows with gravity.
+/// Hold the pendulum at 0.3 rad: the torque needed grows with gravity.
 pub fn hold_task(p: &RapierPhysics) -> Arc<dyn Task> {
-    let mut t = JointReach::for_physics(p, Some(vec![0.8]));
+    let mut t = JointReach::for_physics(p, Some(vec![0.3]));
     t.init_noise = 0.3;
     Arc::new(t)
 }
 
-/// Gravity 4, 7, 10, 13 m/s² for training; 8.5 and 11.5 held out.
+/// Gravity 6, 9, 12, 15 m/s² for training; 7.5 and 13.5 held out.
 pub fn pendulum_family() -> TaskFamily {
-    gravity_family("pendulum_gravity", &[4.0, 7.0, 10.0, 13.0], &[8.5, 11.5])
+    gravity_family("pendulum_gravity", &[6.0, 9.0, 12.0, 15.0], &[7.5, 13.5])
 }
 
 pub fn pendulum_env(params: &TaskParams) -> ControlEnv<RapierPhysics> {
