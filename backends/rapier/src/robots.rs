@@ -79,8 +79,9 @@ pub fn half_cheetah_with(options: RapierOptions) -> PhysicsResult<RapierPhysics>
     RapierPhysics::from_urdf_str_named(HALF_CHEETAH_URDF, "robots/urdf/half_cheetah.urdf", options)
 }
 
-/// Options of the ant: floating torso at z 0.75, armature 1 on every hinge (damping 1 comes
-/// from the URDF), gear 150 in MuJoCo's actuator order (hip_4, ankle_4, hip_1, …), friction 1.
+/// Options of the ant: floating torso at z 0.75, ankles at ±1 rad in `qpos0`, armature 1 on every
+/// hinge (damping 1 comes from the URDF), gear 150 in MuJoCo's actuator order (hip_4, ankle_4,
+/// hip_1, …), friction 1.
 pub fn ant_options() -> RapierOptions {
     let order = [4, 1, 2, 3];
     let mut actuators = Vec::new();
@@ -95,6 +96,13 @@ pub fn ant_options() -> RapierOptions {
             position: [0.0, 0.0, 0.75],
             orientation: [1.0, 0.0, 0.0, 0.0],
         },
+        // The ankles start inside their ranges, at the ±1 rad of the standard file's
+        // `init_qpos`: MuJoCo starts them at 0 and lets its soft limits push them in, but
+        // Rapier's hard limits would correct a 30° violation in one step and kick the torso.
+        initial_joints: [("ankle_1", 1.0), ("ankle_2", -1.0), ("ankle_3", -1.0), ("ankle_4", 1.0)]
+            .into_iter()
+            .map(|(j, q)| (j.to_string(), q))
+            .collect(),
         actuators: Some(actuators),
         default_armature: 1.0,
         friction: 1.0,
@@ -154,4 +162,25 @@ pub fn two_link_arm() -> PhysicsResult<RapierPhysics> {
 /// The two-link arm with custom options.
 pub fn two_link_arm_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
     RapierPhysics::from_urdf_str_named(TWO_LINK_ARM_URDF, "robots/urdf/two_link_arm.urdf", options)
+}
+
+/// Names accepted by [`load`]: the file stems of `robots/urdf/`.
+pub const ROBOTS: [&str; 4] = ["half_cheetah", "ant", "pendulum", "two_link_arm"];
+
+/// The shipped robot with file stem `name` (as `mac_rl::task::paper::Benchmark::robot` names
+/// them), with its default options. `half_cheetah_pier` has no URDF twin yet.
+pub fn load(name: &str) -> PhysicsResult<RapierPhysics> {
+    match name {
+        "half_cheetah" => half_cheetah(),
+        "ant" => ant(),
+        "pendulum" => pendulum(),
+        "two_link_arm" => two_link_arm(),
+        other => Err(mac_rl::physics::PhysicsError::Model {
+            path: format!("robots/urdf/{other}.urdf"),
+            message: format!(
+                "no such robot for the rapier backend (available: {})",
+                ROBOTS.join(", ")
+            ),
+        }),
+    }
 }
