@@ -99,10 +99,15 @@ pub fn ant_options() -> RapierOptions {
         // The ankles start inside their ranges, at the ±1 rad of the standard file's
         // `init_qpos`: MuJoCo starts them at 0 and lets its soft limits push them in, but
         // Rapier's hard limits would correct a 30° violation in one step and kick the torso.
-        initial_joints: [("ankle_1", 1.0), ("ankle_2", -1.0), ("ankle_3", -1.0), ("ankle_4", 1.0)]
-            .into_iter()
-            .map(|(j, q)| (j.to_string(), q))
-            .collect(),
+        initial_joints: [
+            ("ankle_1", 1.0),
+            ("ankle_2", -1.0),
+            ("ankle_3", -1.0),
+            ("ankle_4", 1.0),
+        ]
+        .into_iter()
+        .map(|(j, q)| (j.to_string(), q))
+        .collect(),
         actuators: Some(actuators),
         default_armature: 1.0,
         friction: 1.0,

@@ -24,12 +24,17 @@ fn families_run_on_the_rapier_robots() {
         check_reward_batch(&mut env, 40, 2, 1e-4);
         let mut rng = StdRng::seed_from_u64(9);
         for mt in b.family.train.iter().chain(&b.family.test) {
-            let mut env =
-                ControlEnv::with_params(robots::load(b.robot).unwrap(), b.task.clone(), mt.params.clone())
-                    .unwrap();
+            let mut env = ControlEnv::with_params(
+                robots::load(b.robot).unwrap(),
+                b.task.clone(),
+                mt.params.clone(),
+            )
+            .unwrap();
             env.reset(Some(3)).unwrap();
             for _ in 0..10 {
-                let a: Vec<f64> = (0..env.action_dim()).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let a: Vec<f64> = (0..env.action_dim())
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
                 let s = env
                     .step(&a)
                     .unwrap_or_else(|e| panic!("{name} / {}: {e}", mt.name));
@@ -55,7 +60,12 @@ fn the_perturbations_take_effect() {
     let b = benchmark("half_cheetah_disabled").unwrap();
     let blocked = &b.family.test[0].params; // joint 4 (fshin)
     let moved = |params| {
-        let mut env = ControlEnv::with_params(robots::load("half_cheetah").unwrap(), b.task.clone(), params).unwrap();
+        let mut env = ControlEnv::with_params(
+            robots::load("half_cheetah").unwrap(),
+            b.task.clone(),
+            params,
+        )
+        .unwrap();
         env.reset(Some(1)).unwrap();
         let q0 = env.physics().qpos()[3 + 4];
         let mut a = vec![0.0; 6];
@@ -65,7 +75,10 @@ fn the_perturbations_take_effect() {
     };
     let free = moved(mac_rl::physics::TaskParams::nominal());
     let stuck = moved(blocked.clone());
-    assert!(free > 0.05 && stuck.abs() < 0.5 * free, "fshin moved {free} free, {stuck} blocked");
+    assert!(
+        free > 0.05 && stuck.abs() < 0.5 * free,
+        "fshin moved {free} free, {stuck} blocked"
+    );
 
     // Ant-gravity: under weaker gravity the ant falls more slowly.
     let b = benchmark("ant_gravity").unwrap();
@@ -77,5 +90,8 @@ fn the_perturbations_take_effect() {
     };
     let light = height_after(&b.family.test[0].params); // g = -3
     let heavy = height_after(&b.family.test[7].params); // g = -30
-    assert!(light > heavy + 0.05, "z after 0.2 s: {light} (g = -3) vs {heavy} (g = -30)");
+    assert!(
+        light > heavy + 0.05,
+        "z after 0.2 s: {light} (g = -3) vs {heavy} (g = -30)"
+    );
 }
