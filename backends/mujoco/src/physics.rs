@@ -156,7 +156,8 @@ impl MujocoPhysics {
 
     /// Runs `f` on the MuJoCo data and model (read only), for queries this type does not wrap.
     /// The body poses in it may lag the state by one substep after [`Physics::step`]; call
-    /// [`MujocoPhysics::refresh_kinematics`] first when that matters.
+    /// [`MujocoPhysics::refresh_kinematics`] first when that matters. `f` must not call back into
+    /// this physics (the nested borrow of the data would panic).
     pub fn with_data<R>(&self, f: impl FnOnce(&MjData<Box<MjModel>>) -> R) -> R {
         f(&self.data.borrow())
     }
