@@ -261,3 +261,41 @@ fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
     assert!(s.stages.iter().all(|st| st.stage != "model enn"));
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn the_sac_reference_stage_trains_resumes_and_is_reused() {
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    for s in [
+        "reference.kind=\"sac\"",
+        "reference.steps=300",
+        "reference.eval_episodes=1",
+        "reference.eval_max_steps=50",
+        "reference.sac.warmup_steps=100",
+        "reference.sac.hidden=[16, 16]",
+        "reference.sac.batch_size=32",
+        "reference.sac.buffer_capacity=1000",
+        "checkpoints.sac_every=100",
+        "test.methods=[\"mac\"]",
+        "test.seeds=1",
+    ] {
+        l.set(s).unwrap();
+    }
+    let cfg = l.build().unwrap();
+    let out = temp_dir("sac");
+    let err = go(&cfg, &out, &StopIn::new("SAC reference", 150)).unwrap_err();
+    assert!(matches!(err, RunnerError::Interrupted), "{err}");
+    let s = go(&cfg, &out, &Silent).unwrap();
+    assert_eq!(status(&s, "reference"), StageStatus::Resumed);
+    let detail = &s
+        .stages
+        .iter()
+        .find(|s| s.stage == "reference")
+        .unwrap()
+        .detail;
+    assert!(detail.contains("SAC 300 steps"), "{detail}");
+    assert_eq!(s.episodes_computed, 2);
+    let s = go(&cfg, &out, &Silent).unwrap();
+    assert_eq!(status(&s, "reference"), StageStatus::Reused);
+    assert_eq!(s.episodes_computed, 0);
+    std::fs::remove_dir_all(&out).ok();
+}

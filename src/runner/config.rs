@@ -19,6 +19,7 @@ use crate::data::CollectConfig;
 use crate::meta::ReptileConfig;
 use crate::model::{AdaptConfig, ModelConfig};
 use crate::planner::{MacConfig, ShootingConfig};
+use crate::policy::SacConfig;
 
 /// A meta-test method of Table I.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -83,11 +84,22 @@ pub enum ReferenceKind {
 pub struct ReferenceConfig {
     /// Source of the policy. Default `sac`.
     pub kind: ReferenceKind,
-    /// A saved SAC folder to use instead of training one. Default none.
+    /// A folder saved by SAC ([`crate::policy::Sac::save`]) to use instead of training one.
+    /// Default none.
     pub load: Option<PathBuf>,
     /// SAC training length in environment steps of the reference task. Default 100 000
     /// (the authors trained about 2.8 M).
     pub steps: usize,
+    /// SAC hyperparameters (the paper's: `[256, 256]`, lr 3e-4, batch 256, γ 0.99, τ 0.005).
+    pub sac: SacConfig,
+    /// Whether SAC checkpoints include the replay buffer (exact resume; larger files).
+    /// Default true.
+    pub save_replay: bool,
+    /// Deterministic evaluation episodes of the trained policy in the reference task, reported
+    /// in the manifest and the stage table. Default 3.
+    pub eval_episodes: usize,
+    /// Step cap of an evaluation episode. Default 1000.
+    pub eval_max_steps: usize,
 }
 
 impl Default for ReferenceConfig {
@@ -96,6 +108,10 @@ impl Default for ReferenceConfig {
             kind: ReferenceKind::Sac,
             load: None,
             steps: 100_000,
+            sac: SacConfig::default(),
+            save_replay: true,
+            eval_episodes: 3,
+            eval_max_steps: 1000,
         }
     }
 }
@@ -225,6 +241,17 @@ pub struct FamilyConfig {
     pub plot: PlotConfig,
 }
 
+impl FamilyConfig {
+    /// The configuration as TOML (without the unused `model.adapt`).
+    pub fn to_toml(&self) -> RunnerResult<String> {
+        let mut t = to_table(self)?;
+        if let Some(m) = t.get_mut("model").and_then(toml::Value::as_table_mut) {
+            m.remove("adapt");
+        }
+        toml::to_string(&t).map_err(|e| RunnerError::Config(e.to_string()))
+    }
+}
+
 fn check(ok: bool, field: &str, why: impl std::fmt::Display) -> Result<(), String> {
     if ok {
         Ok(())
@@ -348,6 +375,9 @@ impl FamilyConfig {
             "reference.steps",
             "must be at least 1 to train SAC (or set reference.load)",
         )?;
+        rf.sac
+            .validate()
+            .map_err(|e| format!("reference.sac: {e}"))?;
         let t = &self.test;
         check(
             t.steps_per_task > 0,

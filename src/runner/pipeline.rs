@@ -2,6 +2,7 @@
 //! key of what it depends on, then the reports.
 
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -22,7 +23,7 @@ use crate::data::{CollectConfig, Dataset, collect_random};
 use crate::meta::reptile_train;
 use crate::model::{AdaptConfig, ModelConfig, NeuralModel};
 use crate::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
-use crate::policy::Policy;
+use crate::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
 use crate::task::MetaTask;
 
 /// What to run and where.
@@ -70,6 +71,8 @@ pub struct StageRecord {
     pub seconds: f64,
     /// Wall time of the work over all runs that contributed to it, seconds.
     pub work_seconds: f64,
+    /// What came out (transitions, final loss, the reference policy's return…).
+    pub detail: String,
 }
 
 /// The result of [`run`].
@@ -228,7 +231,15 @@ impl<'a> Pipeline<'_, 'a> {
             status,
             seconds,
             work_seconds,
+            detail: String::new(),
         });
+    }
+
+    /// Sets the detail of the stage recorded last.
+    fn detail(&mut self, detail: &str) {
+        if let Some(s) = self.stages.last_mut() {
+            s.detail = detail.to_string();
+        }
     }
 
     fn task_records(&self, name: &str, tasks: &[MetaTask]) -> RunnerResult<Vec<TaskRecord>> {
@@ -385,6 +396,7 @@ impl<'a> Pipeline<'_, 'a> {
                 .collect::<RunnerResult<Vec<_>>>()?;
             let secs = started.elapsed().as_secs_f64();
             self.record(name, "data", &key, StageStatus::Reused, secs, done.seconds);
+            self.detail(&done.detail);
             return Ok((data, key));
         }
         ensure_dir(&dir)?;
@@ -449,6 +461,7 @@ impl<'a> Pipeline<'_, 'a> {
         };
         let secs = started.elapsed().as_secs_f64();
         self.record(name, "data", &key, status, secs, work);
+        self.detail(&format!("{total} transitions"));
         Ok((data, key))
     }
 
@@ -482,6 +495,7 @@ impl<'a> Pipeline<'_, 'a> {
             let model = NeuralModel::load(&final_path)?;
             let secs = started.elapsed().as_secs_f64();
             self.record(name, &stage, &key, StageStatus::Reused, secs, done.seconds);
+            self.detail(&done.detail);
             return Ok((model, key));
         }
         ensure_dir(&dir)?;
@@ -579,6 +593,7 @@ impl<'a> Pipeline<'_, 'a> {
         };
         let secs = started.elapsed().as_secs_f64();
         self.record(name, &stage, &key, status, secs, work);
+        self.detail(&format!("final inner loss {last}"));
         Ok((model, key))
     }
 
@@ -591,33 +606,54 @@ impl<'a> Pipeline<'_, 'a> {
     ) -> RunnerResult<(Arc<dyn Policy>, String)> {
         let started = Instant::now();
         let rc = &cfg.reference;
+        // Evaluation settings do not change the policy, so they are not part of the key.
         let key = stage_key(&(
             "reference",
             self.run.factory.backend(),
             name,
             spec.task.name(),
             reference,
-            rc,
+            (rc.kind, &rc.load, rc.steps, &rc.sac),
         ))?;
         let fail = |message: String| RunnerError::Reference {
             family: name.to_string(),
             message,
         };
-        let policy: Arc<dyn Policy> = match (rc.kind, &rc.load) {
+        let (policy, status, work, detail): (Arc<dyn Policy>, _, _, _) = match (rc.kind, &rc.load) {
             (ReferenceKind::Builtin, _) => {
-                self.run.factory.builtin_reference(name).ok_or_else(|| {
+                let p = self.run.factory.builtin_reference(name).ok_or_else(|| {
                     fail(format!(
                         "the {} backend has no built-in reference controller for {name}; \
                          use reference.kind = \"sac\"",
                         self.run.factory.backend()
                     ))
-                })?
+                })?;
+                (
+                    p,
+                    StageStatus::Loaded,
+                    0.0,
+                    "built-in controller".to_string(),
+                )
             }
-            (ReferenceKind::Sac, _) => {
-                return Err(fail(
-                    "SAC is not available in this build yet; set reference.kind = \"builtin\""
-                        .into(),
-                ));
+            (ReferenceKind::Sac, Some(path)) => {
+                let p = SacPolicy::load(path).map_err(|e| fail(e.to_string()))?;
+                let detail = format!("SAC policy loaded from {}", path.display());
+                (
+                    Arc::new(p) as Arc<dyn Policy>,
+                    StageStatus::Loaded,
+                    0.0,
+                    detail,
+                )
+            }
+            (ReferenceKind::Sac, None) => {
+                let (p, status, work, detail) = self
+                    .train_sac(name, cfg, reference, &key)
+                    .map_err(|e| match e {
+                        RunnerError::Interrupted => e,
+                        RunnerError::Reference { .. } => e,
+                        other => fail(other.to_string()),
+                    })?;
+                (Arc::new(p) as Arc<dyn Policy>, status, work, detail)
             }
         };
         if policy.observation_dim() != spec.task.observation_dim()
@@ -632,8 +668,140 @@ impl<'a> Pipeline<'_, 'a> {
             )));
         }
         let secs = started.elapsed().as_secs_f64();
-        self.record(name, "reference", &key, StageStatus::Loaded, secs, 0.0);
+        self.record(name, "reference", &key, status, secs, work);
+        self.detail(&detail);
         Ok((policy, key))
+    }
+
+    /// Trains SAC on the reference task (resuming its checkpoint), then evaluates it.
+    fn train_sac(
+        &mut self,
+        name: &str,
+        cfg: &FamilyConfig,
+        reference: &TaskRecord,
+        key: &str,
+    ) -> RunnerResult<(SacPolicy, StageStatus, f64, String)> {
+        let rc = &cfg.reference;
+        let fail = |message: String| RunnerError::Reference {
+            family: name.to_string(),
+            message,
+        };
+        let dir = self.layout.stage(name, "reference", key);
+        let sac_dir = dir.join("sac");
+        let done_path = dir.join("done.json");
+        let progress_path = dir.join("progress.json");
+        if let Some(done) = read_json::<Done>(&done_path)? {
+            let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
+            return Ok((p, StageStatus::Reused, done.seconds, done.detail));
+        }
+        ensure_dir(&sac_dir)?;
+        let mut built = self.run.factory.make(name, &reference.params)?;
+        let env = built.env.as_mut();
+        let mut sac = Sac::resume_or_new(
+            &sac_dir,
+            env.observation_dim(),
+            env.action_space(),
+            rc.sac.clone(),
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        let start = sac.step();
+        let prior = read_json::<Done>(&progress_path)?.map_or(0.0, |d| d.seconds);
+        let tc = TrainConfig {
+            total_steps: rc.steps,
+            checkpoint_every: cfg.checkpoints.sac_every,
+            checkpoint_dir: Some(sac_dir.clone()),
+            save_replay: rc.save_replay,
+            eval_every: 0,
+            ..TrainConfig::default()
+        };
+        let observer = self.observer();
+        let bar = observer.stage(&format!("{name} · SAC reference"), rc.steps as u64);
+        bar.set(start as u64);
+        let t0 = Instant::now();
+        let mut interrupted = false;
+        let mut last = String::new();
+        let mut write_err = None;
+        sac.train(env, &tc, |ev| {
+            match ev {
+                TrainEvent::Step { step, .. } => {
+                    bar.set(*step as u64);
+                    if observer.interrupted() {
+                        interrupted = true;
+                        return ControlFlow::Break(());
+                    }
+                }
+                TrainEvent::Episode(rec) => {
+                    last = format!("episode {} return {:.1}", rec.episode, rec.total_reward);
+                    bar.message(&last);
+                }
+                TrainEvent::Checkpoint { step, .. } => {
+                    let done = Done {
+                        seconds: prior + t0.elapsed().as_secs_f64(),
+                        detail: format!("checkpoint at step {step}"),
+                    };
+                    if let Err(e) = write_json(&progress_path, &done) {
+                        write_err = Some(e);
+                        return ControlFlow::Break(());
+                    }
+                }
+                _ => {}
+            }
+            ControlFlow::Continue(())
+        })
+        .map_err(|e| fail(e.to_string()))?;
+        if let Some(e) = write_err {
+            return Err(e);
+        }
+        let work = prior + t0.elapsed().as_secs_f64();
+        if interrupted {
+            // Keep what was learnt since the last periodic checkpoint.
+            sac.save_with(&sac_dir, rc.save_replay)
+                .map_err(|e| fail(e.to_string()))?;
+            write_json(
+                &progress_path,
+                &Done {
+                    seconds: work,
+                    detail: format!("interrupted at step {}", sac.step()),
+                },
+            )?;
+            return Err(RunnerError::Interrupted);
+        }
+        let policy = sac.policy().map_err(|e| fail(e.to_string()))?;
+        let detail = if rc.eval_episodes > 0 {
+            let returns = evaluate(
+                &policy,
+                env,
+                rc.eval_episodes,
+                derive_seed(rc.sac.seed, &[0xE7A1]),
+                rc.eval_max_steps,
+            )
+            .map_err(|e| fail(e.to_string()))?;
+            let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
+            format!(
+                "SAC {} steps; deterministic return in the reference task {mean:.1} (episodes {:?})",
+                rc.steps,
+                returns
+                    .iter()
+                    .map(|r| format!("{r:.1}"))
+                    .collect::<Vec<_>>()
+            )
+        } else {
+            format!("SAC {} steps", rc.steps)
+        };
+        bar.finish(&detail);
+        write_json(
+            &done_path,
+            &Done {
+                seconds: work,
+                detail: detail.clone(),
+            },
+        )?;
+        let status = if start > 0 {
+            StageStatus::Resumed
+        } else {
+            StageStatus::Computed
+        };
+        Ok((policy, status, work, detail))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -793,6 +961,12 @@ impl<'a> Pipeline<'_, 'a> {
         };
         let secs = started.elapsed().as_secs_f64();
         self.record(name, &stage, &key, status, secs, work);
+        let steps_run: usize = out.iter().map(|e| e.rewards.len()).sum();
+        self.detail(&format!(
+            "{} episodes, total reward {totals:.1}, {:.1} ms per control step",
+            out.len(),
+            1e3 * work / steps_run.max(1) as f64
+        ));
         Ok(out)
     }
 }

@@ -342,17 +342,18 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
     if !stages.is_empty() {
         let _ = writeln!(
             s,
-            "\n## Wall time per stage\n\n| Environment | stage | status | work (s) | this run (s) |\n|---|---|---|---|---|"
+            "\n## Wall time per stage\n\n| Environment | stage | status | work (s) | this run (s) | result |\n|---|---|---|---|---|---|"
         );
         for st in stages {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:?} | {:.1} | {:.1} |",
+                "| {} | {} | {:?} | {:.1} | {:.1} | {} |",
                 title(&st.family),
                 st.stage,
                 st.status,
                 st.work_seconds,
-                st.seconds
+                st.seconds,
+                st.detail
             );
         }
     }

@@ -1,0 +1,63 @@
+//! The shipped presets parse, validate for every family, and carry the paper's per-family
+//! choices.
+
+#![allow(clippy::unwrap_used)] // test helpers: a failure should panic with its message
+
+use std::path::Path;
+
+use mac_rl::model::EmbeddingSelection;
+use mac_rl::nn::Activation;
+use mac_rl::runner::{ConfigLoader, Method};
+
+fn preset(name: &str) -> mac_rl::runner::RunConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("presets")
+        .join(format!("{name}.toml"));
+    ConfigLoader::from_file(&path).unwrap().build().unwrap()
+}
+
+#[test]
+fn presets_resolve_for_every_family() {
+    for name in ["quick", "paper", "toy"] {
+        let cfg = preset(name);
+        for f in &cfg.families {
+            let fc = cfg.resolve(f).unwrap();
+            assert_eq!(
+                fc.test.steps_per_task,
+                if name == "toy" { 200 } else { 500 }
+            );
+            assert_eq!(fc.test.methods, Method::ALL.to_vec());
+        }
+    }
+}
+
+#[test]
+fn the_paper_preset_has_the_authors_numbers() {
+    let cfg = preset("paper");
+    let hc = cfg.resolve("half_cheetah_disabled").unwrap();
+    assert_eq!(hc.model.hidden, vec![512, 512, 512]);
+    assert_eq!(hc.model.embedding_dim, 10);
+    assert_eq!(hc.model.activation, Activation::LeakyRelu);
+    assert_eq!((hc.reptile.inner_steps, hc.reptile.outer_lr), (194, 0.8));
+    assert_eq!((hc.adapt.window, hc.adapt.steps), (16, 70));
+    assert_eq!(
+        hc.adapt.selection,
+        EmbeddingSelection::Softmax { temperature: 0.9 }
+    );
+    assert_eq!(
+        (hc.mac.population, hc.mac.elites, hc.mac.horizon),
+        (8192, 512, 23)
+    );
+    assert_eq!((hc.rmpc.horizon, hc.fmpc.horizon), (22, 23));
+    let ag = cfg.resolve("ant_gravity").unwrap();
+    assert_eq!((ag.data.rollouts, ag.data.rollout_len), (100, 1000));
+    assert_eq!(ag.model.embedding_dim, 2);
+    assert_eq!(ag.reference.steps, 2_800_000);
+    let pier = cfg.resolve("half_cheetah_pier").unwrap();
+    assert_eq!(pier.fmpc.population, 8192);
+    // The quick preset keeps the per-family choices at a smaller scale.
+    let q = preset("quick").resolve("half_cheetah_disabled").unwrap();
+    assert_eq!(q.model.embedding_dim, 10);
+    assert_eq!(q.adapt.window, 16);
+    assert!(q.mac.population < hc.mac.population);
+}
