@@ -422,7 +422,14 @@ fn forward(net: &Mlp, x: &Tensor, track: bool) -> candle_core::Result<Tensor> {
         } else {
             (w.as_tensor().detach(), b.as_tensor().detach())
         };
-        h = h.matmul(&w)?.broadcast_add(&b)?;
+        h = if track {
+            // The bias enters as `1·bᵀ` so its gradient is a GEMM (`1ᵀ·g`), much faster in
+            // candle than the row reduction a broadcast add's backward pass performs.
+            let ones = Tensor::ones((h.dim(0)?, 1), h.dtype(), h.device())?;
+            (h.matmul(&w)? + ones.matmul(&b.unsqueeze(0)?)?)?
+        } else {
+            h.matmul(&w)?.broadcast_add(&b)?
+        };
         if i < last {
             h = net.activation.forward(&h)?;
         }

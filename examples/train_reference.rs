@@ -1,0 +1,303 @@
+//! Trains SAC reference policies (MAC's `π_ref`) and plots their learning curves.
+//!
+//! ```text
+//! cargo run --release --example train_reference -- [ENV] [--steps N] [--seed S]
+//!     [--out DIR] [--config FILE.toml] [--threads N]
+//! ```
+//! `ENV` is `toy_reach` (the default: the toy point mass of `mac_rl::testing`, a few minutes).
+//! The learner is written to `DIR/ENV/` (default `checkpoints/ENV/`) with periodic atomic
+//! checkpoints; running the same command again continues from the last one, so an interrupted
+//! run loses at most one checkpoint period. Next to it go `learning_curve.svg` (training
+//! episode returns, their moving average and the deterministic evaluations) and
+//! `returns.csv`. The optional TOML file has a `[sac]` table (`SacConfig`) and a `[train]`
+//! table (`TrainConfig`); fields left out keep the environment's preset.
+//!
+//! `--threads N` sets `RAYON_NUM_THREADS` and `CANDLE_NUM_THREADS` (candle reads both). On a
+//! busy machine one thread is often several times faster than two, because candle's workers
+//! spin while they wait; results do not depend on the thread count.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mac_rl::env::Environment;
+use mac_rl::physics::TaskParams;
+use mac_rl::policy::{History, Sac, SacConfig, TrainConfig, TrainEvent};
+use mac_rl::testing::{ToyReach, toy_env};
+use plotters::prelude::*;
+use serde::Deserialize;
+
+/// Settings of one reference run (the TOML file's layout).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct Preset {
+    /// SAC hyperparameters.
+    sac: SacConfig,
+    /// Length, checkpoints, evaluation.
+    train: TrainConfig,
+}
+
+/// The toy preset: small networks and fast learning rates (reaches about −14 in 6k steps).
+fn toy_preset() -> Preset {
+    Preset {
+        sac: SacConfig {
+            hidden: vec![64, 64],
+            batch_size: 128,
+            warmup_steps: 1000,
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            alpha_lr: 1e-3,
+            ..SacConfig::default()
+        },
+        train: TrainConfig {
+            total_steps: 10_000,
+            checkpoint_every: 2000,
+            eval_every: 1000,
+            eval_episodes: 5,
+            ..TrainConfig::default()
+        },
+    }
+}
+
+struct Args {
+    env: String,
+    steps: Option<usize>,
+    seed: Option<u64>,
+    out: PathBuf,
+    config: Option<PathBuf>,
+    threads: Option<usize>,
+}
+
+fn parse_args() -> anyhow::Result<Args> {
+    let mut args = Args {
+        env: "toy_reach".into(),
+        steps: None,
+        seed: None,
+        out: PathBuf::from("checkpoints"),
+        config: None,
+        threads: None,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| it.next().with_context(|| format!("{name} needs a value"));
+        match a.as_str() {
+            "--steps" => args.steps = Some(value("--steps")?.parse().context("--steps")?),
+            "--seed" => args.seed = Some(value("--seed")?.parse().context("--seed")?),
+            "--out" => args.out = value("--out")?.into(),
+            "--config" => args.config = Some(value("--config")?.into()),
+            "--threads" => args.threads = Some(value("--threads")?.parse().context("--threads")?),
+            "-h" | "--help" => {
+                println!(
+                    "usage: train_reference [toy_reach] [--steps N] [--seed S] [--out DIR] \
+                     [--config FILE.toml] [--threads N]"
+                );
+                std::process::exit(0);
+            }
+            s if s.starts_with('-') => bail!("unknown option {s}"),
+            s => args.env = s.to_string(),
+        }
+    }
+    Ok(args)
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = parse_args()?;
+    if let Some(n) = args.threads {
+        // SAFETY: nothing else runs yet: no thread has been started and none reads the
+        // environment concurrently.
+        unsafe {
+            std::env::set_var("RAYON_NUM_THREADS", n.to_string());
+            std::env::set_var("CANDLE_NUM_THREADS", n.to_string());
+        }
+    }
+    let (mut preset, mut env) = match args.env.as_str() {
+        "toy_reach" => (
+            toy_preset(),
+            toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal())?,
+        ),
+        other => bail!("unknown environment `{other}` (known: toy_reach)"),
+    };
+    if let Some(path) = &args.config {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        preset = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    }
+    if let Some(steps) = args.steps {
+        preset.train.total_steps = steps;
+    }
+    if let Some(seed) = args.seed {
+        preset.sac.seed = seed;
+    }
+    let dir = args.out.join(&args.env);
+    train_reference(&args.env, &mut env, &preset, &dir)
+}
+
+/// Trains (or resumes) SAC on `env`, draws the progress bar, then writes the curve and prints
+/// the timing.
+fn train_reference<E: Environment>(
+    name: &str,
+    env: &mut E,
+    preset: &Preset,
+    dir: &Path,
+) -> anyhow::Result<()> {
+    let mut tc = preset.train.clone();
+    tc.checkpoint_dir = Some(dir.to_path_buf());
+    let mut sac = Sac::resume_or_new(
+        dir,
+        env.observation_dim(),
+        env.action_space(),
+        preset.sac.clone(),
+    )?;
+    let start_step = sac.step();
+    if start_step > 0 {
+        println!(
+            "{name}: resuming from the checkpoint at step {start_step} in {}",
+            dir.display()
+        );
+    }
+    let bar = ProgressBar::new(tc.total_steps as u64).with_position(start_step as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {per_sec} eta {eta} {msg}",
+        )?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(name.to_string());
+    let mut recent: Vec<f64> = Vec::new();
+    let t0 = Instant::now();
+    sac.train(env, &tc, |event| {
+        match event {
+            TrainEvent::Step { step, .. } => {
+                if step % 50 == 0 {
+                    bar.set_position(*step as u64);
+                }
+            }
+            TrainEvent::Episode(e) => {
+                recent.push(e.total_reward);
+                let k = recent.len().saturating_sub(10);
+                let mean = recent[k..].iter().sum::<f64>() / (recent.len() - k) as f64;
+                bar.set_message(format!(
+                    "episode {} return {:.1} (last 10: {mean:.1})",
+                    e.episode, e.total_reward
+                ));
+            }
+            TrainEvent::Eval(e) => {
+                bar.println(format!(
+                    "step {:>8}: evaluation {:.1}",
+                    e.step, e.mean_return
+                ));
+            }
+            TrainEvent::Checkpoint { step, dir } => {
+                bar.println(format!("step {step:>8}: checkpoint in {}", dir.display()));
+            }
+        }
+        ControlFlow::Continue(())
+    })?;
+    bar.finish();
+    let secs = t0.elapsed().as_secs_f64();
+    let steps = sac.step() - start_step;
+    if steps > 0 {
+        println!(
+            "{name}: {steps} steps in {secs:.1} s ({:.0} steps/s, {:.1} min per 100k steps)",
+            steps as f64 / secs,
+            secs / steps as f64 * 100_000.0 / 60.0
+        );
+    }
+    let h = sac.history();
+    if let Some(e) = h.evals.last() {
+        println!(
+            "{name}: last evaluation at step {}: {:.1}",
+            e.step, e.mean_return
+        );
+    }
+    let svg = dir.join("learning_curve.svg");
+    plot_curve(&svg, name, h)?;
+    write_csv(&dir.join("returns.csv"), h)?;
+    println!("{name}: policy and learning curve in {}", dir.display());
+    Ok(())
+}
+
+fn write_csv(path: &Path, h: &History) -> anyhow::Result<()> {
+    let mut s = String::from("kind,step,episode,return\n");
+    for e in &h.episodes {
+        s += &format!("train,{},{},{}\n", e.step, e.episode, e.total_reward);
+    }
+    for e in &h.evals {
+        s += &format!("eval,{},,{}\n", e.step, e.mean_return);
+    }
+    mac_rl::data::write_atomic(path, s.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn moving_average(xs: &[(f64, f64)], k: usize) -> Vec<(f64, f64)> {
+    (0..xs.len())
+        .map(|i| {
+            let lo = (i + 1).saturating_sub(k);
+            let w = &xs[lo..=i];
+            (xs[i].0, w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
+        })
+        .collect()
+}
+
+fn plot_curve(path: &Path, name: &str, h: &History) -> anyhow::Result<()> {
+    let train: Vec<(f64, f64)> = h
+        .episodes
+        .iter()
+        .map(|e| (e.step as f64, e.total_reward))
+        .collect();
+    let evals: Vec<(f64, f64)> = h
+        .evals
+        .iter()
+        .map(|e| (e.step as f64, e.mean_return))
+        .collect();
+    let all = train.iter().chain(&evals);
+    let x_max = all.clone().map(|p| p.0).fold(1.0, f64::max);
+    let (mut y_min, mut y_max) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(p.1), hi.max(p.1))
+    });
+    if !y_min.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    let pad = 0.05 * (y_max - y_min).max(1.0);
+    let root = SVGBackend::new(path, (900, 540)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("SAC on {name}"), ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc("episode return")
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(train.iter().copied(), BLUE.mix(0.25)))?
+        .label("training episodes")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.mix(0.25)));
+    chart
+        .draw_series(LineSeries::new(
+            moving_average(&train, 10),
+            BLUE.stroke_width(2),
+        ))?
+        .label("moving average (10 episodes)")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    if !evals.is_empty() {
+        chart
+            .draw_series(LineSeries::new(evals.iter().copied(), RED.stroke_width(2)))?
+            .label("deterministic evaluation")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
