@@ -22,6 +22,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
+use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use mac_rl::env::Environment;
 use mac_rl::physics::TaskParams;
@@ -62,49 +63,31 @@ fn toy_preset() -> Preset {
     }
 }
 
+#[derive(Parser, Debug)]
+#[command(about = "Train SAC reference policies and plot their learning curves")]
 struct Args {
+    /// Environment: toy_reach.
+    #[arg(default_value = "toy_reach")]
     env: String,
+    /// Total environment steps (overrides the preset and the config file).
+    #[arg(long)]
     steps: Option<usize>,
+    /// Seed (overrides the preset and the config file).
+    #[arg(long)]
     seed: Option<u64>,
+    /// Folder of the checkpoints; the learner goes to OUT/ENV.
+    #[arg(long, default_value = "checkpoints")]
     out: PathBuf,
+    /// TOML file with `[sac]` and `[train]` tables.
+    #[arg(long)]
     config: Option<PathBuf>,
+    /// Sets RAYON_NUM_THREADS and CANDLE_NUM_THREADS.
+    #[arg(long)]
     threads: Option<usize>,
 }
 
-fn parse_args() -> anyhow::Result<Args> {
-    let mut args = Args {
-        env: "toy_reach".into(),
-        steps: None,
-        seed: None,
-        out: PathBuf::from("checkpoints"),
-        config: None,
-        threads: None,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        let mut value = |name: &str| it.next().with_context(|| format!("{name} needs a value"));
-        match a.as_str() {
-            "--steps" => args.steps = Some(value("--steps")?.parse().context("--steps")?),
-            "--seed" => args.seed = Some(value("--seed")?.parse().context("--seed")?),
-            "--out" => args.out = value("--out")?.into(),
-            "--config" => args.config = Some(value("--config")?.into()),
-            "--threads" => args.threads = Some(value("--threads")?.parse().context("--threads")?),
-            "-h" | "--help" => {
-                println!(
-                    "usage: train_reference [toy_reach] [--steps N] [--seed S] [--out DIR] \
-                     [--config FILE.toml] [--threads N]"
-                );
-                std::process::exit(0);
-            }
-            s if s.starts_with('-') => bail!("unknown option {s}"),
-            s => args.env = s.to_string(),
-        }
-    }
-    Ok(args)
-}
-
 fn main() -> anyhow::Result<()> {
-    let args = parse_args()?;
+    let args = Args::parse();
     if let Some(n) = args.threads {
         // SAFETY: nothing else runs yet: no thread has been started and none reads the
         // environment concurrently.
