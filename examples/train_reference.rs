@@ -4,7 +4,18 @@
 //! cargo run --release --example train_reference -- [ENV] [--steps N] [--seed S]
 //!     [--out DIR] [--config FILE.toml] [--threads N]
 //! ```
-//! `ENV` is `toy_reach` (the default: the toy point mass of `mac_rl::testing`, a few minutes).
+//! `ENV` is one or more of:
+//! - `half_cheetah`: the HalfCheetah on flat ground, nominal (the reference task of
+//!   HalfCheetah-disabled); `half_cheetah_pier`: the cheetah on the pier with the model's own
+//!   joint dampings (the reference task of both pier families);
+//! - `ant`: the nominal Ant (the reference task of Ant-disabled and Ant-gravity);
+//! - any benchmark name of `mac_rl::task::paper::BENCHMARKS` (its family's reference task);
+//! - `toy_reach` (the default): the toy point mass of `mac_rl::testing`, a few minutes.
+//!
+//! The MuJoCo presets are the paper's SAC settings (`SacConfig::default()`: [256, 256], lr 3e-4,
+//! batch 256, γ 0.99, τ 0.005, 10k random warm-up steps) with the unbounded absolute positions
+//! masked from the networks, 1M steps by default (the authors trained about 2.8M), a checkpoint
+//! and a 5-episode evaluation every 25k steps.
 //! The learner is written to `DIR/ENV/` (default `checkpoints/ENV/`) with periodic atomic
 //! checkpoints; running the same command again continues from the last one, so an interrupted
 //! run loses at most one checkpoint period. Next to it go `learning_curve.svg` (training
@@ -24,9 +35,11 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
+use mac_mujoco::robots;
 use mac_rl::env::Environment;
 use mac_rl::physics::TaskParams;
 use mac_rl::policy::{History, Sac, SacConfig, TrainConfig, TrainEvent};
+use mac_rl::task::paper::Benchmark;
 use mac_rl::testing::{ToyReach, toy_env};
 use plotters::prelude::*;
 use serde::Deserialize;
@@ -66,9 +79,9 @@ fn toy_preset() -> Preset {
 #[derive(Parser, Debug)]
 #[command(about = "Train SAC reference policies and plot their learning curves")]
 struct Args {
-    /// Environment: toy_reach.
+    /// Environments: half_cheetah, half_cheetah_pier, ant, a benchmark name, or toy_reach.
     #[arg(default_value = "toy_reach")]
-    env: String,
+    env: Vec<String>,
     /// Total environment steps (overrides the preset and the config file).
     #[arg(long)]
     steps: Option<usize>,
@@ -86,23 +99,35 @@ struct Args {
     threads: Option<usize>,
 }
 
-fn main() -> anyhow::Result<()> {
-    let args = Args::parse();
-    if let Some(n) = args.threads {
-        // SAFETY: nothing else runs yet: no thread has been started and none reads the
-        // environment concurrently.
-        unsafe {
-            std::env::set_var("RAYON_NUM_THREADS", n.to_string());
-            std::env::set_var("CANDLE_NUM_THREADS", n.to_string());
-        }
+/// The paper's SAC settings for a MuJoCo robot; `masked` are the absolute-position components.
+fn mujoco_preset(masked: Vec<usize>) -> Preset {
+    Preset {
+        sac: SacConfig {
+            masked_observations: masked,
+            ..SacConfig::default()
+        },
+        train: TrainConfig {
+            total_steps: 1_000_000,
+            checkpoint_every: 25_000,
+            eval_every: 25_000,
+            eval_episodes: 5,
+            ..TrainConfig::default()
+        },
     }
-    let (mut preset, mut env) = match args.env.as_str() {
-        "toy_reach" => (
-            toy_preset(),
-            toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal())?,
-        ),
-        other => bail!("unknown environment `{other}` (known: toy_reach)"),
+}
+
+/// The benchmark whose reference task `name` stands for.
+fn benchmark_for(name: &str) -> Option<Benchmark> {
+    let bench = match name {
+        "half_cheetah" => "half_cheetah_disabled",
+        "ant" => "ant_disabled",
+        other => other,
     };
+    mac_rl::task::paper::benchmark(bench)
+}
+
+/// Applies the config file and the command-line overrides to a preset.
+fn configure(mut preset: Preset, args: &Args) -> anyhow::Result<Preset> {
     if let Some(path) = &args.config {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -114,8 +139,49 @@ fn main() -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         preset.sac.seed = seed;
     }
-    let dir = args.out.join(&args.env);
-    train_reference(&args.env, &mut env, &preset, &dir)
+    Ok(preset)
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    if let Some(n) = args.threads {
+        // SAFETY: nothing else runs yet: no thread has been started and none reads the
+        // environment concurrently.
+        unsafe {
+            std::env::set_var("RAYON_NUM_THREADS", n.to_string());
+            std::env::set_var("CANDLE_NUM_THREADS", n.to_string());
+        }
+    }
+    for name in &args.env {
+        let dir = args.out.join(name);
+        if name == "toy_reach" {
+            let preset = configure(toy_preset(), &args)?;
+            let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal())?;
+            train_reference(name, &mut env, &preset, &dir)?;
+            continue;
+        }
+        let Some(bench) = benchmark_for(name) else {
+            bail!(
+                "unknown environment `{name}` (known: half_cheetah, half_cheetah_pier, ant, \
+                 toy_reach, {})",
+                mac_rl::task::paper::BENCHMARKS.join(", ")
+            );
+        };
+        // The absolute horizontal position of the root: HalfCheetah's rootx, Ant's torso x, y.
+        let masked = if bench.robot == "ant" {
+            vec![0, 1]
+        } else {
+            vec![0]
+        };
+        let preset = configure(mujoco_preset(masked), &args)?;
+        let mut env = robots::benchmark_env(&bench, &bench.family.reference.params)?;
+        println!(
+            "{name}: reference task `{}` of {} on robot {}",
+            bench.family.reference.name, bench.name, bench.robot
+        );
+        train_reference(name, &mut env, &preset, &dir)?;
+    }
+    Ok(())
 }
 
 /// Trains (or resumes) SAC on `env`, draws the progress bar, then writes the curve and prints

@@ -146,6 +146,11 @@ pub struct SacConfig {
     pub log_std_min: f64,
     /// Upper bound of the actor's log standard deviation. Default 2.
     pub log_std_max: f64,
+    /// Observation components the networks do not see (they are set to 0 before every
+    /// network input), such as an absolute position that grows without bound and says nothing
+    /// about the best action: HalfCheetah's `rootx` (`[0]`), Ant's torso x, y (`[0, 1]`).
+    /// Default none.
+    pub masked_observations: Vec<usize>,
     /// Seed of every random draw. Default 0.
     pub seed: u64,
 }
@@ -170,6 +175,7 @@ impl Default for SacConfig {
             target_entropy: None,
             log_std_min: -5.0,
             log_std_max: 2.0,
+            masked_observations: Vec::new(),
             seed: 0,
         }
     }
@@ -543,6 +549,15 @@ impl Sac {
                 )));
             }
         }
+        if let Some(i) = cfg
+            .masked_observations
+            .iter()
+            .find(|&&i| i >= observation_dim)
+        {
+            return Err(SacError::Config(format!(
+                "masked observation {i} is out of range for {observation_dim} observations"
+            )));
+        }
         let device = Device::Cpu;
         let mut init = StdRng::seed_from_u64(derive_seed(cfg.seed, SALT_INIT, 0));
         let mut sizes = vec![observation_dim];
@@ -683,7 +698,13 @@ impl Sac {
 
     /// The current deterministic policy (a copy of the actor's weights).
     pub fn policy(&self) -> Result<SacPolicy, SacError> {
-        SacPolicy::from_actor(&self.actor, &self.low, &self.high).map_err(SacError::Tensor)
+        SacPolicy::from_actor(
+            &self.actor,
+            &self.low,
+            &self.high,
+            &self.cfg.masked_observations,
+        )
+        .map_err(SacError::Tensor)
     }
 
     /// Squashed Gaussian sample `a = tanh(μ + σ ε)` and its log-density, both `(n, ·)`.
@@ -738,11 +759,20 @@ impl Sac {
                 .map(|_| self.rng.random_range(-1.0f32..=1.0))
                 .collect());
         }
-        let x: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+        let x: Vec<f32> = self.masked(obs).iter().map(|&v| v as f32).collect();
         let x = Tensor::from_vec(x, (1, self.observation_dim), &self.device)?;
         let noise = self.normal(1)?;
         let (a, _) = self.sample_pi(&x, &noise, false)?;
         Ok(a.flatten_all()?.to_vec1()?)
+    }
+
+    /// `obs` with the masked components set to 0.
+    fn masked(&self, obs: &[f64]) -> Vec<f64> {
+        let mut o = obs.to_vec();
+        for &i in &self.cfg.masked_observations {
+            o[i] = 0.0;
+        }
+        o
     }
 
     /// Maps a squashed action to the environment's bounds.
@@ -882,8 +912,13 @@ impl Sac {
             match outcome {
                 Ok(st) => {
                     self.check_obs(&st.obs)?;
-                    self.replay
-                        .push(&obs, &a, st.reward, &st.obs, st.terminated);
+                    self.replay.push(
+                        &self.masked(&obs),
+                        &a,
+                        st.reward,
+                        &self.masked(&st.obs),
+                        st.terminated,
+                    );
                     ep_return += st.reward;
                     ep_len += 1;
                     if st.done() {
@@ -1309,10 +1344,16 @@ pub struct SacPolicy {
     layers: Vec<Dense>,
     low: Vec<f32>,
     high: Vec<f32>,
+    masked: Vec<usize>,
 }
 
 impl SacPolicy {
-    fn from_actor(actor: &Mlp, low: &[f64], high: &[f64]) -> candle_core::Result<Self> {
+    fn from_actor(
+        actor: &Mlp,
+        low: &[f64],
+        high: &[f64],
+        masked: &[usize],
+    ) -> candle_core::Result<Self> {
         let ad = low.len();
         let last = actor.weights.len() - 1;
         let mut layers = Vec::with_capacity(actor.weights.len());
@@ -1348,6 +1389,7 @@ impl SacPolicy {
             layers,
             low: low.iter().map(|&v| v as f32).collect(),
             high: high.iter().map(|&v| v as f32).collect(),
+            masked: masked.to_vec(),
         })
     }
 
@@ -1358,6 +1400,9 @@ impl SacPolicy {
             low: meta.action_low.clone(),
             high: meta.action_high.clone(),
         };
+        if meta.observation_dim == 0 || meta.action_dim == 0 {
+            return Err(file_err(&meta_path, "dimensions must be positive"));
+        }
         // Shapes come from the configuration; the (cheap) random init is overwritten.
         let mut sizes = vec![meta.observation_dim];
         sizes.extend(&meta.config.hidden);
@@ -1369,20 +1414,37 @@ impl SacPolicy {
             &mut StdRng::seed_from_u64(0),
             &device,
         )?;
-        if meta.observation_dim == 0 || meta.action_dim == 0 {
-            return Err(file_err(&meta_path, "dimensions must be positive"));
-        }
         let wpath = dir.join(&meta.weights.file);
         let tensors = read_data(&wpath, &meta.weights)?;
         actor
             .load_named(&tensors, "actor")
             .map_err(|m| file_err(&wpath, m))?;
-        Ok(Self::from_actor(&actor, &space.low, &space.high)?)
+        if meta
+            .config
+            .masked_observations
+            .iter()
+            .any(|&i| i >= meta.observation_dim)
+        {
+            return Err(file_err(&meta_path, "a masked observation is out of range"));
+        }
+        Ok(Self::from_actor(
+            &actor,
+            &space.low,
+            &space.high,
+            &meta.config.masked_observations,
+        )?)
     }
 
     fn forward_block(&self, obs: &[f32], out: &mut [f32]) {
         let n = obs.len() / self.observation_dim;
         let mut src = obs.to_vec();
+        if !self.masked.is_empty() {
+            for row in src.chunks_exact_mut(self.observation_dim) {
+                for &i in &self.masked {
+                    row[i] = 0.0;
+                }
+            }
+        }
         let mut dst = Vec::new();
         for (li, l) in self.layers.iter().enumerate() {
             dst.clear();
@@ -1640,6 +1702,34 @@ mod tests {
         assert_eq!(t.last(), Some(&1.0));
         assert_eq!(t.iter().sum::<f32>(), 1.0);
         drop(sac);
+    }
+
+    #[test]
+    fn masked_observations_are_invisible() {
+        let cfg = SacConfig {
+            masked_observations: vec![0],
+            warmup_steps: 0,
+            ..small()
+        };
+        let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).unwrap();
+        let mut sac = Sac::for_env(&env, cfg).unwrap();
+        let p = sac.policy().unwrap();
+        assert_eq!(p.act(&[5.0, 0.2, 0.1, 0.0]), p.act(&[-3.0, 0.2, 0.1, 0.0]));
+        assert_ne!(p.act(&[0.0, 5.0, 0.1, 0.0]), p.act(&[0.0, -3.0, 0.1, 0.0]));
+        let tc = TrainConfig {
+            total_steps: 40,
+            ..TrainConfig::default()
+        };
+        sac.train(&mut env, &tc, |_| ControlFlow::Continue(()))
+            .unwrap();
+        let parts = sac.replay().parts();
+        assert!(parts.obs.chunks(4).all(|r| r[0] == 0.0));
+        assert!(parts.next_obs.chunks(4).all(|r| r[0] == 0.0 && r[1] != 0.0));
+        let bad = SacConfig {
+            masked_observations: vec![4],
+            ..small()
+        };
+        assert!(matches!(Sac::for_env(&env, bad), Err(SacError::Config(_))));
     }
 
     #[test]
