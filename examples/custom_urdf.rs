@@ -1,0 +1,225 @@
+//! Bring your own robot: load a URDF, meta-train an ENN with REPTILE on a gravity family, and run
+//! MAC on unseen gravities, on the pure-Rust Rapier backend.
+//!
+//! ```text
+//! cargo run --release --example custom_urdf -- robots/urdf/two_link_arm.urdf
+//! cargo run --release --example custom_urdf -- my_robot.urdf --actuate shoulder,elbow --gear 5
+//! cargo run --release --example custom_urdf -- my_legged.urdf --floating --height 0.6
+//! ```
+//! The task holds every joint half a radian (or metre) from its start position (`JointReach`).
+//! MAC's reference behaviour is a joint-space PD controller tuned for the nominal gravity: MAC
+//! reproduces what it does at 9.81 m/s² under other gravities, using the adapted model.
+
+use std::sync::Arc;
+
+use anyhow::{Context as _, Result, bail};
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use mac_rapier::tasks::{JointReach, gravity_family};
+use mac_rapier::{ActuatorSpec, Base, BasePose, RapierOptions, RapierPhysics};
+use mac_rl::prelude::*;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+#[derive(Parser, Debug)]
+#[command(about = "Meta-train on a gravity family of your URDF robot and run MAC")]
+struct Args {
+    /// The URDF file.
+    urdf: std::path::PathBuf,
+    /// Comma-separated joints to actuate (default: every revolute and prismatic joint).
+    #[arg(long, value_delimiter = ',')]
+    actuate: Vec<String>,
+    /// Torque (N·m) or force (N) per unit control; 0 keeps the URDF's `<limit effort>`.
+    #[arg(long, default_value_t = 0.0)]
+    gear: f64,
+    /// The robot's root moves freely (legged robots) instead of being fixed to the world.
+    #[arg(long)]
+    floating: bool,
+    /// Height of the root at the start, in metres.
+    #[arg(long, default_value_t = 0.0)]
+    height: f64,
+    /// Training gravities (m/s², downwards).
+    #[arg(long, value_delimiter = ',', default_value = "6,9.81,13")]
+    train: Vec<f64>,
+    /// Unseen test gravities.
+    #[arg(long, value_delimiter = ',', default_value = "8,11.5")]
+    test: Vec<f64>,
+    /// Random-action rollouts per training task.
+    #[arg(long, default_value_t = 10)]
+    rollouts: usize,
+    /// REPTILE meta-iterations.
+    #[arg(long, default_value_t = 1000)]
+    iterations: usize,
+    /// Control steps per test episode.
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn bar(len: u64, msg: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} {elapsed_precise}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(msg.to_string());
+    pb
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let mut options = RapierOptions {
+        base: if args.floating {
+            Base::Floating
+        } else {
+            Base::Fixed
+        },
+        base_pose: BasePose {
+            position: [0.0, 0.0, args.height],
+            ..BasePose::default()
+        },
+        ..RapierOptions::default()
+    };
+    let probe = RapierPhysics::from_urdf_file(&args.urdf, options.clone())
+        .with_context(|| format!("loading {}", args.urdf.display()))?;
+    if !args.actuate.is_empty() || args.gear > 0.0 {
+        let joints: Vec<String> = if args.actuate.is_empty() {
+            probe.joint_names().iter().map(|s| s.to_string()).collect()
+        } else {
+            args.actuate.clone()
+        };
+        let gear = if args.gear > 0.0 { args.gear } else { 1.0 };
+        options.actuators = Some(joints.iter().map(|j| ActuatorSpec::new(j, gear)).collect());
+    }
+    let physics = RapierPhysics::from_urdf_file(&args.urdf, options)?;
+    if physics.n_actuators() == 0 {
+        bail!("{}: no actuated joint", args.urdf.display());
+    }
+    println!(
+        "{}: {} joints {:?}, actuators {:?}, {:.2} kg",
+        physics.source_label(),
+        physics.joint_names().len(),
+        physics.joint_names(),
+        physics.actuator_joints(),
+        physics.total_mass()
+    );
+    let reach = JointReach::for_physics(&physics, None);
+    let target = reach.target.clone();
+    let task: Arc<dyn Task> = Arc::new(reach);
+    let family = gravity_family("custom_gravity", &args.train, &args.test);
+    let make_env = |params: &TaskParams| -> Result<ControlEnv<RapierPhysics>> {
+        Ok(ControlEnv::with_params(
+            physics.clone(),
+            task.clone(),
+            params.clone(),
+        )?)
+    };
+
+    // 1. Random-action data in every training task.
+    let pb = bar((family.train.len() * args.rollouts) as u64, "collect");
+    let mut data = Vec::new();
+    for (i, mt) in family.train.iter().enumerate() {
+        let mut env = make_env(&mt.params)?;
+        let cfg = CollectConfig {
+            rollouts: args.rollouts,
+            rollout_len: 100,
+            seed: args.seed.wrapping_add(i as u64 * 7919),
+        };
+        data.push(collect_random(&mut env, &cfg, |_, _| pb.inc(1))?);
+    }
+    pb.finish();
+
+    // 2. REPTILE meta-training of an ENN (one embedding per training gravity).
+    let (sd, ad) = (task.observation_dim(), task.action_dim());
+    let cfg = ModelConfig {
+        hidden: vec![128, 128],
+        embedding_dim: 4,
+        seed: args.seed,
+        ..ModelConfig::default()
+    };
+    let mut model = NeuralModel::new(sd, ad, family.train.len(), cfg)?;
+    let rc = ReptileConfig {
+        iterations: args.iterations,
+        inner_steps: 10,
+        inner_lr: 0.01,
+        outer_lr: 0.5,
+        seed: args.seed,
+        ..ReptileConfig::default()
+    };
+    let pb = bar(args.iterations as u64, "meta-train");
+    let losses = reptile_train(&mut model, &data, &rc, 0, |_, p| {
+        pb.set_position(p.iteration as u64 + 1);
+        true
+    })?;
+    pb.finish();
+    println!(
+        "meta-training loss {:.4} -> {:.4}",
+        losses.first().copied().unwrap_or(f32::NAN),
+        losses.last().copied().unwrap_or(f32::NAN)
+    );
+
+    // 3. The reference behaviour: joint-space PD towards the target, clamped to the controls.
+    let n = target.len();
+    let acts: Vec<usize> = physics
+        .actuator_joints()
+        .iter()
+        .map(|a| {
+            physics
+                .joint_names()
+                .iter()
+                .position(|j| j == a)
+                .unwrap_or(0)
+        })
+        .collect();
+    let policy = Arc::new(FnPolicy::new(sd, ad, move |o: &[f64]| {
+        acts.iter()
+            .map(|&j| (2.0 * (target[j] - o[j]) - 0.3 * o[n + j]).clamp(-1.0, 1.0))
+            .collect()
+    }));
+    let reference = family
+        .reference_index()
+        .context("the reference gravity is one of the training tasks")?;
+
+    // 4. MAC on the unseen gravities, against random actions.
+    for mt in &family.test {
+        let mac_cfg = MacConfig {
+            population: 512,
+            horizon: 8,
+            elites: 32,
+            seed: args.seed,
+            ..MacConfig::default()
+        };
+        let mut mac = Mac::for_model(mac_cfg, task.clone(), policy.clone(), &model, reference)?;
+        let mut env = make_env(&mt.params)?;
+        let obs = env.reset(Some(args.seed))?;
+        let mut agent = Agent::new(&model, &mut mac, 16);
+        let pb = bar(args.steps as u64, &mt.name);
+        let recs = agent.run(&mut env, obs, args.steps, |_| pb.inc(1))?;
+        pb.finish();
+        let mac_return: f64 = recs.iter().map(|r| r.reward).sum();
+        let likely = recs.last().and_then(|r| r.likely_task);
+
+        let mut env = make_env(&mt.params)?;
+        env.reset(Some(args.seed))?;
+        let mut rng = StdRng::seed_from_u64(args.seed);
+        let mut random_return = 0.0;
+        for _ in 0..recs.len() {
+            let a: Vec<f64> = (0..ad).map(|_| rng.random_range(-1.0..=1.0)).collect();
+            let s = env.step(&a)?;
+            random_return += s.reward;
+            if s.done() {
+                break;
+            }
+        }
+        println!(
+            "{}: MAC return {mac_return:.2}, random actions {random_return:.2}; \
+             most likely training task {:?}",
+            mt.name,
+            likely.map(|i| family.train[i].name.as_str())
+        );
+    }
+    Ok(())
+}
