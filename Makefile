@@ -1,5 +1,5 @@
 # mac-rl: the two commands a fresh clone needs.
-#   make run   — set up, then run the main job (release build)
+#   make run   — set up, then run the main job (the paper benchmark, quick preset; release build)
 #   make test  — set up, then build and run the whole test suite
 # Set-up (idempotent, reused when present): the MuJoCo 3.17.0 library from the pinned PyPI wheel
 # into .mujoco/lib (scripts/setup-mujoco.sh).
@@ -11,8 +11,12 @@ CARGO ?= cargo
 setup:
 	@bash scripts/setup-mujoco.sh
 
+# The main job: the paper benchmark (Table I) with the CPU-sized quick preset on
+# HalfCheetah-disabled; results in runs/quick/. Rerunning reuses finished stages.
+# FAMILIES=all runs the four environments.
+FAMILIES ?= half_cheetah_disabled
 run: setup
-	$(CARGO) run --release --example toy_meta
+	$(CARGO) run --release --example paper -- --preset quick --env $(FAMILIES) --out runs/quick
 
 test: setup
 	$(CARGO) test --workspace
