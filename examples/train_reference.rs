@@ -217,9 +217,15 @@ fn train_reference<E: Environment>(
     bar.set_prefix(name.to_string());
     let mut recent: Vec<f64> = Vec::new();
     let t0 = Instant::now();
+    // Time from the end of warm-up: the steady cost of a step with its gradient update.
+    let warmup = preset.sac.warmup_steps;
+    let mut learning_since = (start_step >= warmup).then(|| (start_step, Instant::now()));
     sac.train(env, &tc, |event| {
         match event {
             TrainEvent::Step { step, .. } => {
+                if *step == warmup {
+                    learning_since = Some((*step, Instant::now()));
+                }
                 if step % 50 == 0 {
                     bar.set_position(*step as u64);
                 }
@@ -228,19 +234,26 @@ fn train_reference<E: Environment>(
                 recent.push(e.total_reward);
                 let k = recent.len().saturating_sub(10);
                 let mean = recent[k..].iter().sum::<f64>() / (recent.len() - k) as f64;
-                bar.set_message(format!(
+                let msg = format!(
                     "episode {} return {:.1} (last 10: {mean:.1})",
                     e.episode, e.total_reward
-                ));
+                );
+                if bar.is_hidden() {
+                    println!("step {:>8}: {msg}", e.step);
+                }
+                bar.set_message(msg);
             }
             TrainEvent::Eval(e) => {
-                bar.println(format!(
-                    "step {:>8}: evaluation {:.1}",
-                    e.step, e.mean_return
-                ));
+                say(
+                    &bar,
+                    format!("step {:>8}: evaluation {:.1}", e.step, e.mean_return),
+                );
             }
             TrainEvent::Checkpoint { step, dir } => {
-                bar.println(format!("step {step:>8}: checkpoint in {}", dir.display()));
+                say(
+                    &bar,
+                    format!("step {step:>8}: checkpoint in {}", dir.display()),
+                );
             }
         }
         ControlFlow::Continue(())
@@ -255,6 +268,17 @@ fn train_reference<E: Environment>(
             secs / steps as f64 * 100_000.0 / 60.0
         );
     }
+    if let Some((from, t)) = learning_since
+        && sac.step() > from
+    {
+        let (n, secs) = (sac.step() - from, t.elapsed().as_secs_f64());
+        println!(
+            "{name}: after warm-up {n} steps with updates in {secs:.1} s ({:.1} ms per step, \
+             {:.1} min per 100k steps)",
+            secs / n as f64 * 1e3,
+            secs / n as f64 * 100_000.0 / 60.0
+        );
+    }
     let h = sac.history();
     if let Some(e) = h.evals.last() {
         println!(
@@ -267,6 +291,16 @@ fn train_reference<E: Environment>(
     write_csv(&dir.join("returns.csv"), h)?;
     println!("{name}: policy and learning curve in {}", dir.display());
     Ok(())
+}
+
+/// Prints above the bar, or plainly when the bar is hidden (output is not a terminal), where
+/// indicatif would drop the line.
+fn say(bar: &ProgressBar, msg: String) {
+    if bar.is_hidden() {
+        println!("{msg}");
+    } else {
+        bar.println(msg);
+    }
 }
 
 fn write_csv(path: &Path, h: &History) -> anyhow::Result<()> {

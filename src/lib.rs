@@ -13,7 +13,8 @@
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
 //! - [`planner`]: random shooting and CEM MPC, and MAC (paper Alg. 3) with a reference policy.
 //! - [`agent`]: the meta-testing loop (adapt every step, plan, act).
-//! - [`policy`]: the `Policy` trait and closure policies.
+//! - [`policy`]: the `Policy` trait, closure policies, and soft actor-critic ([`policy::Sac`]),
+//!   which trains reference policies on any environment and saves them as [`policy::SacPolicy`].
 //! - [`data`]: transitions, per-task datasets, random-action collection.
 //! - [`runner`]: the paper benchmark runner (Table I), physics-agnostic through `EnvFactory`.
 //! - [`testing`]: a physics-free toy robot and the conformance suite every backend runs.

@@ -123,7 +123,18 @@ fn damaged_files_are_rejected_naming_the_file() {
     std::fs::write(&meta, json.replace("\"format\": 1", "\"format\": 99")).expect("write");
     let e = SacPolicy::load(&dir).expect_err("unknown format must be rejected");
     assert!(names(&e, &meta) && e.to_string().contains("format"), "{e}");
+
+    // Metadata that does not match the weights (another network size).
+    let mut v: serde_json::Value = serde_json::from_str(&json).expect("json");
+    v["config"]["hidden"] = serde_json::json!([16, 16]);
+    std::fs::write(&meta, v.to_string()).expect("write");
+    let e = SacPolicy::load(&dir).expect_err("mismatched shapes must be rejected");
+    assert!(
+        names(&e, &weights) && e.to_string().contains("shape"),
+        "{e}"
+    );
     std::fs::write(&meta, &json).expect("write");
+    assert!(Sac::load(&dir).is_ok());
 
     // A folder without a learner.
     let e = SacPolicy::load(&dir.join("nothing-here")).expect_err("missing folder");
