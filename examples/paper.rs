@@ -11,6 +11,9 @@
 //! ```
 //! Every stage is cached under `<out>/cache`: rerunning the same command reuses finished stages
 //! and resumes an interrupted one (Ctrl-C is safe: all files are written atomically).
+//!
+//! The program sets `CANDLE_NUM_THREADS=1` unless it is already set (see
+//! `single_threaded_elementwise`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -19,12 +22,10 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mac_rl::physics::{Physics, TaskParams};
+use mac_rl::runner::paper::PaperFactory;
 use mac_rl::runner::{
-    BuiltEnv, ConfigLoader, EnvFactory, FamilySpec, Observer, Posture, Provenance, Run,
-    RunnerError, StageProgress, ToyFactory, run,
+    ConfigLoader, EnvFactory, Observer, Provenance, Run, StageProgress, ToyFactory, run,
 };
-use mac_rl::task::paper::{self, Benchmark};
 
 /// Reproduce the paper's Table I.
 #[derive(Debug, Parser)]
@@ -78,76 +79,20 @@ fn preset_path(preset: &str) -> PathBuf {
 fn factory(backend: &str) -> Result<Box<dyn EnvFactory>> {
     match backend {
         "toy" => Ok(Box::new(ToyFactory)),
-        "mujoco" => Ok(Box::new(MujocoFactory)),
-        "rapier" => {
-            bail!("the rapier backend is not wired into this build yet; use --backend mujoco")
-        }
+        "mujoco" => Ok(Box::new(
+            PaperFactory::new(
+                "mujoco",
+                &mac_mujoco::robots::ROBOTS,
+                mac_mujoco::robots::load,
+            )
+            .with_version("mujoco library", mac_mujoco::MUJOCO_VERSION),
+        )),
+        "rapier" => Ok(Box::new(PaperFactory::new(
+            "rapier",
+            &mac_rapier::robots::ROBOTS,
+            mac_rapier::robots::load,
+        ))),
         other => bail!("unknown backend `{other}` (known: mujoco, rapier, toy)"),
-    }
-}
-
-/// The paper's benchmarks ([`mac_rl::task::paper`]) on the MuJoCo backend.
-struct MujocoFactory;
-
-fn benchmark(name: &str, backend: &str) -> mac_rl::runner::RunnerResult<Benchmark> {
-    paper::benchmark(name).ok_or_else(|| RunnerError::UnknownFamily {
-        name: name.to_string(),
-        backend: backend.to_string(),
-        available: paper::BENCHMARKS.join(", "),
-    })
-}
-
-/// Posture of a free-joint torso observed as `qpos ++ qvel` (the Ant: quaternion at 3..7, body
-/// angular velocity at nq + 3..nq + 6).
-fn free_joint_posture(obs: &[f64], nq: usize) -> Option<Posture> {
-    let q = obs.get(3..7)?;
-    let w = obs.get(nq + 3..nq + 6)?;
-    Some(Posture::from_free_joint(
-        [q[0], q[1], q[2], q[3]],
-        [w[0], w[1], w[2]],
-    ))
-}
-
-impl EnvFactory for MujocoFactory {
-    fn backend(&self) -> &str {
-        "mujoco"
-    }
-
-    fn families(&self) -> Vec<String> {
-        paper::BENCHMARKS.iter().map(|s| s.to_string()).collect()
-    }
-
-    fn family(&self, name: &str) -> mac_rl::runner::RunnerResult<FamilySpec> {
-        let b = benchmark(name, "mujoco")?;
-        Ok(FamilySpec {
-            task: b.task,
-            family: b.family,
-        })
-    }
-
-    fn make(&self, family: &str, params: &TaskParams) -> mac_rl::runner::RunnerResult<BuiltEnv> {
-        let b = benchmark(family, "mujoco")?;
-        let env = mac_mujoco::robots::benchmark_env(&b, params).map_err(|e| RunnerError::Env {
-            family: family.to_string(),
-            task: format!("{params:?}"),
-            source: Box::new(e),
-        })?;
-        let model_hash = env.physics().model_hash();
-        Ok(BuiltEnv {
-            env: Box::new(env),
-            model_hash,
-        })
-    }
-
-    fn posture(&self, family: &str, obs: &[f64]) -> Option<Posture> {
-        family
-            .starts_with("ant")
-            .then(|| free_joint_posture(obs, 15))
-            .flatten()
-    }
-
-    fn versions(&self) -> Vec<(String, String)> {
-        vec![("mujoco library".into(), mac_mujoco::MUJOCO_VERSION.into())]
     }
 }
 
@@ -261,7 +206,20 @@ fn crate_versions() -> Vec<(String, String)> {
     out
 }
 
+/// Turns off candle's CPU "barrier pool" for element-wise operations unless the user chose a
+/// size: its worker threads spin while they wait, and when the cores are shared (the planner's
+/// rayon threads, other processes) an SAC update took 10× longer with it than without (measured
+/// on the 2-core target machine). Matrix products keep using every core through rayon.
+fn single_threaded_elementwise() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: called first thing in `main`, before any other thread exists, so nothing can
+        // read the environment concurrently.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
+}
+
 fn main() -> Result<()> {
+    single_threaded_elementwise();
     let args = Args::parse();
     let path = preset_path(&args.preset);
     let mut loader = ConfigLoader::from_file(&path)

@@ -1,7 +1,123 @@
-//! The paper's Table I ("Meta-testing in different environments": total reward during
-//! meta-testing), to print beside our numbers.
+//! The paper's benchmarks for the runner: [`PaperFactory`] builds the environments of
+//! [`crate::task::paper`] on any backend that loads robots by name, and [`TABLE_I`] holds the
+//! paper's Table I ("Meta-testing in different environments": total reward during meta-testing)
+//! to print beside our numbers.
 
-use super::Method;
+use super::{BuiltEnv, EnvFactory, FamilySpec, Method, Posture, RunnerError, RunnerResult};
+use crate::env::{ControlEnv, EnvError};
+use crate::physics::{Physics, PhysicsResult, TaskParams};
+use crate::task::paper::{self as benchmarks, Benchmark};
+
+/// The paper's benchmarks ([`crate::task::paper::BENCHMARKS`]) on one backend: a family is
+/// offered when the backend ships its robot. `load` opens a robot by file stem (for example
+/// `mac_mujoco::robots::load`), so the core needs no backend to describe it.
+pub struct PaperFactory<P> {
+    backend: &'static str,
+    robots: &'static [&'static str],
+    load: fn(&str) -> PhysicsResult<P>,
+    versions: Vec<(String, String)>,
+}
+
+impl<P> PaperFactory<P> {
+    /// The factory of backend `backend`, which ships `robots` and opens them with `load`.
+    pub fn new(
+        backend: &'static str,
+        robots: &'static [&'static str],
+        load: fn(&str) -> PhysicsResult<P>,
+    ) -> Self {
+        Self {
+            backend,
+            robots,
+            load,
+            versions: Vec::new(),
+        }
+    }
+
+    /// Records a version for the manifest (builder style), e.g. `("mujoco library", "3.17.0")`.
+    pub fn with_version(mut self, what: &str, version: &str) -> Self {
+        self.versions.push((what.to_string(), version.to_string()));
+        self
+    }
+
+    fn benchmark(&self, name: &str) -> RunnerResult<Benchmark> {
+        benchmarks::benchmark(name)
+            .filter(|b| self.robots.contains(&b.robot))
+            .ok_or_else(|| RunnerError::UnknownFamily {
+                name: name.to_string(),
+                backend: self.backend.to_string(),
+                available: self.family_names().join(", "),
+            })
+    }
+
+    fn family_names(&self) -> Vec<String> {
+        benchmarks::BENCHMARKS
+            .iter()
+            .filter(|n| benchmarks::benchmark(n).is_some_and(|b| self.robots.contains(&b.robot)))
+            .map(|s| s.to_string())
+            .collect()
+    }
+}
+
+/// Posture of a free-joint torso observed as `qpos ++ qvel` with `nq` position coordinates: the
+/// quaternion at `3..7`, the body-frame angular velocity at `nq + 3..nq + 6` (the Ant).
+pub fn free_joint_posture(obs: &[f64], nq: usize) -> Option<Posture> {
+    let q = obs.get(3..7)?;
+    let w = obs.get(nq + 3..nq + 6)?;
+    Some(Posture::from_free_joint(
+        [q[0], q[1], q[2], q[3]],
+        [w[0], w[1], w[2]],
+    ))
+}
+
+/// `qpos` length of the Ant (free joint 7 + 8 hinges); its observation is `qpos ++ qvel`.
+const ANT_NQ: usize = 15;
+
+impl<P: Physics + 'static> EnvFactory for PaperFactory<P> {
+    fn backend(&self) -> &str {
+        self.backend
+    }
+
+    fn families(&self) -> Vec<String> {
+        self.family_names()
+    }
+
+    fn family(&self, name: &str) -> RunnerResult<FamilySpec> {
+        let b = self.benchmark(name)?;
+        Ok(FamilySpec {
+            task: b.task,
+            family: b.family,
+        })
+    }
+
+    fn make(&self, family: &str, params: &TaskParams) -> RunnerResult<BuiltEnv> {
+        let b = self.benchmark(family)?;
+        let env_err = |e: EnvError| RunnerError::Env {
+            family: family.to_string(),
+            task: format!("{params:?}"),
+            source: Box::new(e),
+        };
+        let physics = (self.load)(b.robot).map_err(|e| env_err(EnvError::Physics(e)))?;
+        let env =
+            ControlEnv::with_params(physics, b.task.clone(), params.clone()).map_err(env_err)?;
+        let model_hash = env.physics().model_hash();
+        Ok(BuiltEnv {
+            env: Box::new(env),
+            model_hash,
+        })
+    }
+
+    fn posture(&self, family: &str, obs: &[f64]) -> Option<Posture> {
+        if benchmarks::benchmark(family).is_some_and(|b| b.robot == "ant") {
+            free_joint_posture(obs, ANT_NQ)
+        } else {
+            None
+        }
+    }
+
+    fn versions(&self) -> Vec<(String, String)> {
+        self.versions.clone()
+    }
+}
 
 /// One row of the paper's Table I.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,5 +210,28 @@ mod tests {
         }
         assert_eq!(paper_row("half_cheetah_pier").map(|r| r.tasks), Some(2));
         assert_eq!(title("toy"), "toy");
+    }
+
+    #[test]
+    fn families_follow_the_robots_a_backend_ships() {
+        fn no_robot(_: &str) -> PhysicsResult<crate::testing::ToyPhysics> {
+            Err(crate::physics::PhysicsError::Unsupported {
+                backend: "test",
+                what: "robots".into(),
+            })
+        }
+        let f = PaperFactory::new("test", &["ant"], no_robot);
+        assert_eq!(f.families(), vec!["ant_disabled", "ant_gravity"]);
+        let err = f
+            .family("half_cheetah_disabled")
+            .err()
+            .map(|e| e.to_string());
+        assert!(err.is_some_and(|e| e.contains("ant_disabled, ant_gravity")));
+        assert!(f.make("ant_gravity", &TaskParams::nominal()).is_err());
+        let mut obs = vec![0.0; 29];
+        obs[3] = 1.0;
+        let p = f.posture("ant_gravity", &obs).map(|p| p.up_z);
+        assert_eq!(p, Some(1.0));
+        assert!(f.posture("half_cheetah_disabled", &[0.0; 18]).is_none());
     }
 }
