@@ -53,6 +53,8 @@ fn the_paper_preset_has_the_authors_numbers() {
     assert_eq!((ag.data.rollouts, ag.data.rollout_len), (100, 1000));
     assert_eq!(ag.model.embedding_dim, 2);
     assert_eq!(ag.reference.steps, 2_800_000);
+    assert_eq!(ag.reference.sac.masked_observations, vec![0, 1]);
+    assert_eq!(hc.reference.sac.masked_observations, vec![0]);
     let pier = cfg.resolve("half_cheetah_pier").unwrap();
     assert_eq!(pier.fmpc.population, 8192);
     // The quick preset keeps the per-family choices at a smaller scale.
