@@ -489,6 +489,61 @@ pub fn toy_datasets(
         .collect()
 }
 
+/// The small ENN the learning tests (toy and pendulum) share: 2 × 64 hidden units, a 4-dimensional embedding,
+/// adaptation over a 16-transition window with `adapt_steps` Adam steps at 1e-3.
+pub fn small_enn_config(adapt_steps: usize) -> crate::model::ModelConfig {
+    crate::model::ModelConfig {
+        hidden: vec![64, 64],
+        embedding_dim: 4,
+        seed: 5,
+        adapt: crate::model::AdaptConfig {
+            window: 16,
+            steps: adapt_steps,
+            lr: 1e-3,
+            ..crate::model::AdaptConfig::default()
+        },
+        ..crate::model::ModelConfig::default()
+    }
+}
+
+/// The REPTILE settings the toy learning tests share (10 inner SGD steps at 0.01, outer step
+/// 0.5, seed 2), with `iterations` meta-iterations.
+pub fn small_reptile_config(iterations: usize) -> crate::meta::ReptileConfig {
+    crate::meta::ReptileConfig {
+        iterations,
+        inner_steps: 10,
+        inner_lr: 0.01,
+        outer_lr: 0.5,
+        seed: 2,
+        ..crate::meta::ReptileConfig::default()
+    }
+}
+
+/// An ENN ([`small_enn_config`]) meta-trained with [`small_reptile_config`] on `data`, one dataset
+/// per training task of a family over a task with `state_dim` / `action_dim`.
+///
+/// # Panics
+/// If the model cannot be built or training fails (a test helper).
+pub fn trained_small_enn(
+    (state_dim, action_dim): (usize, usize),
+    data: &[crate::data::Dataset],
+    adapt_steps: usize,
+    iterations: usize,
+) -> crate::model::NeuralModel {
+    let cfg = small_enn_config(adapt_steps);
+    let mut model =
+        crate::model::NeuralModel::new(state_dim, action_dim, data.len(), cfg).expect("toy ENN");
+    crate::meta::reptile_train(
+        &mut model,
+        data,
+        &small_reptile_config(iterations),
+        0,
+        |_, _| true,
+    )
+    .expect("toy REPTILE training");
+    model
+}
+
 /// The reference behaviour of the toy family for [`ToyRun`]: a proportional controller that runs
 /// diagonally, towards velocity `(1.5, 1.5)` — a "gait" the reward (which only pays for `vx`)
 /// does not ask for.

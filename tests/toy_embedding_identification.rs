@@ -7,7 +7,7 @@
 use std::sync::Arc;
 
 use mac_rl::prelude::*;
-use mac_rl::testing::{ToyRun, toy_datasets, toy_env, toy_family};
+use mac_rl::testing::{ToyRun, toy_datasets, toy_env, toy_family, trained_small_enn};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -15,28 +15,7 @@ fn trained() -> (NeuralModel, TaskFamily) {
     let fam = toy_family();
     let task: Arc<dyn Task> = Arc::new(ToyRun);
     let data = toy_datasets(task, &fam, 16, 100, 1).expect("data");
-    let cfg = ModelConfig {
-        hidden: vec![64, 64],
-        embedding_dim: 4,
-        seed: 5,
-        adapt: AdaptConfig {
-            window: 16,
-            steps: 20,
-            lr: 1e-3,
-            ..AdaptConfig::default()
-        },
-        ..ModelConfig::default()
-    };
-    let mut model = NeuralModel::new(2, 2, fam.train.len(), cfg).expect("model");
-    let rc = ReptileConfig {
-        iterations: 800,
-        inner_steps: 10,
-        inner_lr: 0.01,
-        outer_lr: 0.5,
-        seed: 2,
-        ..ReptileConfig::default()
-    };
-    reptile_train(&mut model, &data, &rc, 0, |_, _| true).expect("train");
+    let model = trained_small_enn((2, 2), &data, 20, 800);
     (model, fam)
 }
 

@@ -8,35 +8,15 @@ use std::sync::Arc;
 
 use mac_rl::planner::Similarity;
 use mac_rl::prelude::*;
-use mac_rl::testing::{ToyRun, cosine, toy_datasets, toy_env, toy_family, toy_reference_policy};
+use mac_rl::testing::{
+    ToyRun, cosine, toy_datasets, toy_env, toy_family, toy_reference_policy, trained_small_enn,
+};
 
 const STEPS: usize = 80;
 
 fn trained(fam: &TaskFamily) -> NeuralModel {
     let data = toy_datasets(Arc::new(ToyRun), fam, 16, 100, 1).expect("data");
-    let cfg = ModelConfig {
-        hidden: vec![64, 64],
-        embedding_dim: 4,
-        seed: 5,
-        adapt: AdaptConfig {
-            window: 16,
-            steps: 10,
-            lr: 1e-3,
-            ..AdaptConfig::default()
-        },
-        ..ModelConfig::default()
-    };
-    let mut model = NeuralModel::new(2, 2, fam.train.len(), cfg).expect("model");
-    let rc = ReptileConfig {
-        iterations: 800,
-        inner_steps: 10,
-        inner_lr: 0.01,
-        outer_lr: 0.5,
-        seed: 2,
-        ..ReptileConfig::default()
-    };
-    reptile_train(&mut model, &data, &rc, 0, |_, _| true).expect("train");
-    model
+    trained_small_enn((2, 2), &data, 10, 800)
 }
 
 /// Real states and total reward of `planner` in `params`.

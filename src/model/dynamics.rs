@@ -25,6 +25,12 @@ pub struct ModelConfig {
     pub embedding_dim: usize,
     /// Seed of the weight and embedding initialisation. Default 0.
     pub seed: u64,
+    /// Indices of state components the network does not see (their normalised input is held
+    /// at 0), though their deltas are still predicted. For unbounded coordinates such as
+    /// HalfCheetah's `rootx`: random-action data covers a few metres, a running robot leaves
+    /// that range within seconds and would feed the network inputs it never saw, while the
+    /// dynamics do not depend on them. Default none.
+    pub ignored_inputs: Vec<usize>,
     /// Online adaptation (FAMLE) settings.
     pub adapt: AdaptConfig,
 }
@@ -36,6 +42,7 @@ impl Default for ModelConfig {
             activation: Activation::Relu,
             embedding_dim: 8,
             seed: 0,
+            ignored_inputs: Vec::new(),
             adapt: AdaptConfig::default(),
         }
     }
@@ -113,6 +120,11 @@ impl NeuralModel {
                 "hidden layer widths must be positive".into(),
             ));
         }
+        if let Some(&i) = config.ignored_inputs.iter().find(|&&i| i >= state_dim) {
+            return Err(ModelError::Config(format!(
+                "ignored input {i} is not a state component (state has {state_dim})"
+            )));
+        }
         let device = Device::Cpu;
         let mut rng = StdRng::seed_from_u64(config.seed);
         let mut sizes = vec![state_dim + action_dim + config.embedding_dim];
@@ -136,7 +148,8 @@ impl NeuralModel {
             n_tasks,
             net,
             embeddings,
-            normalizer: Normalizer::new(state_dim, action_dim),
+            normalizer: Normalizer::new(state_dim, action_dim)
+                .with_ignored(config.ignored_inputs.clone()),
             device,
             config,
         })
@@ -338,18 +351,15 @@ impl NeuralModel {
         }
         let width0 = biases[0].len();
         // First layer: inputs were (x − μ) / σ, then the embedding rows.
-        let (mu, sigma) = (
-            self.normalizer.input.mean(),
-            self.normalizer.input.std(self.normalizer.min_std),
-        );
+        let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
         let w0 = &weights[0];
         let mut w0x = vec![0.0f32; din * width0];
         let mut b0 = biases[0].clone();
         for i in 0..din {
             for j in 0..width0 {
                 let w = w0[i * width0 + j];
-                w0x[i * width0 + j] = w / sigma[i];
-                b0[j] -= mu[i] / sigma[i] * w;
+                w0x[i * width0 + j] = w * inv_sigma[i];
+                b0[j] -= mu[i] * inv_sigma[i] * w;
             }
         }
         if self.embeddings.is_some() {
@@ -562,6 +572,36 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn ignored_inputs_do_not_change_predicted_deltas() {
+        let cfg = ModelConfig {
+            hidden: vec![16],
+            embedding_dim: 2,
+            ignored_inputs: vec![0],
+            ..ModelConfig::default()
+        };
+        let mut m = NeuralModel::new(2, 1, 3, cfg).unwrap();
+        m.update_normalizer(&[data()]);
+        let ctx = m.task_context(0).unwrap();
+        let delta = |x0: f32| {
+            let mut out = [0.0f32; 2];
+            m.predict(&ctx, &[x0, 0.3], &[0.5], &mut out).unwrap();
+            [out[0] - x0, out[1] - 0.3]
+        };
+        let (near, far) = (delta(0.0), delta(1000.0));
+        for j in 0..2 {
+            assert!((near[j] - far[j]).abs() < 1e-3, "{near:?} vs {far:?}");
+        }
+        let bad = ModelConfig {
+            ignored_inputs: vec![2],
+            ..ModelConfig::default()
+        };
+        assert!(matches!(
+            NeuralModel::new(2, 1, 3, bad),
+            Err(ModelError::Config(_))
+        ));
     }
 
     #[test]

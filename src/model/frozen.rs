@@ -185,9 +185,13 @@ impl FrozenNet {
     }
 }
 
-/// `dst (m×n) += lhs (m×k) · rhs (k×n)`, all row-major and contiguous, single-threaded.
-fn matmul_acc(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
+/// `dst (m×n) += lhs (m×k) · rhs (k×n)`, all row-major and contiguous, single-threaded (the
+/// callers spread row blocks over rayon themselves). Shared with the SAC policy's forward pass.
+pub(crate) fn matmul_acc(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
     assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
+    if m == 0 {
+        return;
+    }
     // SAFETY: the three buffers are distinct slices at least as long as the strides below
     // address (checked above); row-major means row stride = columns, column stride = 1.
     unsafe {

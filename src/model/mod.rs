@@ -14,6 +14,7 @@ mod normalizer;
 pub use adapt::{AdaptConfig, EmbeddingSelection, Window};
 pub use dynamics::{ModelConfig, NeuralModel};
 pub use frozen::FrozenNet;
+pub(crate) use frozen::matmul_acc;
 pub use normalizer::Normalizer;
 
 use std::sync::Arc;

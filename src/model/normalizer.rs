@@ -67,6 +67,9 @@ pub struct Normalizer {
     pub delta: RunningStats,
     /// Floor of every standard deviation (default 1e-6).
     pub min_std: f32,
+    /// Input components held at 0 after normalisation (see `ModelConfig::ignored_inputs`).
+    #[serde(default)]
+    pub ignored: Vec<usize>,
 }
 
 impl Normalizer {
@@ -76,7 +79,32 @@ impl Normalizer {
             input: RunningStats::new(state_dim + action_dim),
             delta: RunningStats::new(state_dim),
             min_std: 1e-6,
+            ignored: Vec::new(),
         }
+    }
+
+    /// The same with input components `ignored` held at 0 after normalisation.
+    pub fn with_ignored(mut self, ignored: Vec<usize>) -> Self {
+        self.ignored = ignored;
+        self
+    }
+
+    /// Per-component input scale `1 / σ`, 0 for ignored components: the normalised input is
+    /// `(x − μ) · scale`, so an ignored component contributes nothing, in training and in the
+    /// folded planner network alike.
+    pub fn input_scale(&self) -> Vec<f32> {
+        let mut scale: Vec<f32> = self
+            .input
+            .std(self.min_std)
+            .iter()
+            .map(|s| 1.0 / s)
+            .collect();
+        for &i in &self.ignored {
+            if let Some(s) = scale.get_mut(i) {
+                *s = 0.0;
+            }
+        }
+        scale
     }
 
     /// Adds `n` transitions (row-major buffers).
@@ -104,7 +132,7 @@ impl Normalizer {
     pub fn inputs(&self, states: &[f32], actions: &[f32]) -> Vec<f32> {
         let sd = self.delta.mean.len();
         let ad = self.input.mean.len() - sd;
-        let (mu, sigma) = (self.input.mean(), self.input.std(self.min_std));
+        let (mu, scale) = (self.input.mean(), self.input_scale());
         let n = states.len() / sd;
         let mut out = Vec::with_capacity(n * (sd + ad));
         for i in 0..n {
@@ -112,8 +140,8 @@ impl Normalizer {
                 .iter()
                 .chain(&actions[i * ad..(i + 1) * ad]);
             out.extend(
-                row.zip(mu.iter().zip(&sigma))
-                    .map(|(v, (m, s))| (v - m) / s),
+                row.zip(mu.iter().zip(&scale))
+                    .map(|(v, (m, s))| (v - m) * s),
             );
         }
         out
@@ -164,5 +192,17 @@ mod tests {
         assert!(mean_x0.abs() < 1e-6);
         let var_t: f32 = t.iter().map(|v| v * v).sum::<f32>() / 3.0;
         assert!((var_t - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn ignored_inputs_are_zero_whatever_their_value() {
+        let mut n = Normalizer::new(2, 1).with_ignored(vec![0]);
+        let s = [0.0f32, 1.0, 5.0, 2.0];
+        let a = [1.0f32, -1.0];
+        let s2 = [0.5f32, 1.5, 5.5, 2.5];
+        n.update(&s, &a, &s2);
+        let x = n.inputs(&[1e6, 1.0], &[1.0]);
+        assert_eq!(x[0], 0.0);
+        assert!(x[1].abs() > 0.1 && x[2].abs() > 0.1);
     }
 }

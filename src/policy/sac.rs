@@ -37,6 +37,7 @@ use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
+use crate::model::matmul_acc;
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::rngs::StdRng;
@@ -1498,39 +1499,6 @@ impl Policy for SacPolicy {
         out.par_chunks_mut(BLOCK_ROWS * ad)
             .zip(obs.par_chunks(BLOCK_ROWS * od))
             .for_each(|(o, s)| self.forward_block(s, o));
-    }
-}
-
-/// `dst (m×n) += lhs (m×k) · rhs (k×n)`, row-major and contiguous, single-threaded.
-fn matmul_acc(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
-    assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
-    if m == 0 {
-        return;
-    }
-    // SAFETY: the three slices are distinct (one is `&mut`) and at least as long as the
-    // row-major strides below address, as checked above.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            true,
-            lhs.as_ptr(),
-            1,
-            k as isize,
-            rhs.as_ptr(),
-            1,
-            n as isize,
-            1.0f32,
-            1.0f32,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
     }
 }
 

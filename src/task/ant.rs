@@ -137,18 +137,14 @@ impl Task for Ant {
         Self::unhealthy(next_obs[2])
     }
     fn reward_batch(&self, states: &[f32], actions: &[f32], next_states: &[f32], out: &mut [f32]) {
-        let sd = NQ + NV;
-        for (i, r) in out.iter_mut().enumerate() {
-            let sq: f64 = actions[i * NU..(i + 1) * NU]
-                .iter()
-                .map(|&a| f64::from(a) * f64::from(a))
-                .sum();
-            *r = Self::reward_of(
-                f64::from(states[i * sd]),
-                f64::from(next_states[i * sd]),
-                sq,
-            ) as f32;
-        }
+        super::forward_reward_batch(
+            (NQ + NV, NU),
+            states,
+            actions,
+            next_states,
+            out,
+            Self::reward_of,
+        );
     }
     fn terminated_batch(&self, next_states: &[f32], out: &mut [bool]) {
         let sd = NQ + NV;

@@ -147,18 +147,14 @@ impl Task for HalfCheetah {
         Self::reward_of(obs[0], next_obs[0], sq)
     }
     fn reward_batch(&self, states: &[f32], actions: &[f32], next_states: &[f32], out: &mut [f32]) {
-        let (sd, ad) = (2 * NQ, JOINTS.len());
-        for (i, r) in out.iter_mut().enumerate() {
-            let sq: f64 = actions[i * ad..(i + 1) * ad]
-                .iter()
-                .map(|&a| f64::from(a) * f64::from(a))
-                .sum();
-            *r = Self::reward_of(
-                f64::from(states[i * sd]),
-                f64::from(next_states[i * sd]),
-                sq,
-            ) as f32;
-        }
+        super::forward_reward_batch(
+            (2 * NQ, JOINTS.len()),
+            states,
+            actions,
+            next_states,
+            out,
+            Self::reward_of,
+        );
     }
     fn terminated_batch(&self, _next_states: &[f32], out: &mut [bool]) {
         out.fill(false);

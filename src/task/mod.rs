@@ -73,6 +73,30 @@ pub trait Task: Send + Sync {
     }
 }
 
+/// Batched reward of a locomotion task whose reward is a function of the forward coordinate
+/// before and after (component 0 of the state) and of the squared action norm: the shared body
+/// of the HalfCheetah and Ant `reward_batch` (f64 arithmetic, so it agrees with `reward`).
+pub(crate) fn forward_reward_batch(
+    (sd, ad): (usize, usize),
+    states: &[f32],
+    actions: &[f32],
+    next_states: &[f32],
+    out: &mut [f32],
+    reward_of: impl Fn(f64, f64, f64) -> f64,
+) {
+    for (i, r) in out.iter_mut().enumerate() {
+        let sq: f64 = actions[i * ad..(i + 1) * ad]
+            .iter()
+            .map(|&a| f64::from(a) * f64::from(a))
+            .sum();
+        *r = reward_of(
+            f64::from(states[i * sd]),
+            f64::from(next_states[i * sd]),
+            sq,
+        ) as f32;
+    }
+}
+
 fn widen(src: &[f32], dst: &mut [f64]) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d = f64::from(*s);

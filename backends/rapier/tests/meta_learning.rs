@@ -25,29 +25,7 @@ fn trained(fam: &TaskFamily) -> NeuralModel {
             collect_random(&mut env, &cfg, |_, _| {}).unwrap()
         })
         .collect();
-    let cfg = ModelConfig {
-        hidden: vec![64, 64],
-        embedding_dim: 4,
-        seed: 5,
-        adapt: AdaptConfig {
-            window: 16,
-            steps: 10,
-            lr: 1e-3,
-            ..AdaptConfig::default()
-        },
-        ..ModelConfig::default()
-    };
-    let mut model = NeuralModel::new(2, 1, fam.train.len(), cfg).unwrap();
-    let rc = ReptileConfig {
-        iterations: 2000,
-        inner_steps: 10,
-        inner_lr: 0.01,
-        outer_lr: 0.5,
-        seed: 2,
-        ..ReptileConfig::default()
-    };
-    reptile_train(&mut model, &data, &rc, 0, |_, _| true).unwrap();
-    model
+    mac_rl::testing::trained_small_enn((2, 1), &data, 10, 2000)
 }
 
 /// `o` transitions of random actions in `params`, after a few warm-up steps.
