@@ -1,5 +1,6 @@
 //! Dynamics models: the [`DynamicsModel`] contract, the normaliser, the MLP and the ENN, online
-//! adaptation (FAMLE) and the fused inference network planners run on.
+//! adaptation (FAMLE), the fused inference network planners run on, and [`PhysicsOracle`], the
+//! engine's own dynamics behind the same contract (a planner's upper bound).
 //!
 //! Both learned models predict the next state as a normalised delta `(s' − s − μ_Δ) / σ_Δ` from
 //! normalised inputs. For planning, a model is *frozen* into a [`FrozenNet`]: normalisation, the
@@ -10,12 +11,14 @@ mod adapt;
 mod dynamics;
 mod frozen;
 mod normalizer;
+mod oracle;
 
 pub use adapt::{AdaptConfig, EmbeddingSelection, Window};
 pub use dynamics::{ModelConfig, NeuralModel};
 pub use frozen::FrozenNet;
 pub(crate) use frozen::matmul_acc;
 pub use normalizer::Normalizer;
+pub use oracle::PhysicsOracle;
 
 use std::sync::Arc;
 
