@@ -299,3 +299,22 @@ fn the_sac_reference_stage_trains_resumes_and_is_reused() {
     assert_eq!(s.episodes_computed, 0);
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn parallel_episodes_give_the_results_of_a_sequential_run() {
+    let cfg = config();
+    let (one, two) = (temp_dir("one-thread"), temp_dir("two-threads"));
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    pool(1).install(|| go(&cfg, &one, &Silent)).unwrap();
+    pool(2).install(|| go(&cfg, &two, &Silent)).unwrap();
+    assert_eq!(
+        read(&one.join("rewards/toy.csv")),
+        read(&two.join("rewards/toy.csv"))
+    );
+    assert_eq!(read(&one.join("table.csv")), read(&two.join("table.csv")));
+}

@@ -246,8 +246,9 @@ pub trait EnvFactory: Sync {
     }
 }
 
-/// A progress bar of one long stage, made by an [`Observer`].
-pub trait StageProgress {
+/// A progress bar of one long stage, made by an [`Observer`]. It is shared by the meta-test
+/// episodes that run in parallel, hence `Sync`.
+pub trait StageProgress: Sync {
     /// Work done so far (in the unit of the total given to [`Observer::stage`]).
     fn set(&self, done: u64);
     /// A short status line (current task, loss…).

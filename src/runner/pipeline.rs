@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::metatest::{EpisodeSpec, run_episode};
@@ -852,104 +853,116 @@ impl<'a> Pipeline<'_, 'a> {
         let bar = self
             .observer()
             .stage(&format!("{name} · meta-test {}", method.label()), total);
-        let mut out = Vec::new();
-        let (mut computed, mut reused) = (0usize, 0usize);
+        // First the episodes an earlier run finished, then the others in parallel: episodes are
+        // independent and seeded by (task, seed), so the results do not depend on the schedule.
+        let mut slots: Vec<Option<EpisodeResult>> = Vec::new();
+        let mut pending = Vec::new();
         let mut work = 0.0;
-        let mut done_steps = 0u64;
+        let mut reused = 0usize;
         for &t in tasks {
             for &seed in &seeds {
                 let path = dir.join(format!("task{t}-seed{seed}.json"));
-                if let Some(ep) = read_json::<EpisodeResult>(&path)?
-                    && ep.rewards.len() == steps
-                {
-                    work += ep.seconds;
-                    reused += 1;
-                    done_steps += steps as u64;
-                    bar.set(done_steps);
-                    out.push(ep);
-                    continue;
+                match read_json::<EpisodeResult>(&path)? {
+                    Some(ep) if ep.rewards.len() == steps => {
+                        work += ep.seconds;
+                        reused += 1;
+                        slots.push(Some(ep));
+                    }
+                    _ => {
+                        pending.push((slots.len(), t, seed, path));
+                        slots.push(None);
+                    }
                 }
-                self.check_interrupt()?;
-                let mt = &spec.family.test[t];
-                let planner_seed = derive_seed(
-                    match method {
-                        Method::Rmpc => cfg.rmpc.seed,
-                        Method::Fmpc => cfg.fmpc.seed,
-                        Method::Mac => cfg.mac.seed,
-                    },
-                    &[t as u64, seed],
-                );
-                let mut planner: Box<dyn Planner> = match method {
-                    Method::Rmpc | Method::Fmpc => {
-                        let base = if method == Method::Rmpc {
-                            &cfg.rmpc
-                        } else {
-                            &cfg.fmpc
-                        };
-                        Box::new(RandomShooting::new(
-                            ShootingConfig {
-                                seed: planner_seed,
-                                ..base.clone()
-                            },
-                            spec.task.clone(),
-                        )?)
-                    }
-                    Method::Mac => {
-                        let Some((policy, _)) = reference else {
-                            return Err(RunnerError::Config(
-                                "internal: MAC without a reference policy".into(),
-                            ));
-                        };
-                        Box::new(Mac::for_model(
-                            MacConfig {
-                                seed: planner_seed,
-                                ..cfg.mac.clone()
-                            },
-                            spec.task.clone(),
-                            policy.clone(),
-                            model,
-                            reference_index,
-                        )?)
-                    }
-                };
-                let built = self.run.factory.make(name, &mt.params)?;
-                bar.message(&format!("task {t} ({}) seed {seed}", mt.name));
-                let ep_spec = EpisodeSpec {
-                    family: name,
-                    method,
-                    task: (t, &mt.name),
-                    seed,
-                    planner_seed,
-                    steps,
-                    window: cfg.adapt.window,
-                };
-                let base = done_steps;
-                let mut running = 0.0;
-                let ep = run_episode(
-                    &ep_spec,
-                    built,
-                    self.run.factory,
-                    model,
-                    planner.as_mut(),
-                    |i, r| {
-                        running += r;
-                        let pos = base + i as u64 + 1;
-                        bar.set(pos);
-                        if i % 25 == 24 {
-                            bar.message(&format!(
-                                "task {t} seed {seed}: step {} reward so far {running:.1}",
-                                i + 1
-                            ));
-                        }
-                    },
-                )?;
-                write_json(&path, &ep)?;
-                done_steps += steps as u64;
-                work += ep.seconds;
-                computed += 1;
-                out.push(ep);
             }
         }
+        let done_steps = std::sync::atomic::AtomicU64::new((reused * steps) as u64);
+        bar.set(done_steps.load(std::sync::atomic::Ordering::Relaxed));
+        let this = &*self;
+        let episode = |&(_, t, seed, ref path): &(usize, usize, u64, PathBuf)| {
+            this.check_interrupt()?;
+            let mt = &spec.family.test[t];
+            let planner_seed = derive_seed(
+                match method {
+                    Method::Rmpc => cfg.rmpc.seed,
+                    Method::Fmpc => cfg.fmpc.seed,
+                    Method::Mac => cfg.mac.seed,
+                },
+                &[t as u64, seed],
+            );
+            let mut planner: Box<dyn Planner> = match method {
+                Method::Rmpc | Method::Fmpc => {
+                    let base = if method == Method::Rmpc {
+                        &cfg.rmpc
+                    } else {
+                        &cfg.fmpc
+                    };
+                    Box::new(RandomShooting::new(
+                        ShootingConfig {
+                            seed: planner_seed,
+                            ..base.clone()
+                        },
+                        spec.task.clone(),
+                    )?)
+                }
+                Method::Mac => {
+                    let Some((policy, _)) = reference else {
+                        return Err(RunnerError::Config(
+                            "internal: MAC without a reference policy".into(),
+                        ));
+                    };
+                    Box::new(Mac::for_model(
+                        MacConfig {
+                            seed: planner_seed,
+                            ..cfg.mac.clone()
+                        },
+                        spec.task.clone(),
+                        policy.clone(),
+                        model,
+                        reference_index,
+                    )?)
+                }
+            };
+            let built = this.run.factory.make(name, &mt.params)?;
+            bar.message(&format!("task {t} ({}) seed {seed}", mt.name));
+            let ep_spec = EpisodeSpec {
+                family: name,
+                method,
+                task: (t, &mt.name),
+                seed,
+                planner_seed,
+                steps,
+                window: cfg.adapt.window,
+            };
+            let mut running = 0.0;
+            let ep = run_episode(
+                &ep_spec,
+                built,
+                this.run.factory,
+                model,
+                planner.as_mut(),
+                |i, r| {
+                    running += r;
+                    let pos = done_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    bar.set(pos);
+                    if i % 25 == 24 {
+                        bar.message(&format!(
+                            "task {t} seed {seed}: step {} reward so far {running:.1}",
+                            i + 1
+                        ));
+                    }
+                },
+            )?;
+            write_json(path, &ep)?;
+            Ok(ep)
+        };
+        let results: Vec<RunnerResult<EpisodeResult>> = pending.par_iter().map(episode).collect();
+        let computed = pending.len();
+        for ((slot, ..), result) in pending.iter().zip(results) {
+            let ep = result?;
+            work += ep.seconds;
+            slots[*slot] = Some(ep);
+        }
+        let out: Vec<EpisodeResult> = slots.into_iter().flatten().collect();
         let totals: f64 = out.iter().map(EpisodeResult::total).sum();
         bar.finish(&format!("{} episodes, total reward {totals:.1}", out.len()));
         self.episodes_computed += computed;
