@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -137,30 +138,31 @@ pub fn run(run: &Run<'_>) -> RunnerResult<RunSummary> {
     };
     ensure_dir(&layout.out)?;
     write_text(&layout.out.join("config.toml"), &cfg.to_toml()?)?;
-    let mut ctx = Pipeline {
+    let ctx = Pipeline {
         run,
         layout,
-        stages: Vec::new(),
-        episodes_computed: 0,
-        episodes_reused: 0,
+        stages: Mutex::new(Vec::new()),
+        episodes_computed: AtomicUsize::new(0),
+        episodes_reused: AtomicUsize::new(0),
     };
     let mut outcomes = Vec::new();
     for family in &cfg.families {
         outcomes.push(ctx.family(family)?);
     }
+    let stages = ctx.stages.into_inner().map_err(|_| poisoned())?;
     let table_markdown = report::write_reports(
         &ctx.layout.out,
         &outcomes,
-        &ctx.stages,
+        &stages,
         run.factory,
         &run.provenance,
         cfg,
     )?;
     Ok(RunSummary {
         out_dir: ctx.layout.out.clone(),
-        stages: ctx.stages,
-        episodes_computed: ctx.episodes_computed,
-        episodes_reused: ctx.episodes_reused,
+        stages,
+        episodes_computed: ctx.episodes_computed.into_inner(),
+        episodes_reused: ctx.episodes_reused.into_inner(),
         table_markdown,
     })
 }
@@ -168,9 +170,14 @@ pub fn run(run: &Run<'_>) -> RunnerResult<RunSummary> {
 struct Pipeline<'r, 'a> {
     run: &'r Run<'a>,
     layout: Layout,
-    stages: Vec<StageRecord>,
-    episodes_computed: usize,
-    episodes_reused: usize,
+    /// Stage records; behind a lock because the reference stage runs beside the model stages.
+    stages: Mutex<Vec<StageRecord>>,
+    episodes_computed: AtomicUsize,
+    episodes_reused: AtomicUsize,
+}
+
+fn poisoned() -> RunnerError {
+    RunnerError::Config("internal: a stage panicked while recording".into())
 }
 
 fn hex(h: u64) -> String {
@@ -208,14 +215,15 @@ impl<'a> Pipeline<'_, 'a> {
 
     #[allow(clippy::too_many_arguments)]
     fn record(
-        &mut self,
+        &self,
         family: &str,
         stage: &str,
         key: &str,
         status: StageStatus,
         seconds: f64,
         work_seconds: f64,
-    ) {
+        detail: &str,
+    ) -> RunnerResult<()> {
         self.observer().note(&format!(
             "{family} · {stage}: {} ({seconds:.1} s here, {work_seconds:.1} s of work) [{key}]",
             match status {
@@ -225,22 +233,27 @@ impl<'a> Pipeline<'_, 'a> {
                 StageStatus::Loaded => "loaded",
             }
         ));
-        self.stages.push(StageRecord {
+        let mut stages = self.stages.lock().map_err(|_| poisoned())?;
+        stages.push(StageRecord {
             family: family.to_string(),
             stage: stage.to_string(),
             key: key.to_string(),
             status,
             seconds,
             work_seconds,
-            detail: String::new(),
+            detail: detail.to_string(),
         });
-    }
-
-    /// Sets the detail of the stage recorded last.
-    fn detail(&mut self, detail: &str) {
-        if let Some(s) = self.stages.last_mut() {
-            s.detail = detail.to_string();
-        }
+        // Keep the table's order whatever finished first: per family, data, models,
+        // reference, meta-tests (a stable sort keeps MLP before ENN and the method order).
+        let rank = |r: &StageRecord| match r.stage.split(' ').next() {
+            Some("data") => 0,
+            Some("model") => 1,
+            Some("reference") => 2,
+            _ => 3,
+        };
+        let fam_start = stages.iter().position(|r| r.family == family).unwrap_or(0);
+        stages[fam_start..].sort_by_key(rank);
+        Ok(())
     }
 
     fn task_records(&self, name: &str, tasks: &[MetaTask]) -> RunnerResult<Vec<TaskRecord>> {
@@ -257,7 +270,7 @@ impl<'a> Pipeline<'_, 'a> {
             .collect()
     }
 
-    fn family(&mut self, name: &str) -> RunnerResult<FamilyOutcome> {
+    fn family(&self, name: &str) -> RunnerResult<FamilyOutcome> {
         let cfg = self.run.config.resolve(name)?;
         let spec = self.run.factory.family(name)?;
         let fam = &spec.family;
@@ -297,24 +310,34 @@ impl<'a> Pipeline<'_, 'a> {
             .remove(0);
 
         let (data, data_key) = self.data_stage(name, &spec, &cfg, &train)?;
-        let mut models: BTreeMap<&'static str, (NeuralModel, String)> = BTreeMap::new();
-        for kind in [ModelKind::Mlp, ModelKind::Enn] {
-            let needed = methods
-                .iter()
-                .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
-            if needed {
-                let (mut model, key) =
-                    self.model_stage(name, &spec, &cfg, kind, &data, &data_key)?;
-                *model.adapt_config_mut() = cfg.adapt.clone();
-                models.insert(kind.name(), (model, key));
+        // REPTILE (the two models, one after the other) and the SAC reference do not depend on
+        // each other and each runs on one thread, so they share the machine's cores.
+        let train_models = || -> RunnerResult<BTreeMap<&'static str, (NeuralModel, String)>> {
+            let mut models = BTreeMap::new();
+            for kind in [ModelKind::Mlp, ModelKind::Enn] {
+                let needed = methods
+                    .iter()
+                    .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
+                if needed {
+                    let (mut model, key) =
+                        self.model_stage(name, &spec, &cfg, kind, &data, &data_key)?;
+                    *model.adapt_config_mut() = cfg.adapt.clone();
+                    models.insert(kind.name(), (model, key));
+                }
             }
-        }
-        drop(data);
-        let reference_policy = if methods.contains(&Method::Mac) {
-            Some(self.reference_stage(name, &spec, &cfg, &reference)?)
-        } else {
-            None
+            Ok(models)
         };
+        let train_reference = || {
+            if methods.contains(&Method::Mac) {
+                self.reference_stage(name, &spec, &cfg, &reference)
+                    .map(Some)
+            } else {
+                Ok(None)
+            }
+        };
+        let (models, reference_policy) = rayon::join(train_models, train_reference);
+        let (models, reference_policy) = (models?, reference_policy?);
+        drop(data);
         let tasks: Vec<usize> = if cfg.test.tasks.is_empty() {
             (0..fam.test.len()).collect()
         } else {
@@ -349,6 +372,8 @@ impl<'a> Pipeline<'_, 'a> {
         }
         let stage_keys = self
             .stages
+            .lock()
+            .map_err(|_| poisoned())?
             .iter()
             .filter(|s| s.family == name)
             .map(|s| (s.stage.clone(), s.key.clone()))
@@ -370,7 +395,7 @@ impl<'a> Pipeline<'_, 'a> {
     }
 
     fn data_stage(
-        &mut self,
+        &self,
         name: &str,
         spec: &FamilySpec,
         cfg: &FamilyConfig,
@@ -396,8 +421,15 @@ impl<'a> Pipeline<'_, 'a> {
                 .map(|i| load_dataset(&task_file(i), sd, ad))
                 .collect::<RunnerResult<Vec<_>>>()?;
             let secs = started.elapsed().as_secs_f64();
-            self.record(name, "data", &key, StageStatus::Reused, secs, done.seconds);
-            self.detail(&done.detail);
+            self.record(
+                name,
+                "data",
+                &key,
+                StageStatus::Reused,
+                secs,
+                done.seconds,
+                &done.detail,
+            )?;
             return Ok((data, key));
         }
         ensure_dir(&dir)?;
@@ -461,14 +493,21 @@ impl<'a> Pipeline<'_, 'a> {
             StageStatus::Computed
         };
         let secs = started.elapsed().as_secs_f64();
-        self.record(name, "data", &key, status, secs, work);
-        self.detail(&format!("{total} transitions"));
+        self.record(
+            name,
+            "data",
+            &key,
+            status,
+            secs,
+            work,
+            &format!("{total} transitions"),
+        )?;
         Ok((data, key))
     }
 
     #[allow(clippy::too_many_arguments)]
     fn model_stage(
-        &mut self,
+        &self,
         name: &str,
         spec: &FamilySpec,
         cfg: &FamilyConfig,
@@ -495,8 +534,15 @@ impl<'a> Pipeline<'_, 'a> {
         if let Some(done) = read_json::<Done>(&done_path)? {
             let model = NeuralModel::load(&final_path)?;
             let secs = started.elapsed().as_secs_f64();
-            self.record(name, &stage, &key, StageStatus::Reused, secs, done.seconds);
-            self.detail(&done.detail);
+            self.record(
+                name,
+                &stage,
+                &key,
+                StageStatus::Reused,
+                secs,
+                done.seconds,
+                &done.detail,
+            )?;
             return Ok((model, key));
         }
         ensure_dir(&dir)?;
@@ -593,13 +639,20 @@ impl<'a> Pipeline<'_, 'a> {
             StageStatus::Computed
         };
         let secs = started.elapsed().as_secs_f64();
-        self.record(name, &stage, &key, status, secs, work);
-        self.detail(&format!("final inner loss {last}"));
+        self.record(
+            name,
+            &stage,
+            &key,
+            status,
+            secs,
+            work,
+            &format!("final inner loss {last}"),
+        )?;
         Ok((model, key))
     }
 
     fn reference_stage(
-        &mut self,
+        &self,
         name: &str,
         spec: &FamilySpec,
         cfg: &FamilyConfig,
@@ -669,14 +722,13 @@ impl<'a> Pipeline<'_, 'a> {
             )));
         }
         let secs = started.elapsed().as_secs_f64();
-        self.record(name, "reference", &key, status, secs, work);
-        self.detail(&detail);
+        self.record(name, "reference", &key, status, secs, work, &detail)?;
         Ok((policy, key))
     }
 
     /// Trains SAC on the reference task (resuming its checkpoint), then evaluates it.
     fn train_sac(
-        &mut self,
+        &self,
         name: &str,
         cfg: &FamilyConfig,
         reference: &TaskRecord,
@@ -807,7 +859,7 @@ impl<'a> Pipeline<'_, 'a> {
 
     #[allow(clippy::too_many_arguments)]
     fn metatest_stage(
-        &mut self,
+        &self,
         name: &str,
         spec: &FamilySpec,
         cfg: &FamilyConfig,
@@ -877,7 +929,7 @@ impl<'a> Pipeline<'_, 'a> {
         }
         let done_steps = std::sync::atomic::AtomicU64::new((reused * steps) as u64);
         bar.set(done_steps.load(std::sync::atomic::Ordering::Relaxed));
-        let this = &*self;
+        let this = self;
         let episode = |&(_, t, seed, ref path): &(usize, usize, u64, PathBuf)| {
             this.check_interrupt()?;
             let mt = &spec.family.test[t];
@@ -965,21 +1017,22 @@ impl<'a> Pipeline<'_, 'a> {
         let out: Vec<EpisodeResult> = slots.into_iter().flatten().collect();
         let totals: f64 = out.iter().map(EpisodeResult::total).sum();
         bar.finish(&format!("{} episodes, total reward {totals:.1}", out.len()));
-        self.episodes_computed += computed;
-        self.episodes_reused += reused;
+        self.episodes_computed
+            .fetch_add(computed, Ordering::Relaxed);
+        self.episodes_reused.fetch_add(reused, Ordering::Relaxed);
         let status = match (computed, reused) {
             (0, _) => StageStatus::Reused,
             (_, 0) => StageStatus::Computed,
             _ => StageStatus::Resumed,
         };
         let secs = started.elapsed().as_secs_f64();
-        self.record(name, &stage, &key, status, secs, work);
         let steps_run: usize = out.iter().map(|e| e.rewards.len()).sum();
-        self.detail(&format!(
+        let detail = format!(
             "{} episodes, total reward {totals:.1}, {:.1} ms per control step",
             out.len(),
             1e3 * work / steps_run.max(1) as f64
-        ));
+        );
+        self.record(name, &stage, &key, status, secs, work, &detail)?;
         Ok(out)
     }
 }
