@@ -69,6 +69,29 @@ pub fn free_joint_posture(obs: &[f64], nq: usize) -> Option<Posture> {
     ))
 }
 
+/// Posture of the planar HalfCheetah observed as `qpos ++ qvel` (9 + 9): its pitch `rooty` is
+/// `obs[2]`, the pitch rate `obs[11]`; upside down when `cos(pitch) < 0`. Its tilt rate is the
+/// pitch rate, which a galloping cheetah also reaches, so for it the upside-down count is the
+/// telling one.
+pub fn planar_posture(obs: &[f64]) -> Option<Posture> {
+    const NQ: usize = 9;
+    let (pitch, rate) = (*obs.get(2)?, *obs.get(NQ + 2)?);
+    Some(Posture {
+        up_z: pitch.cos(),
+        tilt_rate: rate.abs(),
+    })
+}
+
+/// The posture probe of the paper's benchmarks, by family name: the Ant's free torso and the
+/// cheetah's pitch; `None` for other families.
+pub fn benchmark_posture(family: &str, obs: &[f64]) -> Option<Posture> {
+    match benchmarks::benchmark(family)?.robot {
+        "ant" => free_joint_posture(obs, ANT_NQ),
+        "half_cheetah" | "half_cheetah_pier" => planar_posture(obs),
+        _ => None,
+    }
+}
+
 /// `qpos` length of the Ant (free joint 7 + 8 hinges); its observation is `qpos ++ qvel`.
 const ANT_NQ: usize = 15;
 
@@ -107,11 +130,7 @@ impl<P: Physics + 'static> EnvFactory for PaperFactory<P> {
     }
 
     fn posture(&self, family: &str, obs: &[f64]) -> Option<Posture> {
-        if benchmarks::benchmark(family).is_some_and(|b| b.robot == "ant") {
-            free_joint_posture(obs, ANT_NQ)
-        } else {
-            None
-        }
+        benchmark_posture(family, obs)
     }
 
     fn versions(&self) -> Vec<(String, String)> {
@@ -204,6 +223,17 @@ mod tests {
     use super::*;
 
     #[test]
+    fn cheetah_posture_follows_its_pitch() {
+        let mut obs = vec![0.0; 18];
+        obs[11] = -5.0;
+        let upright = benchmark_posture("half_cheetah_disabled", &obs).unwrap();
+        assert!((upright.up_z - 1.0).abs() < 1e-12 && (upright.tilt_rate - 5.0).abs() < 1e-12);
+        obs[2] = 3.0;
+        assert!(benchmark_posture("half_cheetah_pier", &obs).unwrap().up_z < -0.9);
+        assert!(benchmark_posture("toy", &obs).is_none());
+    }
+
+    #[test]
     fn env_steps_are_tasks_times_500_times_5() {
         for r in TABLE_I {
             assert_eq!(r.env_steps, r.tasks * 500 * 5, "{}", r.title);
@@ -232,6 +262,7 @@ mod tests {
         obs[3] = 1.0;
         let p = f.posture("ant_gravity", &obs).map(|p| p.up_z);
         assert_eq!(p, Some(1.0));
-        assert!(f.posture("half_cheetah_disabled", &[0.0; 18]).is_none());
+        let cheetah = f.posture("half_cheetah_disabled", &[0.0; 18]);
+        assert!(cheetah.is_some_and(|p| p.up_z == 1.0));
     }
 }

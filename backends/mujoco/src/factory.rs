@@ -58,16 +58,10 @@ impl EnvFactory for MujocoFactory {
         })
     }
 
-    /// The Ant's torso: quaternion `obs[3..7]`, body-frame angular velocity `obs[18..21]`
-    /// (`qvel[3..6]` after the 15 `qpos` entries). The planar cheetah has no free torso.
+    /// The paper benchmarks' probe ([`mac_rl::runner::paper::benchmark_posture`]): the Ant's
+    /// free torso and the cheetah's pitch.
     fn posture(&self, family: &str, obs: &[f64]) -> Option<Posture> {
-        let robot = benchmark(family)?.robot;
-        (robot == "ant" && obs.len() >= 21).then(|| {
-            Posture::from_free_joint(
-                [obs[3], obs[4], obs[5], obs[6]],
-                [obs[18], obs[19], obs[20]],
-            )
-        })
+        mac_rl::runner::paper::benchmark_posture(family, obs)
     }
 
     fn versions(&self) -> Vec<(String, String)> {

@@ -1,4 +1,4 @@
-//! The runner's factory builds every benchmark on MuJoCo and reports the Ant's posture.
+//! The runner's factory builds every benchmark on MuJoCo and reports the robots' posture.
 
 use mac_mujoco::MujocoFactory;
 use mac_rl::runner::{EnvFactory, RunnerError};
@@ -16,13 +16,11 @@ fn factory_builds_every_family_and_names_unknown_ones() {
             let mut built = f.make(&name, &mt.params).expect("environment");
             let obs = built.env.reset(Some(3)).expect("reset");
             assert_eq!(obs.len(), spec.task.observation_dim());
-            let posture = f.posture(&name, &obs);
-            if name.starts_with("ant") {
-                let p = posture.expect("the ant has a free torso");
-                assert!(p.up_z > 0.9, "{name}: upright after reset ({})", p.up_z);
-            } else {
-                assert!(posture.is_none());
-            }
+            // The Ant's free torso and the cheetah's pitch are both upright after a reset.
+            let p = f
+                .posture(&name, &obs)
+                .expect("every paper robot has a probe");
+            assert!(p.up_z > 0.9, "{name}: upright after reset ({})", p.up_z);
             hashes.push(built.model_hash);
         }
         // Every meta-task of a family is a different robot (or a different control mask).
