@@ -222,6 +222,21 @@ fn yes_no(b: Option<bool>) -> &'static str {
     }
 }
 
+/// One cell of the ordering table: yes / no, marked when MAC and `other` differ by less than the
+/// larger of their spreads, so a reader does not take noise for an ordering.
+fn ordering_cell(row: &TableRow, holds: Option<bool>, other: Method) -> String {
+    let stats = |m: Method| row.methods.iter().find(|s| s.method == m);
+    let close = stats(Method::Mac)
+        .zip(stats(other))
+        .is_some_and(|(a, b)| (a.total - b.total).abs() < a.std.max(b.std));
+    let word = yes_no(holds);
+    if close && holds.is_some() {
+        format!("{word} (within the spread)")
+    } else {
+        word.to_string()
+    }
+}
+
 /// The interpretation note printed under every table.
 pub const INTERPRETATION: &str = "Total reward during meta-testing, summed over every step of \
 every test task and seed (the paper's reading: env steps = tasks × steps × seeds). Ours: that \
@@ -334,8 +349,8 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
             s,
             "| {} | {} | {} |",
             r.title,
-            yes_no(r.mac_ge_fmpc),
-            yes_no(r.mac_gt_rmpc)
+            ordering_cell(r, r.mac_ge_fmpc, Method::Fmpc),
+            ordering_cell(r, r.mac_gt_rmpc, Method::Rmpc)
         );
     }
 
@@ -621,6 +636,44 @@ mod tests {
         let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
         assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
         assert_eq!(mean_std(&[4.0]), (4.0, 0.0));
+    }
+
+    #[test]
+    fn orderings_within_the_spread_are_marked() {
+        let stats = |method, total, std| MethodStats {
+            method,
+            total,
+            std,
+            per_seed: Vec::new(),
+            per_seed_mean: 0.0,
+            per_seed_std: 0.0,
+            per_step: 0.0,
+            paper: None,
+            episodes: 5,
+            resets: 0,
+            terminations: 0,
+            posture: None,
+        };
+        let row = TableRow {
+            family: "f".into(),
+            title: "F".into(),
+            tasks: 1,
+            env_steps: 2500,
+            paper_env_steps: None,
+            methods: vec![
+                stats(Method::Rmpc, 114.0, 80.0),
+                stats(Method::Fmpc, -400.0, 100.0),
+                stats(Method::Mac, 134.0, 61.0),
+            ],
+            mac_ge_fmpc: Some(true),
+            mac_gt_rmpc: Some(true),
+        };
+        assert_eq!(
+            ordering_cell(&row, row.mac_gt_rmpc, Method::Rmpc),
+            "yes (within the spread)"
+        );
+        assert_eq!(ordering_cell(&row, row.mac_ge_fmpc, Method::Fmpc), "yes");
+        assert_eq!(ordering_cell(&row, None, Method::Fmpc), "–");
     }
 
     #[test]
