@@ -1,12 +1,14 @@
 //! The ground-truth dynamics of a physics engine as a [`DynamicsModel`]: the upper bound of what
 //! a learned model can give a planner, and the tool to tell planner faults from model faults.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 
 use super::{Context, DynamicsModel, ModelError, Window, check_batch};
-use crate::physics::{Physics, PhysicsError, TaskParams};
+use crate::env::{ControlEnv, Environment};
+use crate::physics::{Physics, TaskParams};
 use crate::task::Task;
 
 /// Predicts `s' = f(s, a)` by putting a copy of the engine in state `s`, applying `a` for one
@@ -21,13 +23,12 @@ use crate::task::Task;
 /// does not stop the planner; the number of such rows is kept in
 /// [`PhysicsOracle::diverged_rows`].
 pub struct PhysicsOracle<P: Physics> {
-    engines: Vec<Mutex<P>>,
+    /// One environment per worker: it derives the substeps, checks the actuator count, applies
+    /// the perturbations and clamps actions exactly as the real environment does.
+    engines: Vec<Mutex<ControlEnv<P>>>,
     task: Arc<dyn Task>,
-    n_substeps: usize,
     nq: usize,
-    low: Vec<f64>,
-    high: Vec<f64>,
-    diverged: std::sync::atomic::AtomicUsize,
+    diverged: AtomicUsize,
 }
 
 impl<P: Physics> PhysicsOracle<P> {
@@ -39,31 +40,20 @@ impl<P: Physics> PhysicsOracle<P> {
         params: &TaskParams,
         copies: usize,
     ) -> Result<Self, ModelError> {
-        let engine_err = |e: PhysicsError| ModelError::Config(format!("oracle engine: {e}"));
-        let mut engines = Vec::with_capacity(copies.max(1));
-        for _ in 0..copies.max(1) {
-            let mut p = make();
-            p.apply(params).map_err(engine_err)?;
-            engines.push(Mutex::new(p));
-        }
-        let n_substeps = {
-            let p = engines[0].lock().map_err(|_| poisoned())?;
-            let ratio = task.control_dt() / p.timestep();
-            let n = ratio.round();
-            if n < 1.0 || (ratio - n).abs() > 1e-6 * ratio {
-                return Err(ModelError::Config(format!(
-                    "control period {} s is not a multiple of the physics step {} s",
-                    task.control_dt(),
-                    p.timestep()
-                )));
-            }
-            n as usize
-        };
-        let (low, high) = task.action_bounds();
+        let engines = (0..copies.max(1))
+            .map(|_| {
+                ControlEnv::with_params(make(), task.clone(), params.clone())
+                    .map(Mutex::new)
+                    .map_err(|e| ModelError::Config(format!("oracle engine: {e}")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let nq = {
-            let p = engines[0].lock().map_err(|_| poisoned())?;
+            let env = engines[0].lock().map_err(|_| poisoned())?;
+            let p = env.physics();
             let (q, v) = (p.qpos(), p.qvel());
-            let obs = task.observe(&*p).map_err(engine_err)?;
+            let obs = task
+                .observe(p)
+                .map_err(|e| ModelError::Config(format!("oracle engine: {e}")))?;
             let full: Vec<f64> = q.iter().chain(&v).copied().collect();
             if obs != full {
                 return Err(ModelError::Config(format!(
@@ -79,21 +69,19 @@ impl<P: Physics> PhysicsOracle<P> {
         Ok(Self {
             engines,
             task,
-            n_substeps,
             nq,
-            low,
-            high,
-            diverged: std::sync::atomic::AtomicUsize::new(0),
+            diverged: AtomicUsize::new(0),
         })
     }
 
     /// Rows whose simulation diverged so far (predicted as "no change").
     pub fn diverged_rows(&self) -> usize {
-        self.diverged.load(std::sync::atomic::Ordering::Relaxed)
+        self.diverged.load(Ordering::Relaxed)
     }
 
-    fn step_rows(&self, engine: &mut P, states: &[f32], actions: &[f32], out: &mut [f32]) {
-        let (sd, ad) = (self.task.observation_dim(), self.task.action_dim());
+    fn step_rows(&self, env: &mut ControlEnv<P>, states: &[f32], actions: &[f32], out: &mut [f32]) {
+        let (sd, ad) = (env.observation_dim(), env.action_dim());
+        let (n_substeps, task) = (env.n_substeps(), self.task.as_ref());
         let (mut s, mut a) = (vec![0.0f64; sd], vec![0.0f64; ad]);
         for ((si, ai), oi) in states
             .chunks_exact(sd)
@@ -101,22 +89,21 @@ impl<P: Physics> PhysicsOracle<P> {
             .zip(out.chunks_exact_mut(sd))
         {
             s.iter_mut().zip(si).for_each(|(d, v)| *d = f64::from(*v));
-            for (k, (d, v)) in a.iter_mut().zip(ai).enumerate() {
-                *d = f64::from(*v).clamp(self.low[k], self.high[k]);
-            }
-            let next = engine
+            a.iter_mut().zip(ai).for_each(|(d, v)| *d = f64::from(*v));
+            env.action_space().clamp(&mut a);
+            let p = env.physics_mut();
+            let next = p
                 .set_state(&s[..self.nq], &s[self.nq..])
-                .and_then(|()| engine.set_control(&self.task.control(&a)))
-                .and_then(|()| engine.step(self.n_substeps))
-                .and_then(|()| self.task.observe(engine));
+                .and_then(|()| p.set_control(&task.control(&a)))
+                .and_then(|()| p.step(n_substeps))
+                .and_then(|()| task.observe(p));
             match next {
                 Ok(o) if o.iter().all(|v| v.is_finite()) => {
                     oi.iter_mut().zip(&o).for_each(|(d, v)| *d = *v as f32);
                 }
                 _ => {
                     oi.copy_from_slice(si);
-                    self.diverged
-                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    self.diverged.fetch_add(1, Ordering::Relaxed);
                 }
             }
         }

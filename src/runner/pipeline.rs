@@ -256,6 +256,27 @@ impl<'a> Pipeline<'_, 'a> {
         Ok(())
     }
 
+    /// Records a stage an earlier run finished (its `done.json` says how long it took).
+    fn record_reused(
+        &self,
+        family: &str,
+        stage: &str,
+        key: &str,
+        started: Instant,
+        done: &Done,
+    ) -> RunnerResult<()> {
+        let secs = started.elapsed().as_secs_f64();
+        self.record(
+            family,
+            stage,
+            key,
+            StageStatus::Reused,
+            secs,
+            done.seconds,
+            &done.detail,
+        )
+    }
+
     fn task_records(&self, name: &str, tasks: &[MetaTask]) -> RunnerResult<Vec<TaskRecord>> {
         tasks
             .iter()
@@ -420,16 +441,7 @@ impl<'a> Pipeline<'_, 'a> {
             let data = (0..train.len())
                 .map(|i| load_dataset(&task_file(i), sd, ad))
                 .collect::<RunnerResult<Vec<_>>>()?;
-            let secs = started.elapsed().as_secs_f64();
-            self.record(
-                name,
-                "data",
-                &key,
-                StageStatus::Reused,
-                secs,
-                done.seconds,
-                &done.detail,
-            )?;
+            self.record_reused(name, "data", &key, started, &done)?;
             return Ok((data, key));
         }
         ensure_dir(&dir)?;
@@ -533,16 +545,7 @@ impl<'a> Pipeline<'_, 'a> {
         let done_path = dir.join("done.json");
         if let Some(done) = read_json::<Done>(&done_path)? {
             let model = NeuralModel::load(&final_path)?;
-            let secs = started.elapsed().as_secs_f64();
-            self.record(
-                name,
-                &stage,
-                &key,
-                StageStatus::Reused,
-                secs,
-                done.seconds,
-                &done.detail,
-            )?;
+            self.record_reused(name, &stage, &key, started, &done)?;
             return Ok((model, key));
         }
         ensure_dir(&dir)?;
