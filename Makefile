@@ -16,7 +16,7 @@ setup:
 # FAMILIES=all runs the four environments.
 FAMILIES ?= half_cheetah_disabled
 run: setup
-	$(CARGO) run --release --example paper -- --preset quick --env $(FAMILIES) --out runs/quick
+	$(CARGO) run --release -p mac-bench -- --preset quick --env $(FAMILIES) --out runs/quick
 
 test: setup
 	$(CARGO) test --workspace

@@ -16,7 +16,6 @@
 //! - [`policy`]: the `Policy` trait, closure policies, and soft actor-critic ([`policy::Sac`]),
 //!   which trains reference policies on any environment and saves them as [`policy::SacPolicy`].
 //! - [`data`]: transitions, per-task datasets, random-action collection.
-//! - [`runner`]: the paper benchmark runner (Table I), physics-agnostic through `EnvFactory`.
 //! - [`testing`]: a physics-free toy robot and the conformance suite every backend runs.
 //!
 //! ## Features
@@ -27,7 +26,8 @@
 //! ## Limitations
 //! - CPU only (candle's CPU device); at the paper's scale a MAC step takes seconds on 2 cores,
 //!   so the CPU presets shrink population, horizon and width.
-//! - The core ships no physics engine: see the `mac-mujoco` and `mac-rapier` crates.
+//! - The core ships no physics engine: see the `mac-mujoco` and `mac-rapier` crates; the paper
+//!   benchmark runner (Table I) is the `mac-bench` crate.
 
 pub mod agent;
 pub mod data;
@@ -38,7 +38,6 @@ pub mod nn;
 pub mod physics;
 pub mod planner;
 pub mod policy;
-pub mod runner;
 pub mod task;
 pub mod testing;
 

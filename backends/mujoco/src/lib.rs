@@ -3,7 +3,8 @@
 //! The MuJoCo backend of mac-rl: [`MujocoPhysics`] implements [`mac_rl::physics::Physics`] over
 //! [mujoco-rs](https://crates.io/crates/mujoco-rs) 7 (MuJoCo 3.17.0) for any MJCF model, and
 //! [`robots`] opens the project's HalfCheetah, HalfCheetah-pier and Ant models and builds the
-//! environments of the paper's benchmarks; [`MujocoFactory`] offers them to mac-rl's runner.
+//! environments of the paper's benchmarks (the `mac-bench` runner offers them through its
+//! generic paper factory).
 //!
 //! ```no_run
 //! use mac_mujoco::robots;
@@ -48,10 +49,8 @@
 //! - The robot paths of [`robots`] point into this repository's `robots/` folder.
 
 mod edit;
-mod factory;
 mod physics;
 pub mod robots;
 
-pub use factory::MujocoFactory;
 pub use mujoco_rs;
 pub use physics::{MUJOCO_VERSION, MujocoPhysics};

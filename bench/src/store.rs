@@ -8,7 +8,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::{RunnerError, RunnerResult};
-use crate::data::{Dataset, write_atomic};
+use mac_rl::data::{Dataset, write_atomic};
 
 /// Version of the cache layout; part of every stage key, so a layout change never reuses
 /// incompatible files.

@@ -1,12 +1,11 @@
-//! The runner's factory builds every benchmark on MuJoCo and reports the robots' posture.
+//! The MuJoCo factory builds every paper benchmark and reports the robots' posture.
 
-use mac_mujoco::MujocoFactory;
-use mac_rl::runner::{EnvFactory, RunnerError};
+use mac_bench::{EnvFactory, RunnerError, backends};
 use mac_rl::task::paper::BENCHMARKS;
 
 #[test]
 fn factory_builds_every_family_and_names_unknown_ones() {
-    let f = MujocoFactory;
+    let f = backends::mujoco();
     assert_eq!(f.backend(), "mujoco");
     assert_eq!(f.families(), BENCHMARKS.map(String::from).to_vec());
     for name in f.families() {

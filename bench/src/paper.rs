@@ -1,14 +1,14 @@
 //! The paper's benchmarks for the runner: [`PaperFactory`] builds the environments of
-//! [`crate::task::paper`] on any backend that loads robots by name, and [`TABLE_I`] holds the
+//! [`mac_rl::task::paper`] on any backend that loads robots by name, and [`TABLE_I`] holds the
 //! paper's Table I ("Meta-testing in different environments": total reward during meta-testing)
 //! to print beside our numbers.
 
 use super::{BuiltEnv, EnvFactory, FamilySpec, Method, Posture, RunnerError, RunnerResult};
-use crate::env::{ControlEnv, EnvError};
-use crate::physics::{Physics, PhysicsResult, TaskParams};
-use crate::task::paper::{self as benchmarks, Benchmark};
+use mac_rl::env::{ControlEnv, EnvError};
+use mac_rl::physics::{Physics, PhysicsResult, TaskParams};
+use mac_rl::task::paper::{self as benchmarks, Benchmark};
 
-/// The paper's benchmarks ([`crate::task::paper::BENCHMARKS`]) on one backend: a family is
+/// The paper's benchmarks ([`mac_rl::task::paper::BENCHMARKS`]) on one backend: a family is
 /// offered when the backend ships its robot. `load` opens a robot by file stem (for example
 /// `mac_mujoco::robots::load`), so the core needs no backend to describe it.
 pub struct PaperFactory<P> {
@@ -244,8 +244,8 @@ mod tests {
 
     #[test]
     fn families_follow_the_robots_a_backend_ships() {
-        fn no_robot(_: &str) -> PhysicsResult<crate::testing::ToyPhysics> {
-            Err(crate::physics::PhysicsError::Unsupported {
+        fn no_robot(_: &str) -> PhysicsResult<mac_rl::testing::ToyPhysics> {
+            Err(mac_rl::physics::PhysicsError::Unsupported {
                 backend: "test",
                 what: "robots".into(),
             })

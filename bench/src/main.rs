@@ -3,10 +3,10 @@
 //! and prints our numbers beside the paper's.
 //!
 //! ```text
-//! cargo run --release --example paper -- --preset quick              # the CPU-sized preset
-//! cargo run --release --example paper -- --preset paper              # the authors' settings
-//! cargo run --release --example paper -- --preset toy                # the toy family, seconds
-//! cargo run --release --example paper -- --preset quick --env half_cheetah_disabled \
+//! cargo run --release -p mac-bench -- --preset quick              # the CPU-sized preset
+//! cargo run --release -p mac-bench -- --preset paper              # the authors' settings
+//! cargo run --release -p mac-bench -- --preset toy                # the toy family, seconds
+//! cargo run --release -p mac-bench -- --preset quick --env half_cheetah_disabled \
 //!     --set reptile.iterations=300 --set mac.horizon=8
 //! ```
 //! Every stage is cached under `<out>/cache`: rerunning the same command reuses finished stages
@@ -19,13 +19,10 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mac_rl::runner::paper::PaperFactory;
-use mac_rl::runner::{
-    ConfigLoader, EnvFactory, Observer, Provenance, Run, StageProgress, ToyFactory, run,
-};
+use mac_bench::{ConfigLoader, Observer, Provenance, Run, StageProgress, backends, run};
 
 /// Reproduce the paper's Table I.
 #[derive(Debug, Parser)]
@@ -63,36 +60,18 @@ struct Args {
     quiet: bool,
 }
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// The repository root (this crate lives in `<root>/bench`): presets, `Cargo.lock` and git.
+fn root() -> &'static Path {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    dir.parent().unwrap_or(dir)
+}
 
 fn preset_path(preset: &str) -> PathBuf {
     let p = PathBuf::from(preset);
     if p.extension().is_some() || p.components().count() > 1 {
         p
     } else {
-        Path::new(ROOT)
-            .join("presets")
-            .join(format!("{preset}.toml"))
-    }
-}
-
-fn factory(backend: &str) -> Result<Box<dyn EnvFactory>> {
-    match backend {
-        "toy" => Ok(Box::new(ToyFactory)),
-        "mujoco" => Ok(Box::new(
-            PaperFactory::new(
-                "mujoco",
-                &mac_mujoco::robots::ROBOTS,
-                mac_mujoco::robots::load,
-            )
-            .with_version("mujoco library", mac_mujoco::MUJOCO_VERSION),
-        )),
-        "rapier" => Ok(Box::new(PaperFactory::new(
-            "rapier",
-            &mac_rapier::robots::ROBOTS,
-            mac_rapier::robots::load,
-        ))),
-        other => bail!("unknown backend `{other}` (known: mujoco, rapier, toy)"),
+        root().join("presets").join(format!("{preset}.toml"))
     }
 }
 
@@ -157,7 +136,7 @@ fn rustc_version() -> Option<String> {
 fn git(args: &[&str]) -> Option<String> {
     let out = std::process::Command::new("git")
         .arg("-C")
-        .arg(ROOT)
+        .arg(root())
         .args(args)
         .output()
         .ok()?;
@@ -168,8 +147,9 @@ fn git(args: &[&str]) -> Option<String> {
 
 /// Versions of the crates that matter, as resolved in `Cargo.lock`.
 fn crate_versions() -> Vec<(String, String)> {
-    const WANTED: [&str; 9] = [
+    const WANTED: [&str; 10] = [
         "mac-rl",
+        "mac-bench",
         "mac-mujoco",
         "mac-rapier",
         "mujoco-rs",
@@ -179,7 +159,7 @@ fn crate_versions() -> Vec<(String, String)> {
         "candle-nn",
         "plotters",
     ];
-    let Ok(text) = std::fs::read_to_string(Path::new(ROOT).join("Cargo.lock")) else {
+    let Ok(text) = std::fs::read_to_string(root().join("Cargo.lock")) else {
         return Vec::new();
     };
     let Ok(lock) = text.parse::<toml::Table>() else {
@@ -228,7 +208,7 @@ fn main() -> Result<()> {
         loader.set(&format!("backend={b:?}"))?;
     }
     let cfg0 = loader.build()?;
-    let factory = factory(&cfg0.backend)?;
+    let factory = backends::factory(&cfg0.backend)?;
     if args.list {
         for f in factory.families() {
             println!("{f}");

@@ -1,11 +1,11 @@
-//! [`ToyFactory`]: the runner's backend for the physics-free toy family of [`crate::testing`].
+//! [`ToyFactory`]: the runner's backend for the physics-free toy family of [`mac_rl::testing`].
 
 use std::sync::Arc;
 
 use super::{BuiltEnv, EnvFactory, FamilySpec, RunnerError, RunnerResult};
-use crate::physics::{Physics, TaskParams};
-use crate::policy::Policy;
-use crate::testing::{ToyRun, toy_env, toy_family, toy_reference_policy};
+use mac_rl::physics::{Physics, TaskParams};
+use mac_rl::policy::Policy;
+use mac_rl::testing::{ToyRun, toy_env, toy_family, toy_reference_policy};
 
 /// The toy backend: one family, `toy` ([`toy_family`] on [`ToyRun`]), with the diagonal-running
 /// [`toy_reference_policy`] as its built-in reference controller. The whole pipeline runs on it

@@ -21,12 +21,12 @@ use super::{
     EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, Observer, Provenance,
     ReferenceKind, RunConfig, RunnerError, RunnerResult,
 };
-use crate::data::{CollectConfig, Dataset, collect_random};
-use crate::meta::reptile_train;
-use crate::model::{AdaptConfig, ModelConfig, NeuralModel};
-use crate::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
-use crate::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
-use crate::task::MetaTask;
+use mac_rl::data::{CollectConfig, Dataset, collect_random};
+use mac_rl::meta::reptile_train;
+use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
+use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use mac_rl::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
+use mac_rl::task::MetaTask;
 
 /// What to run and where.
 pub struct Run<'a> {

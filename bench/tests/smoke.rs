@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use mac_rl::runner::{
+use mac_bench::{
     ConfigLoader, Observer, Provenance, Run, RunConfig, RunSummary, RunnerError, Silent,
     StageProgress, StageStatus, ToyFactory, run,
 };

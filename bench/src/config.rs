@@ -15,11 +15,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{RunnerError, RunnerResult};
-use crate::data::CollectConfig;
-use crate::meta::ReptileConfig;
-use crate::model::{AdaptConfig, ModelConfig};
-use crate::planner::{MacConfig, ShootingConfig};
-use crate::policy::SacConfig;
+use mac_rl::data::CollectConfig;
+use mac_rl::meta::ReptileConfig;
+use mac_rl::model::{AdaptConfig, ModelConfig};
+use mac_rl::planner::{MacConfig, ShootingConfig};
+use mac_rl::policy::SacConfig;
 
 /// A meta-test method of Table I.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -84,7 +84,7 @@ pub enum ReferenceKind {
 pub struct ReferenceConfig {
     /// Source of the policy. Default `sac`.
     pub kind: ReferenceKind,
-    /// A folder saved by SAC ([`crate::policy::Sac::save`]) to use instead of training one.
+    /// A folder saved by SAC ([`mac_rl::policy::Sac::save`]) to use instead of training one.
     /// Default none.
     pub load: Option<PathBuf>,
     /// SAC training length in environment steps of the reference task. Default 100 000

@@ -1,27 +1,29 @@
-//! The paper benchmark runner: reproduces the paper's Table I (meta-test total reward of RMPC,
-//! FMPC and MAC) on any backend, stage by stage, with checkpoints, and writes our numbers beside
-//! the paper's.
+//! # mac-bench
 //!
-//! The runner is physics-agnostic: a backend plugs in through [`EnvFactory`] (build the
-//! environment of a family's meta-task and report the compiled model's hash). The program
-//! `examples/paper.rs` wires the MuJoCo and Rapier backends; [`ToyFactory`] runs the whole
-//! pipeline on the toy family of [`crate::testing`] in seconds.
+//! The paper benchmark runner of mac-rl: reproduces the paper's Table I (meta-test total reward
+//! of RMPC, FMPC and MAC) on any backend, stage by stage, with checkpoints, and writes our numbers
+//! beside the paper's. The `mac-bench` program (`src/main.rs`) is its command line.
+//!
+//! The pipeline is physics-agnostic: a backend plugs in through [`EnvFactory`] (build the
+//! environment of a family's meta-task and report the compiled model's hash). [`backends`] wires
+//! the MuJoCo and Rapier backends (which know nothing of the runner) and [`ToyFactory`] runs the
+//! whole pipeline on the toy family of [`mac_rl::testing`] in seconds.
 //!
 //! ## Stages
 //! For every family of [`RunConfig::families`]:
-//! 1. **data**: random-action rollouts in every meta-training task ([`crate::data::collect_random`]);
+//! 1. **data**: random-action rollouts in every meta-training task ([`mac_rl::data::collect_random`]);
 //! 2. **models**: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC);
 //! 3. **reference**: the reference policy of the reference task (SAC trained there, a saved SAC
 //!    folder, or the backend's hand-written controller), only when MAC is run;
 //! 4. **meta-test**: every method × test task × seed, [`TestConfig::steps_per_task`] control steps
-//!    with online adaptation every step ([`crate::agent::Agent`]).
+//!    with online adaptation every step ([`mac_rl::agent::Agent`]).
 //!
 //! Each stage's output lives under `cache/<family>/` in a folder named after a hash of the
 //! configuration it depends on (and of the robot models as compiled), so a rerun with the same
 //! configuration reuses it and a change of, say, the MAC horizon reruns only MAC's meta-test.
-//! Every file is written atomically ([`crate::data::write_atomic`]); datasets are saved per task,
+//! Every file is written atomically ([`mac_rl::data::write_atomic`]); datasets are saved per task,
 //! REPTILE every [`CheckpointConfig::reptile_every`] iterations (resumed through the `start`
-//! argument of [`crate::meta::reptile_train`]), and meta-test results per (method, task, seed)
+//! argument of [`mac_rl::meta::reptile_train`]), and meta-test results per (method, task, seed)
 //! episode, so an interrupted run loses at most one episode (or one checkpoint period of
 //! training) and resumes where it stopped.
 //!
@@ -46,6 +48,7 @@
 //! - Episodes run one after another (the planners already use both cores of the target machine).
 //! - A stage folder is trusted once its completion marker exists; delete `cache/` to force a rerun.
 
+pub mod backends;
 mod config;
 mod metatest;
 pub mod paper;
@@ -66,10 +69,10 @@ pub use toy::ToyFactory;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crate::env::Environment;
-use crate::physics::TaskParams;
-use crate::policy::Policy;
-use crate::task::{Task, TaskFamily};
+use mac_rl::env::Environment;
+use mac_rl::physics::TaskParams;
+use mac_rl::policy::Policy;
+use mac_rl::task::{Task, TaskFamily};
 
 /// Errors of the runner.
 #[derive(Debug, thiserror::Error)]
@@ -103,14 +106,14 @@ pub enum RunnerError {
         /// Meta-task name.
         task: String,
         /// The error.
-        source: Box<crate::env::EnvError>,
+        source: Box<mac_rl::env::EnvError>,
     },
     /// A model failed.
     #[error(transparent)]
-    Model(Box<crate::model::ModelError>),
+    Model(Box<mac_rl::model::ModelError>),
     /// A planner could not be built.
     #[error(transparent)]
-    Plan(Box<crate::planner::PlanError>),
+    Plan(Box<mac_rl::planner::PlanError>),
     /// The meta-test loop failed.
     #[error("meta-test {family} / {method} / task {task} / seed {seed}: {source}")]
     Agent {
@@ -123,7 +126,7 @@ pub enum RunnerError {
         /// Environment seed.
         seed: u64,
         /// The error.
-        source: Box<crate::agent::AgentError>,
+        source: Box<mac_rl::agent::AgentError>,
     },
     /// Training the reference policy failed.
     #[error("reference policy of {family}: {message}")]
@@ -146,14 +149,14 @@ pub enum RunnerError {
     Interrupted,
 }
 
-impl From<crate::model::ModelError> for RunnerError {
-    fn from(e: crate::model::ModelError) -> Self {
+impl From<mac_rl::model::ModelError> for RunnerError {
+    fn from(e: mac_rl::model::ModelError) -> Self {
         Self::Model(Box::new(e))
     }
 }
 
-impl From<crate::planner::PlanError> for RunnerError {
-    fn from(e: crate::planner::PlanError) -> Self {
+impl From<mac_rl::planner::PlanError> for RunnerError {
+    fn from(e: mac_rl::planner::PlanError) -> Self {
         Self::Plan(Box::new(e))
     }
 }
@@ -162,7 +165,7 @@ impl From<crate::planner::PlanError> for RunnerError {
 pub type RunnerResult<T> = Result<T, RunnerError>;
 
 /// An environment built by an [`EnvFactory`], with the hash of its robot model as compiled after
-/// the meta-task's perturbation ([`crate::physics::Physics::model_hash`]).
+/// the meta-task's perturbation ([`mac_rl::physics::Physics::model_hash`]).
 pub struct BuiltEnv {
     /// The environment, perturbation applied.
     pub env: Box<dyn Environment + Send>,
@@ -257,8 +260,8 @@ pub trait StageProgress: Sync {
     fn finish(&self, _summary: &str) {}
 }
 
-/// Receives the runner's progress: one bar per long stage, and notes. The example program shows
-/// them with indicatif; tests use [`Silent`].
+/// Receives the runner's progress: one bar per long stage, and notes. The `mac-bench` program
+/// shows them with indicatif; tests use [`Silent`].
 pub trait Observer: Sync {
     /// A long stage starts: `label` names it, `total` is its amount of work.
     fn stage(&self, label: &str, total: u64) -> Box<dyn StageProgress + '_>;

@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used)] // test helpers: a failure should panic with its message
 
-use mac_rl::runner::{ConfigLoader, Provenance, Run, RunConfig, Silent, ToyFactory, run};
+use mac_bench::{ConfigLoader, Provenance, Run, RunConfig, Silent, ToyFactory, run};
 
 fn parse_err(text: &str) -> String {
     RunConfig::from_toml(text, "preset.toml")

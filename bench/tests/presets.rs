@@ -5,13 +5,13 @@
 
 use std::path::Path;
 
+use mac_bench::{ConfigLoader, Method};
 use mac_rl::model::EmbeddingSelection;
 use mac_rl::nn::Activation;
-use mac_rl::runner::{ConfigLoader, Method};
 
-fn preset(name: &str) -> mac_rl::runner::RunConfig {
+fn preset(name: &str) -> mac_bench::RunConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("presets")
+        .join("../presets")
         .join(format!("{name}.toml"));
     ConfigLoader::from_file(&path).unwrap().build().unwrap()
 }

@@ -24,7 +24,7 @@ use super::pipeline::StageRecord;
 use super::plot::plot_rewards;
 use super::store::{derive_seed, ensure_dir, write_json, write_text};
 use super::{EnvFactory, EpisodeResult, FamilyConfig, Method, Provenance, RunConfig, RunnerResult};
-use crate::physics::TaskParams;
+use mac_rl::physics::TaskParams;
 
 /// Format version of `table.json` and `manifest.json`.
 pub const REPORT_FORMAT: u32 = 1;

@@ -4,9 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResult};
-use crate::agent::{Agent, AgentError};
-use crate::model::DynamicsModel;
-use crate::planner::Planner;
+use mac_rl::agent::{Agent, AgentError};
+use mac_rl::model::DynamicsModel;
+use mac_rl::planner::Planner;
 
 /// The record of one meta-test episode, saved as one JSON file so an interruption loses at most
 /// the episode that was running.

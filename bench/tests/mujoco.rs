@@ -6,8 +6,7 @@
 
 use std::collections::BTreeSet;
 
-use mac_rl::runner::paper::PaperFactory;
-use mac_rl::runner::{Provenance, Run, RunConfig, Silent, run};
+use mac_bench::{Provenance, Run, RunConfig, Silent, backends, run};
 
 const TINY: &str = r#"
 backend = "mujoco"
@@ -51,12 +50,7 @@ seeds = 1
 #[test]
 fn the_pipeline_runs_on_mujoco_robots() {
     let cfg = RunConfig::from_toml(TINY, "tiny").unwrap();
-    let factory = PaperFactory::new(
-        "mujoco",
-        &mac_mujoco::robots::ROBOTS,
-        mac_mujoco::robots::load,
-    )
-    .with_version("mujoco library", mac_mujoco::MUJOCO_VERSION);
+    let factory = backends::mujoco();
     let out = std::env::temp_dir().join(format!("mac-rl-runner-mujoco-{}", std::process::id()));
     std::fs::remove_dir_all(&out).ok();
     let s = run(&Run {
