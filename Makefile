@@ -2,14 +2,18 @@
 #   make run   — set up, then run the main job (the paper benchmark, quick preset; release build)
 #   make test  — set up, then build and run the whole test suite
 # Set-up (idempotent, reused when present): the MuJoCo 3.17.0 library from the pinned PyPI wheel
-# into .mujoco/lib (scripts/setup-mujoco.sh).
+# into .mujoco/lib (scripts/setup-mujoco.sh); for `make test` also Debian's slurm-wlm and munge,
+# which the Slurm test runs on loopback (scripts/setup-slurm.sh).
 
 CARGO ?= cargo
 
-.PHONY: run test setup bench lint
+.PHONY: run test setup setup-slurm bench lint
 
 setup:
 	@bash scripts/setup-mujoco.sh
+
+setup-slurm:
+	@bash scripts/setup-slurm.sh
 
 # The main job: the paper benchmark (Table I) with the CPU-sized quick preset on
 # HalfCheetah-disabled; results in runs/quick/. Rerunning reuses finished stages.
@@ -18,7 +22,7 @@ FAMILIES ?= half_cheetah_disabled
 run: setup
 	$(CARGO) run --release -p mac-bench -- --preset quick --env $(FAMILIES) --out runs/quick
 
-test: setup
+test: setup setup-slurm
 	$(CARGO) test --workspace
 
 bench: setup

@@ -3,7 +3,7 @@
 //!
 //! A preset file holds the top-level keys `backend` and `families`, one table per stage
 //! (`[data]`, `[model]`, `[reptile]`, `[adapt]`, `[rmpc]`, `[fmpc]`, `[mac]`, `[reference]`,
-//! `[test]`, `[checkpoints]`, `[posture]`, `[plot]`) shared by every family, and optional
+//! `[test]`, `[checkpoints]`, `[posture]`, `[plot]`, `[slurm]`) shared by every family, and optional
 //! `[overrides.<family>.<stage>]` tables with the values that differ for one family (the paper's
 //! hyperparameters differ per environment). A family's configuration is the stage tables, then
 //! its override tables merged over them, then the command line's `--set` assignments (which win
@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::slurm::SlurmConfig;
 use super::{RunnerError, RunnerResult};
 use mac_rl::data::CollectConfig;
 use mac_rl::meta::ReptileConfig;
@@ -58,6 +59,23 @@ impl Method {
     /// Whether the method runs on the ENN (otherwise the plain MLP).
     pub fn uses_enn(self) -> bool {
         !matches!(self, Method::Rmpc)
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = RunnerError;
+
+    /// Parses the lower-case name ([`Method::as_str`]).
+    fn from_str(s: &str) -> RunnerResult<Self> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| {
+                RunnerError::Config(format!(
+                    "unknown method `{s}` (known: {})",
+                    Method::ALL.map(Method::as_str).join(", ")
+                ))
+            })
     }
 }
 
@@ -239,6 +257,8 @@ pub struct FamilyConfig {
     pub posture: PostureConfig,
     /// Plots.
     pub plot: PlotConfig,
+    /// Cluster resources of each stage (`mac-bench slurm`); results do not depend on them.
+    pub slurm: SlurmConfig,
 }
 
 impl FamilyConfig {
@@ -404,6 +424,7 @@ impl FamilyConfig {
             "must be positive",
         )?;
         check(self.plot.smooth > 0, "plot.smooth", "must be at least 1")?;
+        self.slurm.validate()?;
         Ok(())
     }
 }

@@ -43,9 +43,15 @@
 //! - Unknown fields, unknown families and impossible values are errors naming the field.
 //! - The upside-down / rolling count for floating-base robots ([`Posture`]) tests the paper's claim
 //!   that MAC keeps the Ant from jumping and rolling in low gravity.
+//! - Shards ([`run_shard`]): one stage of one family, or single meta-test episodes, computed on
+//!   their own in any order into a shared folder; [`report_folder`] makes the tables from it
+//!   (byte for byte those of [`run`]) and lists what is missing ([`missing_work`]).
+//! - [`slurm`]: the stages as Slurm job arrays chained by `afterok`; resubmitting runs only the
+//!   unfinished work.
 //!
 //! ## Limitations
-//! - Episodes run one after another (the planners already use both cores of the target machine).
+//! - In one process the meta-test episodes share one thread pool; to use more machines, run
+//!   shards (by hand or through [`slurm`]).
 //! - A stage folder is trusted once its completion marker exists; delete `cache/` to force a rerun.
 
 pub mod backends;
@@ -55,6 +61,8 @@ pub mod paper;
 mod pipeline;
 mod plot;
 pub mod report;
+mod shard;
+pub mod slurm;
 mod store;
 mod toy;
 
@@ -63,7 +71,11 @@ pub use config::{
     ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
 };
 pub use metatest::EpisodeResult;
-pub use pipeline::{Run, RunSummary, StageRecord, StageStatus, run};
+pub use pipeline::{
+    FolderReport, Run, RunSummary, StageRecord, StageStatus, missing_work, report_folder, run,
+    run_shard,
+};
+pub use shard::{Shard, StageKind};
 pub use toy::ToyFactory;
 
 use std::path::PathBuf;

@@ -3,14 +3,19 @@
 //! and prints our numbers beside the paper's.
 //!
 //! ```text
-//! cargo run --release -p mac-bench -- --preset quick              # the CPU-sized preset
-//! cargo run --release -p mac-bench -- --preset paper              # the authors' settings
-//! cargo run --release -p mac-bench -- --preset toy                # the toy family, seconds
-//! cargo run --release -p mac-bench -- --preset quick --env half_cheetah_disabled \
+//! mac-bench --preset quick                     # the CPU-sized preset (same as `mac-bench run`)
+//! mac-bench --preset paper                     # the authors' settings
+//! mac-bench --preset toy                       # the toy family, seconds
+//! mac-bench --preset quick --env half_cheetah_disabled \
 //!     --set reptile.iterations=300 --set mac.horizon=8
+//! mac-bench run --preset toy --out runs/toy --stage metatest --family toy \
+//!     --method mac --task 0 --seed 1          # one shard: one meta-test episode
+//! mac-bench report runs/toy                    # tables from what the folder holds
+//! mac-bench slurm --preset paper --env all --out /shared/runs/paper --submit
 //! ```
-//! Every stage is cached under `<out>/cache`: rerunning the same command reuses finished stages
-//! and resumes an interrupted one (Ctrl-C is safe: all files are written atomically).
+//! (`cargo run --release -p mac-bench -- …` from the repository.) Every stage is cached under
+//! `<out>/cache`: rerunning the same command reuses finished stages and resumes an interrupted
+//! one (Ctrl-C is safe: all files are written atomically).
 //!
 //! The program sets `CANDLE_NUM_THREADS=1` unless it is already set (see
 //! `single_threaded_elementwise`).
@@ -19,15 +24,40 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, Result};
-use clap::Parser;
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mac_bench::{ConfigLoader, Observer, Provenance, Run, StageProgress, backends, run};
+use mac_bench::slurm::{SbatchOptions, SlurmConfig, SlurmPlan};
+use mac_bench::{
+    ConfigLoader, EnvFactory, Method, Observer, Provenance, Run, RunConfig, Shard, Silent,
+    StageKind, StageProgress, backends, missing_work, report_folder, run, run_shard, slurm,
+};
 
-/// Reproduce the paper's Table I.
+/// Reproduce the paper's Table I, in one process, shard by shard, or on a Slurm cluster.
 #[derive(Debug, Parser)]
-#[command(version, about)]
-struct Args {
+#[command(version, about, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    /// Without a subcommand: `run`.
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run every stage (or, with --stage, one shard) into the run folder.
+    Run(RunArgs),
+    /// Write tables, plots and manifest from what a run folder holds; list what is missing
+    /// (exit status 2 when something is).
+    Report(ReportArgs),
+    /// Write Slurm job arrays for what a run folder still lacks (and submit them with --submit).
+    Slurm(SlurmArgs),
+}
+
+/// Which configuration.
+#[derive(Debug, Args)]
+struct ConfigArgs {
     /// Preset: a name from `presets/` (`quick`, `paper`, `toy`) or a path to a TOML file
     /// (for example a previous run's `config.toml`).
     #[arg(long, default_value = "quick")]
@@ -43,6 +73,12 @@ struct Args {
     /// `--set overrides.ant_gravity.mac.horizon=17` (values are TOML). Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
     /// Run folder. Default `runs/<preset>-<backend>`.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -58,6 +94,68 @@ struct Args {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Compute only this stage (`data`, `mlp`, `enn`, `reference`, `metatest`) of --family, and
+    /// what it needs that the folder lacks; no report.
+    #[arg(long, requires = "family")]
+    stage: Option<StageKind>,
+    /// The family of --stage.
+    #[arg(long, requires = "stage")]
+    family: Option<String>,
+    /// Meta-test shards: only this method (`rmpc`, `fmpc`, `mac`).
+    #[arg(long, requires = "stage")]
+    method: Option<Method>,
+    /// Meta-test shards: only this test task index.
+    #[arg(long, requires = "stage")]
+    task: Option<usize>,
+    /// Meta-test shards: only this environment seed.
+    #[arg(long, requires = "stage")]
+    seed: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+struct ReportArgs {
+    /// The run folder (its `config.toml` is the configuration).
+    dir: PathBuf,
+    /// Stage cache folder. Default `<dir>/cache`.
+    #[arg(long)]
+    cache: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct SlurmArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Run folder, on a filesystem every node sees; scripts and logs go to `<out>/slurm/`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Stage cache folder. Default `<out>/cache`.
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// `--cpus-per-task` of a stage: `metatest=4` (stages: data, model, reference, metatest,
+    /// report; `model` is both REPTILE models). Repeatable; overrides `[slurm]` of the preset.
+    #[arg(long = "cpus-per-task", value_name = "STAGE=N")]
+    cpus: Vec<String>,
+    /// `--time` of a stage: `model=2-00:00:00`. Repeatable.
+    #[arg(long, value_name = "STAGE=TIME")]
+    time: Vec<String>,
+    /// `--mem` of a stage: `reference=8G`. Repeatable.
+    #[arg(long, value_name = "STAGE=SIZE")]
+    mem: Vec<String>,
+    /// `--partition` of every job.
+    #[arg(long)]
+    partition: Option<String>,
+    /// `--account` of every job.
+    #[arg(long)]
+    account: Option<String>,
+    /// `--gres` of every job.
+    #[arg(long)]
+    gres: Option<String>,
+    /// The `mac-bench` program the jobs run. Default this program.
+    #[arg(long)]
+    exe: Option<PathBuf>,
+    /// Submit the jobs with `sbatch` and print their ids (otherwise run `<out>/slurm/submit.sh`).
+    #[arg(long)]
+    submit: bool,
 }
 
 /// The repository root (this crate lives in `<root>/bench`): presets, `Cargo.lock` and git.
@@ -200,21 +298,34 @@ fn single_threaded_elementwise() {
 
 fn main() -> Result<()> {
     single_threaded_elementwise();
-    let args = Args::parse();
+    let cli = Cli::parse();
+    match cli.command {
+        None => cmd_run(&cli.run),
+        Some(Cmd::Run(a)) => cmd_run(&a),
+        Some(Cmd::Report(a)) => cmd_report(&a),
+        Some(Cmd::Slurm(a)) => cmd_slurm(&a),
+    }
+}
+
+/// The preset with `--backend` applied, its path, and the backend's factory.
+fn preset(args: &ConfigArgs) -> Result<(ConfigLoader, PathBuf, Box<dyn EnvFactory>)> {
     let path = preset_path(&args.preset);
     let mut loader = ConfigLoader::from_file(&path)
         .with_context(|| format!("reading preset `{}`", args.preset))?;
     if let Some(b) = &args.backend {
         loader.set(&format!("backend={b:?}"))?;
     }
-    let cfg0 = loader.build()?;
-    let factory = backends::factory(&cfg0.backend)?;
-    if args.list {
-        for f in factory.families() {
-            println!("{f}");
-        }
-        return Ok(());
-    }
+    let factory = backends::factory(&loader.build()?.backend)?;
+    Ok((loader, path, factory))
+}
+
+/// The configuration: the preset, `--env`, then `--set` and `extra` assignments.
+fn configure(
+    mut loader: ConfigLoader,
+    factory: &dyn EnvFactory,
+    args: &ConfigArgs,
+    extra: &[String],
+) -> Result<RunConfig> {
     if !args.env.is_empty() {
         let families = if args.env.iter().any(|e| e == "all") {
             factory.families()
@@ -224,10 +335,39 @@ fn main() -> Result<()> {
         let list: Vec<String> = families.iter().map(|f| format!("{f:?}")).collect();
         loader.set(&format!("families=[{}]", list.join(", ")))?;
     }
-    for s in &args.set {
+    for s in args.set.iter().chain(extra) {
         loader.set(s)?;
     }
-    let cfg = loader.build()?;
+    Ok(loader.build()?)
+}
+
+fn observer(quiet: bool) -> Bars {
+    let multi = MultiProgress::new();
+    if !std::io::stderr().is_terminal() {
+        multi.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    Bars { multi, quiet }
+}
+
+fn provenance() -> Provenance {
+    Provenance {
+        git_commit: git(&["rev-parse", "HEAD"]),
+        git_dirty: git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
+        rustc: rustc_version(),
+        crates: crate_versions(),
+        command: std::env::args().collect(),
+    }
+}
+
+fn cmd_run(args: &RunArgs) -> Result<()> {
+    let (loader, path, factory) = preset(&args.config)?;
+    if args.list {
+        for f in factory.families() {
+            println!("{f}");
+        }
+        return Ok(());
+    }
+    let cfg = configure(loader, factory.as_ref(), &args.config, &[])?;
     if args.print_config {
         print!("{}", cfg.to_toml()?);
         for f in &cfg.families {
@@ -243,21 +383,33 @@ fn main() -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-{}", cfg.backend)));
-    let multi = MultiProgress::new();
-    if !std::io::stderr().is_terminal() {
-        multi.set_draw_target(ProgressDrawTarget::hidden());
+    let observer = observer(args.quiet);
+    let run_spec = Run {
+        config: &cfg,
+        factory: factory.as_ref(),
+        out_dir: out.clone(),
+        cache_dir: args.cache.clone(),
+        observer: &observer,
+        provenance: provenance(),
+    };
+    if let Some(stage) = args.stage {
+        let shard = Shard {
+            stage,
+            family: args.family.clone().unwrap_or_default(),
+            method: args.method,
+            task: args.task,
+            seed: args.seed,
+        };
+        observer.note(&format!("shard {shard} · output {}", out.display()));
+        let summary = run_shard(&run_spec, &shard)?;
+        println!(
+            "shard {shard}: done ({} episodes computed, {} reused) in {}",
+            summary.episodes_computed,
+            summary.episodes_reused,
+            summary.out_dir.display()
+        );
+        return Ok(());
     }
-    let observer = Bars {
-        multi,
-        quiet: args.quiet,
-    };
-    let provenance = Provenance {
-        git_commit: git(&["rev-parse", "HEAD"]),
-        git_dirty: git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
-        rustc: rustc_version(),
-        crates: crate_versions(),
-        command: std::env::args().collect(),
-    };
     observer.note(&format!(
         "preset {} · backend {} · families {} · output {}",
         path.display(),
@@ -265,14 +417,7 @@ fn main() -> Result<()> {
         cfg.families.join(", "),
         out.display()
     ));
-    let summary = run(&Run {
-        config: &cfg,
-        factory: factory.as_ref(),
-        out_dir: out.clone(),
-        cache_dir: args.cache.clone(),
-        observer: &observer,
-        provenance,
-    })?;
+    let summary = run(&run_spec)?;
     println!("{}", summary.table_markdown);
     println!(
         "episodes: {} computed, {} reused · results in {} (table.md, table.csv, table.json, \
@@ -281,5 +426,188 @@ fn main() -> Result<()> {
         summary.episodes_reused,
         summary.out_dir.display()
     );
+    Ok(())
+}
+
+/// The configuration a run folder was made with (its `config.toml`).
+fn folder_config(dir: &Path) -> Result<RunConfig> {
+    let path = dir.join("config.toml");
+    if !path.is_file() {
+        bail!(
+            "{}: not a run folder (it has no config.toml; `mac-bench run` or `mac-bench slurm` \
+             writes one)",
+            dir.display()
+        );
+    }
+    Ok(ConfigLoader::from_file(&path)?.build()?)
+}
+
+fn cmd_report(args: &ReportArgs) -> Result<()> {
+    let cfg = folder_config(&args.dir)?;
+    let factory = backends::factory(&cfg.backend)?;
+    let observer = observer(true);
+    let report = report_folder(&Run {
+        config: &cfg,
+        factory: factory.as_ref(),
+        out_dir: args.dir.clone(),
+        cache_dir: args.cache.clone(),
+        observer: &observer,
+        provenance: provenance(),
+    })?;
+    println!("{}", report.summary.table_markdown);
+    let missing_file = args.dir.join("missing.txt");
+    if report.missing.is_empty() {
+        std::fs::remove_file(&missing_file).ok();
+        println!(
+            "complete: {} episodes · results in {}",
+            report.summary.episodes_reused,
+            args.dir.display()
+        );
+        return Ok(());
+    }
+    let lines: Vec<String> = report.missing.iter().map(|m| m.to_string()).collect();
+    std::fs::write(&missing_file, lines.join("\n") + "\n")
+        .with_context(|| format!("writing {}", missing_file.display()))?;
+    eprintln!(
+        "incomplete: the tables count {} finished episodes; {} stages or episodes are missing \
+         (listed in {}):",
+        report.summary.episodes_reused,
+        lines.len(),
+        missing_file.display()
+    );
+    for l in &lines {
+        eprintln!("  {l}");
+    }
+    std::process::exit(2);
+}
+
+/// `--cpus-per-task`, `--time` and `--mem` as `--set slurm.<stage>.<field>=…` assignments.
+fn slurm_sets(args: &SlurmArgs) -> Result<Vec<String>> {
+    const TABLES: [&str; 5] = ["data", "model", "reference", "metatest", "report"];
+    let mut sets = Vec::new();
+    for (flag, field, items) in [
+        ("--cpus-per-task", "cpus", &args.cpus),
+        ("--time", "time", &args.time),
+        ("--mem", "mem", &args.mem),
+    ] {
+        for item in items {
+            let Some((stage, value)) = item.split_once('=') else {
+                bail!("{flag} {item}: expected STAGE=VALUE, e.g. metatest=4");
+            };
+            let stage = match stage.trim() {
+                "mlp" | "enn" => "model",
+                s => s,
+            };
+            if !TABLES.contains(&stage) {
+                bail!(
+                    "{flag} {item}: unknown stage `{stage}` (known: {})",
+                    TABLES.join(", ")
+                );
+            }
+            let value = value.trim();
+            let value = if field == "cpus" {
+                value.to_string()
+            } else {
+                format!("{value:?}")
+            };
+            sets.push(format!("slurm.{stage}.{field}={value}"));
+        }
+    }
+    Ok(sets)
+}
+
+/// Whether two configurations give the same results (they may differ in Slurm resources).
+fn same_results(a: &RunConfig, b: &RunConfig) -> Result<bool> {
+    if a.backend != b.backend || a.families != b.families {
+        return Ok(false);
+    }
+    for f in &a.families {
+        let (mut x, mut y) = (a.resolve(f)?, b.resolve(f)?);
+        x.slurm = SlurmConfig::default();
+        y.slurm = SlurmConfig::default();
+        if x != y {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+fn cmd_slurm(args: &SlurmArgs) -> Result<()> {
+    let (loader, _, factory) = preset(&args.config)?;
+    let cfg = configure(loader, factory.as_ref(), &args.config, &slurm_sets(args)?)?;
+    let out = std::path::absolute(&args.out)
+        .with_context(|| format!("resolving {}", args.out.display()))?;
+    let cache = match &args.cache {
+        Some(c) => Some(std::path::absolute(c).with_context(|| c.display().to_string())?),
+        None => None,
+    };
+    if out.join("config.toml").is_file() {
+        let old = folder_config(&out)?;
+        if !same_results(&old, &cfg)? {
+            bail!(
+                "{} holds a run of another configuration; choose a new --out, or resubmit it \
+                 with `--preset {}`",
+                out.display(),
+                out.join("config.toml").display()
+            );
+        }
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let config_path = out.join("config.toml");
+    std::fs::write(&config_path, cfg.to_toml()?)
+        .with_context(|| format!("writing {}", config_path.display()))?;
+    let exe = match &args.exe {
+        Some(e) => std::path::absolute(e).with_context(|| e.display().to_string())?,
+        None => std::env::current_exe().context("locating this program")?,
+    };
+    let observer = observer(true);
+    let missing = missing_work(&Run {
+        config: &cfg,
+        factory: factory.as_ref(),
+        out_dir: out.clone(),
+        cache_dir: cache.clone(),
+        observer: &Silent,
+        provenance: Provenance::default(),
+    })?;
+    let plan = SlurmPlan {
+        config: &cfg,
+        out_dir: out.clone(),
+        cache_dir: cache,
+        exe,
+        sbatch: SbatchOptions {
+            partition: args.partition.clone(),
+            account: args.account.clone(),
+            gres: args.gres.clone(),
+        },
+    };
+    let jobs = slurm::write_jobs(&plan, &missing)?;
+    for j in &jobs {
+        let what = if j.tasks == 0 {
+            "1 job".to_string()
+        } else {
+            format!("{} array tasks", j.tasks)
+        };
+        let after = if j.after.is_empty() {
+            String::new()
+        } else {
+            format!(", after {}", j.after.join(", "))
+        };
+        observer.note(&format!(
+            "{}: {what}{after} ({})",
+            j.name,
+            j.script.display()
+        ));
+    }
+    if !args.submit {
+        println!(
+            "scripts in {}; submit them with `bash {}`",
+            out.join("slurm").display(),
+            out.join("slurm/submit.sh").display()
+        );
+        return Ok(());
+    }
+    for (name, id) in slurm::submit(&jobs)? {
+        println!("{name} {id}");
+    }
     Ok(())
 }

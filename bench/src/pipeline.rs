@@ -2,10 +2,11 @@
 //! key of what it depends on, then the reports.
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -13,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::metatest::{EpisodeSpec, run_episode};
 use super::report::{self, FamilyOutcome, TaskRecord};
+use super::shard::{Scope, Shard, StageKind};
 use super::store::{
     Layout, derive_seed, ensure_dir, load_dataset, read_json, save_dataset, stage_key, write_json,
     write_text,
@@ -56,6 +58,8 @@ pub enum StageStatus {
     Reused,
     /// Nothing to compute: taken from the backend or a given file.
     Loaded,
+    /// Not finished yet (only in reports made from a folder, see [`report_folder`]).
+    Missing,
 }
 
 /// One stage of one family.
@@ -110,6 +114,72 @@ struct TrainProgress {
 
 /// Runs every stage of every family of the configuration and writes the reports.
 pub fn run(run: &Run<'_>) -> RunnerResult<RunSummary> {
+    let (ctx, outcomes) = execute(run, Scope::All)?;
+    ctx.finish(&outcomes)
+}
+
+/// Computes one shard (a stage of a family, or some of its meta-test episodes) into the run
+/// folder, with whatever it needs that the folder does not hold yet, and writes no report. The
+/// summary's `table_markdown` is empty.
+pub fn run_shard(run: &Run<'_>, shard: &Shard) -> RunnerResult<RunSummary> {
+    shard.validate()?;
+    if !run.config.families.contains(&shard.family) {
+        return Err(RunnerError::Config(format!(
+            "--family {}: not among the run's families ({})",
+            shard.family,
+            run.config.families.join(", ")
+        )));
+    }
+    let (ctx, _) = execute(run, Scope::Shard(shard))?;
+    let stages = ctx.stages.into_inner().map_err(|_| poisoned())?;
+    Ok(RunSummary {
+        out_dir: ctx.layout.out.clone(),
+        stages,
+        episodes_computed: ctx.episodes_computed.into_inner(),
+        episodes_reused: ctx.episodes_reused.into_inner(),
+        table_markdown: String::new(),
+    })
+}
+
+/// What a report made from a run folder found.
+#[derive(Debug, Clone)]
+pub struct FolderReport {
+    /// The reports written (tables over the finished episodes only).
+    pub summary: RunSummary,
+    /// What the folder does not hold yet: stages, and meta-test episodes one by one.
+    pub missing: Vec<Shard>,
+}
+
+/// Lists what the run folder still lacks (nothing is computed, loaded or written).
+pub fn missing_work(run: &Run<'_>) -> RunnerResult<Vec<Shard>> {
+    let (ctx, _) = execute(run, Scope::Survey)?;
+    ctx.missing.into_inner().map_err(|_| poisoned())
+}
+
+/// Writes the tables, plots and manifest from what the run folder holds, computing nothing,
+/// and lists what is missing. Over a complete folder the tables are those of [`run`].
+pub fn report_folder(run: &Run<'_>) -> RunnerResult<FolderReport> {
+    let (ctx, outcomes) = execute(run, Scope::Survey)?;
+    let missing = ctx.missing.lock().map_err(|_| poisoned())?.clone();
+    let mut summary = ctx.finish(&outcomes)?;
+    if !missing.is_empty() {
+        // Say so where the numbers are read: they count the finished episodes only.
+        let _ = write!(
+            summary.table_markdown,
+            "\n**Incomplete:** {} stages or episodes are not finished (`mac-bench report` lists \
+             them); the figures count the finished episodes only.\n",
+            missing.len()
+        );
+        write_text(&summary.out_dir.join("table.md"), &summary.table_markdown)?;
+    }
+    Ok(FolderReport { summary, missing })
+}
+
+/// Checks the configuration, then visits every family within `scope`.
+fn execute<'r, 'a>(
+    run: &'r Run<'a>,
+    scope: Scope<'r>,
+) -> RunnerResult<(Pipeline<'r, 'a>, Vec<FamilyOutcome>)> {
     let cfg = run.config;
     cfg.validate()?;
     if cfg.backend != run.factory.backend() {
@@ -136,44 +206,68 @@ pub fn run(run: &Run<'_>) -> RunnerResult<RunSummary> {
             .clone()
             .unwrap_or_else(|| run.out_dir.join("cache")),
     };
-    ensure_dir(&layout.out)?;
-    write_text(&layout.out.join("config.toml"), &cfg.to_toml()?)?;
+    if !scope.survey() {
+        ensure_dir(&layout.out)?;
+        write_text(&layout.out.join("config.toml"), &cfg.to_toml()?)?;
+    }
     let ctx = Pipeline {
         run,
         layout,
+        scope,
         stages: Mutex::new(Vec::new()),
+        missing: Mutex::new(Vec::new()),
         episodes_computed: AtomicUsize::new(0),
         episodes_reused: AtomicUsize::new(0),
     };
     let mut outcomes = Vec::new();
     for family in &cfg.families {
+        if let Scope::Shard(s) = scope
+            && s.family != *family
+        {
+            continue;
+        }
         outcomes.push(ctx.family(family)?);
     }
-    let stages = ctx.stages.into_inner().map_err(|_| poisoned())?;
-    let table_markdown = report::write_reports(
-        &ctx.layout.out,
-        &outcomes,
-        &stages,
-        run.factory,
-        &run.provenance,
-        cfg,
-    )?;
-    Ok(RunSummary {
-        out_dir: ctx.layout.out.clone(),
-        stages,
-        episodes_computed: ctx.episodes_computed.into_inner(),
-        episodes_reused: ctx.episodes_reused.into_inner(),
-        table_markdown,
-    })
+    Ok((ctx, outcomes))
 }
 
 struct Pipeline<'r, 'a> {
     run: &'r Run<'a>,
     layout: Layout,
+    /// What this pass computes.
+    scope: Scope<'r>,
     /// Stage records; behind a lock because the reference stage runs beside the model stages.
     stages: Mutex<Vec<StageRecord>>,
+    /// What a survey found unfinished.
+    missing: Mutex<Vec<Shard>>,
     episodes_computed: AtomicUsize,
     episodes_reused: AtomicUsize,
+}
+
+/// A family's datasets, read from the cache only when a stage needs them (a meta-test shard
+/// whose models are finished never does).
+struct LazyData {
+    dir: PathBuf,
+    tasks: usize,
+    dims: (usize, usize),
+    data: OnceLock<Vec<Dataset>>,
+}
+
+impl LazyData {
+    fn task_file(dir: &Path, i: usize) -> PathBuf {
+        dir.join(format!("task{i}.safetensors"))
+    }
+
+    fn get(&self) -> RunnerResult<&[Dataset]> {
+        if let Some(d) = self.data.get() {
+            return Ok(d);
+        }
+        let (sd, ad) = self.dims;
+        let loaded = (0..self.tasks)
+            .map(|i| load_dataset(&Self::task_file(&self.dir, i), sd, ad))
+            .collect::<RunnerResult<Vec<_>>>()?;
+        Ok(self.data.get_or_init(move || loaded))
+    }
 }
 
 fn poisoned() -> RunnerError {
@@ -198,11 +292,54 @@ impl ModelKind {
             ModelKind::Enn => "enn",
         }
     }
+
+    fn stage(self) -> StageKind {
+        match self {
+            ModelKind::Mlp => StageKind::Mlp,
+            ModelKind::Enn => StageKind::Enn,
+        }
+    }
 }
 
 impl<'a> Pipeline<'_, 'a> {
+    /// Writes the reports of a pass over every family.
+    fn finish(self, outcomes: &[FamilyOutcome]) -> RunnerResult<RunSummary> {
+        let stages = self.stages.into_inner().map_err(|_| poisoned())?;
+        ensure_dir(&self.layout.out)?;
+        let table_markdown = report::write_reports(
+            &self.layout.out,
+            outcomes,
+            &stages,
+            self.run.factory,
+            &self.run.provenance,
+            self.run.config,
+        )?;
+        Ok(RunSummary {
+            out_dir: self.layout.out.clone(),
+            stages,
+            episodes_computed: self.episodes_computed.into_inner(),
+            episodes_reused: self.episodes_reused.into_inner(),
+            table_markdown,
+        })
+    }
+
     fn observer(&self) -> &'a dyn Observer {
         self.run.observer
+    }
+
+    /// Records an unfinished stage found by a survey.
+    fn record_missing(&self, shard: Shard, stage: &str, key: &str) -> RunnerResult<()> {
+        let family = shard.family.clone();
+        self.missing.lock().map_err(|_| poisoned())?.push(shard);
+        self.record(
+            &family,
+            stage,
+            key,
+            StageStatus::Missing,
+            0.0,
+            0.0,
+            "not finished",
+        )
     }
 
     fn check_interrupt(&self) -> RunnerResult<()> {
@@ -231,6 +368,7 @@ impl<'a> Pipeline<'_, 'a> {
                 StageStatus::Resumed => "resumed",
                 StageStatus::Reused => "reused",
                 StageStatus::Loaded => "loaded",
+                StageStatus::Missing => "missing",
             }
         ));
         let mut stages = self.stages.lock().map_err(|_| poisoned())?;
@@ -330,26 +468,62 @@ impl<'a> Pipeline<'_, 'a> {
             .task_records(name, std::slice::from_ref(&fam.reference))?
             .remove(0);
 
-        let (data, data_key) = self.data_stage(name, &spec, &cfg, &train)?;
+        if let Scope::Shard(s) = self.scope {
+            if let Some(m) = s.method.filter(|m| !methods.contains(m)) {
+                return Err(RunnerError::Config(format!(
+                    "--method {}: family {name} runs {}",
+                    m.as_str(),
+                    methods
+                        .iter()
+                        .map(|m| m.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+            if let Some(t) = s.task.filter(|t| *t >= fam.test.len()) {
+                return Err(RunnerError::Config(format!(
+                    "--task {t}: family {name} has {} test tasks",
+                    fam.test.len()
+                )));
+            }
+            if let Some(seed) = s.seed.filter(|x| !cfg.test.env_seeds().contains(x)) {
+                return Err(RunnerError::Config(format!(
+                    "--seed {seed}: family {name} runs seeds {:?}",
+                    cfg.test.env_seeds()
+                )));
+            }
+        }
+        let scope = self.scope;
+        let data = if scope.visits(StageKind::Data, &methods) {
+            Some(self.data_stage(name, &spec, &cfg, &train)?)
+        } else {
+            None
+        };
         // REPTILE (the two models, one after the other) and the SAC reference do not depend on
         // each other and each runs on one thread, so they share the machine's cores.
-        let train_models = || -> RunnerResult<BTreeMap<&'static str, (NeuralModel, String)>> {
+        type Models = BTreeMap<&'static str, (Option<NeuralModel>, String)>;
+        let train_models = || -> RunnerResult<Models> {
             let mut models = BTreeMap::new();
+            let Some((data, data_key)) = &data else {
+                return Ok(models);
+            };
             for kind in [ModelKind::Mlp, ModelKind::Enn] {
                 let needed = methods
                     .iter()
                     .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
-                if needed {
+                if needed && scope.visits(kind.stage(), &methods) {
                     let (mut model, key) =
-                        self.model_stage(name, &spec, &cfg, kind, &data, &data_key)?;
-                    *model.adapt_config_mut() = cfg.adapt.clone();
+                        self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
+                    if let Some(model) = &mut model {
+                        *model.adapt_config_mut() = cfg.adapt.clone();
+                    }
                     models.insert(kind.name(), (model, key));
                 }
             }
             Ok(models)
         };
         let train_reference = || {
-            if methods.contains(&Method::Mac) {
+            if methods.contains(&Method::Mac) && scope.visits(StageKind::Reference, &methods) {
                 self.reference_stage(name, &spec, &cfg, &reference)
                     .map(Some)
             } else {
@@ -366,6 +540,9 @@ impl<'a> Pipeline<'_, 'a> {
         };
         let mut episodes: BTreeMap<Method, Vec<EpisodeResult>> = BTreeMap::new();
         for &method in &methods {
+            if !scope.visits(StageKind::Metatest, &methods) || !scope.covers_episode_of(method) {
+                continue;
+            }
             let kind = if method.uses_enn() {
                 ModelKind::Enn
             } else {
@@ -382,14 +559,16 @@ impl<'a> Pipeline<'_, 'a> {
                 &spec,
                 &cfg,
                 method,
-                model,
+                model.as_ref(),
                 model_key,
                 reference_policy.as_ref(),
                 reference_index.unwrap_or(0),
                 &tasks,
                 &test,
             )?;
-            episodes.insert(method, eps);
+            if !eps.is_empty() {
+                episodes.insert(method, eps);
+            }
         }
         let stage_keys = self
             .stages
@@ -421,7 +600,7 @@ impl<'a> Pipeline<'_, 'a> {
         spec: &FamilySpec,
         cfg: &FamilyConfig,
         train: &[TaskRecord],
-    ) -> RunnerResult<(Vec<Dataset>, String)> {
+    ) -> RunnerResult<(LazyData, String)> {
         let started = Instant::now();
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let key = stage_key(&(
@@ -436,13 +615,20 @@ impl<'a> Pipeline<'_, 'a> {
         ))?;
         let dir = self.layout.stage(name, "data", &key);
         let done_path = dir.join("done.json");
-        let task_file = |i: usize| dir.join(format!("task{i}.safetensors"));
+        let task_file = |i: usize| LazyData::task_file(&dir, i);
+        let lazy = LazyData {
+            dir: dir.clone(),
+            tasks: train.len(),
+            dims: (sd, ad),
+            data: OnceLock::new(),
+        };
         if let Some(done) = read_json::<Done>(&done_path)? {
-            let data = (0..train.len())
-                .map(|i| load_dataset(&task_file(i), sd, ad))
-                .collect::<RunnerResult<Vec<_>>>()?;
             self.record_reused(name, "data", &key, started, &done)?;
-            return Ok((data, key));
+            return Ok((lazy, key));
+        }
+        if self.scope.survey() {
+            self.record_missing(Shard::stage(StageKind::Data, name), "data", &key)?;
+            return Ok((lazy, key));
         }
         ensure_dir(&dir)?;
         let per_task = cfg.data.rollouts as u64;
@@ -514,7 +700,8 @@ impl<'a> Pipeline<'_, 'a> {
             work,
             &format!("{total} transitions"),
         )?;
-        Ok((data, key))
+        let _ = lazy.data.set(data);
+        Ok((lazy, key))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -524,9 +711,9 @@ impl<'a> Pipeline<'_, 'a> {
         spec: &FamilySpec,
         cfg: &FamilyConfig,
         kind: ModelKind,
-        data: &[Dataset],
+        data: &LazyData,
         data_key: &str,
-    ) -> RunnerResult<(NeuralModel, String)> {
+    ) -> RunnerResult<(Option<NeuralModel>, String)> {
         let started = Instant::now();
         let stage = format!("model {}", kind.name());
         let mcfg = ModelConfig {
@@ -544,10 +731,19 @@ impl<'a> Pipeline<'_, 'a> {
         let final_path = dir.join("model.safetensors");
         let done_path = dir.join("done.json");
         if let Some(done) = read_json::<Done>(&done_path)? {
-            let model = NeuralModel::load(&final_path)?;
+            let model = if self.scope.survey() {
+                None
+            } else {
+                Some(NeuralModel::load(&final_path)?)
+            };
             self.record_reused(name, &stage, &key, started, &done)?;
             return Ok((model, key));
         }
+        if self.scope.survey() {
+            self.record_missing(Shard::stage(kind.stage(), name), &stage, &key)?;
+            return Ok((None, key));
+        }
+        let data = data.get()?;
         ensure_dir(&dir)?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let latest = latest_checkpoint(&dir)?;
@@ -651,7 +847,7 @@ impl<'a> Pipeline<'_, 'a> {
             work,
             &format!("final inner loss {last}"),
         )?;
-        Ok((model, key))
+        Ok((Some(model), key))
     }
 
     fn reference_stage(
@@ -660,7 +856,7 @@ impl<'a> Pipeline<'_, 'a> {
         spec: &FamilySpec,
         cfg: &FamilyConfig,
         reference: &TaskRecord,
-    ) -> RunnerResult<(Arc<dyn Policy>, String)> {
+    ) -> RunnerResult<(Option<Arc<dyn Policy>>, String)> {
         let started = Instant::now();
         let rc = &cfg.reference;
         // Evaluation settings do not change the policy, so they are not part of the key.
@@ -676,6 +872,34 @@ impl<'a> Pipeline<'_, 'a> {
             family: name.to_string(),
             message,
         };
+        if self.scope.survey() {
+            match (rc.kind, &rc.load) {
+                (ReferenceKind::Sac, None) => {
+                    let dir = self.layout.stage(name, "reference", &key);
+                    match read_json::<Done>(&dir.join("done.json"))? {
+                        Some(done) => {
+                            self.record_reused(name, "reference", &key, started, &done)?
+                        }
+                        None => self.record_missing(
+                            Shard::stage(StageKind::Reference, name),
+                            "reference",
+                            &key,
+                        )?,
+                    }
+                }
+                (kind, load) => {
+                    let detail = match (kind, load) {
+                        (ReferenceKind::Sac, Some(path)) => {
+                            format!("SAC policy loaded from {}", path.display())
+                        }
+                        _ => "built-in controller".to_string(),
+                    };
+                    let status = StageStatus::Loaded;
+                    self.record(name, "reference", &key, status, 0.0, 0.0, &detail)?;
+                }
+            }
+            return Ok((None, key));
+        }
         let (policy, status, work, detail): (Arc<dyn Policy>, _, _, _) = match (rc.kind, &rc.load) {
             (ReferenceKind::Builtin, _) => {
                 let p = self.run.factory.builtin_reference(name).ok_or_else(|| {
@@ -726,7 +950,7 @@ impl<'a> Pipeline<'_, 'a> {
         }
         let secs = started.elapsed().as_secs_f64();
         self.record(name, "reference", &key, status, secs, work, &detail)?;
-        Ok((policy, key))
+        Ok((Some(policy), key))
     }
 
     /// Trains SAC on the reference task (resuming its checkpoint), then evaluates it.
@@ -867,9 +1091,9 @@ impl<'a> Pipeline<'_, 'a> {
         spec: &FamilySpec,
         cfg: &FamilyConfig,
         method: Method,
-        model: &NeuralModel,
+        model: Option<&NeuralModel>,
         model_key: &str,
-        reference: Option<&(Arc<dyn Policy>, String)>,
+        reference: Option<&(Option<Arc<dyn Policy>>, String)>,
         reference_index: usize,
         tasks: &[usize],
         test: &[TaskRecord],
@@ -901,7 +1125,10 @@ impl<'a> Pipeline<'_, 'a> {
         let dir = self
             .layout
             .stage(name, &format!("metatest-{}", method.as_str()), &key);
-        ensure_dir(&dir)?;
+        let survey = self.scope.survey();
+        if !survey {
+            ensure_dir(&dir)?;
+        }
         let seeds = cfg.test.env_seeds();
         let steps = cfg.test.steps_per_task;
         let total = (tasks.len() * seeds.len() * steps) as u64;
@@ -914,8 +1141,12 @@ impl<'a> Pipeline<'_, 'a> {
         let mut pending = Vec::new();
         let mut work = 0.0;
         let mut reused = 0usize;
+        let mut missing = Vec::new();
         for &t in tasks {
             for &seed in &seeds {
+                if !self.scope.covers_episode(method, t, seed) {
+                    continue;
+                }
                 let path = dir.join(format!("task{t}-seed{seed}.json"));
                 match read_json::<EpisodeResult>(&path)? {
                     Some(ep) if ep.rewards.len() == steps => {
@@ -923,6 +1154,7 @@ impl<'a> Pipeline<'_, 'a> {
                         reused += 1;
                         slots.push(Some(ep));
                     }
+                    _ if survey => missing.push(Shard::episode(name, method, t, seed)),
                     _ => {
                         pending.push((slots.len(), t, seed, path));
                         slots.push(None);
@@ -930,11 +1162,32 @@ impl<'a> Pipeline<'_, 'a> {
                 }
             }
         }
+        if !missing.is_empty() {
+            let detail = format!("{reused} of {} episodes finished", reused + missing.len());
+            self.missing.lock().map_err(|_| poisoned())?.extend(missing);
+            let secs = started.elapsed().as_secs_f64();
+            self.record(
+                name,
+                &stage,
+                &key,
+                StageStatus::Missing,
+                secs,
+                work,
+                &detail,
+            )?;
+            self.episodes_reused.fetch_add(reused, Ordering::Relaxed);
+            return Ok(slots.into_iter().flatten().collect());
+        }
         let done_steps = std::sync::atomic::AtomicU64::new((reused * steps) as u64);
         bar.set(done_steps.load(std::sync::atomic::Ordering::Relaxed));
         let this = self;
         let episode = |&(_, t, seed, ref path): &(usize, usize, u64, PathBuf)| {
             this.check_interrupt()?;
+            let Some(model) = model else {
+                return Err(RunnerError::Config(format!(
+                    "internal: no model for {method}"
+                )));
+            };
             let mt = &spec.family.test[t];
             let planner_seed = derive_seed(
                 match method {
@@ -960,7 +1213,7 @@ impl<'a> Pipeline<'_, 'a> {
                     )?)
                 }
                 Method::Mac => {
-                    let Some((policy, _)) = reference else {
+                    let Some((Some(policy), _)) = reference else {
                         return Err(RunnerError::Config(
                             "internal: MAC without a reference policy".into(),
                         ));

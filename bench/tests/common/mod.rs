@@ -1,0 +1,48 @@
+//! Helpers shared by the tests that compare run folders.
+
+#![allow(clippy::unwrap_used)] // test helpers: a failure should panic with its message
+#![allow(dead_code)] // each test binary uses its own subset
+
+use std::path::{Path, PathBuf};
+
+/// The cache folder of stage `prefix` (`metatest-mac`) of `family` in run folder `run`.
+pub fn stage_dir(run: &Path, family: &str, prefix: &str) -> PathBuf {
+    std::fs::read_dir(run.join("cache").join(family))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(&format!("{prefix}-"))
+        })
+        .unwrap_or_else(|| panic!("no {prefix} stage in {}", run.display()))
+}
+
+/// The toy run's files whose bytes must not depend on how or where the run was split (the
+/// stage table of `table.md` holds wall times, so only the part above it).
+pub fn results(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for f in [
+        "table.md",
+        "table.csv",
+        "rewards/toy.csv",
+        "plots/toy-task0.svg",
+        "plots/toy-task1.svg",
+    ] {
+        let mut bytes = std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        if f == "table.md" {
+            let text = String::from_utf8(bytes).unwrap();
+            bytes = text.split("## Wall time per stage").next().unwrap().into();
+        }
+        out.push((f.to_string(), bytes));
+    }
+    out
+}
+
+/// Asserts that two run folders hold the same results.
+pub fn assert_same_results(a: &Path, b: &Path, when: &str) {
+    for ((name, x), (_, y)) in results(a).iter().zip(results(b)) {
+        assert!(*x == y, "{name} differs {when}");
+    }
+}
