@@ -327,8 +327,11 @@ pub fn write_jobs(plan: &SlurmPlan<'_>, missing: &[Shard]) -> RunnerResult<Vec<J
         } else {
             let kind: StageKind = name.parse()?;
             let shards: Vec<&Shard> = missing.iter().filter(|s| s.stage == kind).collect();
+            let tasks_file = dir.join(format!("{name}.tasks"));
             if shards.is_empty() {
+                // Scripts of an earlier submission must not be mistaken for pending work.
                 std::fs::remove_file(&script).ok();
+                std::fs::remove_file(&tasks_file).ok();
                 continue;
             }
             let mut res: Option<SlurmResources> = None;
@@ -336,7 +339,6 @@ pub fn write_jobs(plan: &SlurmPlan<'_>, missing: &[Shard]) -> RunnerResult<Vec<J
                 let r = plan.config.resolve(&s.family)?.slurm.of(kind).clone();
                 res = Some(res.map_or_else(|| r.clone(), |a| a.max(&r)));
             }
-            let tasks_file = dir.join(format!("{name}.tasks"));
             let lines: Vec<String> = shards.iter().map(|s| s.args().join(" ")).collect();
             write_text(&tasks_file, &(lines.join("\n") + "\n"))?;
             let mut s =

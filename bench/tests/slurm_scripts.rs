@@ -109,7 +109,7 @@ fn scripts_follow_the_missing_work_and_the_resources() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(slurm(&out, &again).status.success());
-    assert!(!s.join("data.sbatch").exists());
+    assert!(!s.join("data.sbatch").exists() && !s.join("data.tasks").exists());
     let submit = read(s.join("submit.sh"));
     assert!(submit.contains("mlp=$(sbatch --parsable "), "{submit}");
     assert!(!submit.contains("${data}"), "{submit}");
