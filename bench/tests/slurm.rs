@@ -101,7 +101,7 @@ impl Cluster {
              SlurmctldHost={host}(127.0.0.1)\n\
              SlurmctldPort={ctld_port}\n\
              SlurmdPort={slurmd_port}\n\
-             CommunicationParameters=NoInAddrAny\n\
+             CommunicationParameters=NoCtldInAddrAny,NoInAddrAny\n\
              SlurmUser=root\n\
              SlurmdUser=root\n\
              AuthType=auth/munge\n\
