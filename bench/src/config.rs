@@ -60,6 +60,11 @@ impl Method {
     pub fn uses_enn(self) -> bool {
         !matches!(self, Method::Rmpc)
     }
+
+    /// Whether the method needs the family's reference policy (the reference stage).
+    pub fn uses_reference(self) -> bool {
+        matches!(self, Method::Mac)
+    }
 }
 
 impl std::str::FromStr for Method {

@@ -35,7 +35,10 @@
 //! - `manifest.json`: git commit, crate and library versions, the resolved configuration of every
 //!   family, all seeds, the hash of every robot model as compiled after its task's perturbation,
 //!   stage keys and wall times;
-//! - `config.toml`: the resolved configuration, loadable with `--preset <run>/config.toml`.
+//! - `config.toml`: the resolved configuration, loadable with `--preset <run>/config.toml`;
+//! - `missing.txt` (only from `mac-bench report` over an unfinished folder): what is missing;
+//! - `slurm/` (only from `mac-bench slurm`): the sbatch scripts, their task lists, `submit.sh`
+//!   and the jobs' logs.
 //!
 //! ## Features
 //! - Presets are TOML files ([`RunConfig::from_toml`]); any field can be overridden with

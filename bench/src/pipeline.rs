@@ -455,7 +455,7 @@ impl<'a> Pipeline<'_, 'a> {
         }
         let reference_index = fam.reference_index();
         let methods = cfg.test.methods.clone();
-        if methods.contains(&Method::Mac) && reference_index.is_none() {
+        if methods.iter().any(|m| m.uses_reference()) && reference_index.is_none() {
             return Err(RunnerError::Config(format!(
                 "family {name}: MAC needs the reference task `{}` among the training tasks (its \
                  embedding predicts the reference behaviour)",
@@ -523,7 +523,9 @@ impl<'a> Pipeline<'_, 'a> {
             Ok(models)
         };
         let train_reference = || {
-            if methods.contains(&Method::Mac) && scope.visits(StageKind::Reference, &methods) {
+            if methods.iter().any(|m| m.uses_reference())
+                && scope.visits(StageKind::Reference, &methods)
+            {
                 self.reference_stage(name, &spec, &cfg, &reference)
                     .map(Some)
             } else {

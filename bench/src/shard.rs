@@ -215,7 +215,7 @@ impl Scope<'_> {
                     .any(|m| match kind {
                         StageKind::Mlp => !m.uses_enn(),
                         StageKind::Enn => m.uses_enn(),
-                        _ => *m == Method::Mac,
+                        _ => m.uses_reference(),
                     })
             }
             _ => false,
