@@ -35,6 +35,7 @@ fn config() -> RunConfig {
         "mac.horizon=3",
         "test.steps_per_task=15",
         "test.seeds=2",
+        r#"test.methods=["rmpc", "fmpc", "mac"]"#,
     ] {
         l.set(s).unwrap();
     }

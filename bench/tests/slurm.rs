@@ -37,9 +37,10 @@ fn free_port() -> u16 {
         .port()
 }
 
+/// The name the daemons know this machine by (`gethostname` up to the first dot).
 fn short_hostname() -> String {
-    let out = Command::new("hostname").arg("-s").output().unwrap();
-    String::from_utf8_lossy(&out.stdout).trim().to_string()
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
+    name.trim().split('.').next().unwrap().to_string()
 }
 
 /// A single-node cluster on loopback, stopped (by the PIDs it started) when dropped.
@@ -305,7 +306,13 @@ fn the_toy_preset_runs_as_slurm_job_arrays() {
     cluster.wait_jobs(&jobs);
     let through_slurm = t0.elapsed();
     let tasks = std::fs::read_to_string(out.join("slurm/metatest.tasks")).unwrap();
-    assert_eq!(tasks.lines().count(), 3 * 2 * 3, "methods × tasks × seeds");
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets/toy.toml");
+    let toy = mac_bench::RunConfig::from_toml(&std::fs::read_to_string(preset).unwrap(), "toy")
+        .unwrap()
+        .resolve("toy")
+        .unwrap();
+    let episodes = toy.test.methods.len() * 2 * toy.test.seeds;
+    assert_eq!(tasks.lines().count(), episodes, "methods × tasks × seeds");
 
     let single = base.join("single");
     let t0 = Instant::now();

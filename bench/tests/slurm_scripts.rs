@@ -50,6 +50,8 @@ fn scripts_follow_the_missing_work_and_the_resources() {
             "tmpdisk:10",
             "--set",
             "test.seeds=2",
+            "--set",
+            r#"test.methods=["rmpc", "fmpc", "mac"]"#,
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -93,7 +95,14 @@ fn scripts_follow_the_missing_work_and_the_resources() {
     let o = slurm(&out, &["--set", "test.seeds=3"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("another configuration"));
-    let again = ["--set", "test.seeds=2", "--time", "metatest=10"];
+    let again = [
+        "--set",
+        "test.seeds=2",
+        "--set",
+        r#"test.methods=["rmpc", "fmpc", "mac"]"#,
+        "--time",
+        "metatest=10",
+    ];
     assert!(slurm(&out, &again).status.success());
     assert!(read(s.join("metatest.sbatch")).contains("#SBATCH --time=10\n"));
 
