@@ -222,6 +222,12 @@ impl Cluster {
 
 impl Drop for Cluster {
     fn drop(&mut self) {
+        // After a failed assertion jobs may still run: cancel everything on this private
+        // partition so that no step outlives the test.
+        self.command("scancel")
+            .args(["--quiet", "--partition=test"])
+            .status()
+            .ok();
         // Job-step helpers (slurmstepd) can outlive slurmd for a moment: wait for their
         // sockets in the spool folder to vanish first.
         let spool = self.dir.join("spool");
