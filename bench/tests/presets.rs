@@ -40,10 +40,8 @@ fn the_paper_preset_has_the_authors_numbers() {
     assert_eq!(hc.model.activation, Activation::LeakyRelu);
     assert_eq!((hc.reptile.inner_steps, hc.reptile.outer_lr), (194, 0.8));
     assert_eq!((hc.adapt.window, hc.adapt.steps), (16, 70));
-    assert_eq!(
-        hc.adapt.selection,
-        EmbeddingSelection::Softmax { temperature: 0.9 }
-    );
+    // The authors' softmax is followed by its argmax (sample_model false): the presets say argmax.
+    assert_eq!(hc.adapt.selection, EmbeddingSelection::Argmax);
     assert_eq!(
         (hc.mac.population, hc.mac.elites, hc.mac.horizon),
         (8192, 512, 23)
@@ -61,5 +59,9 @@ fn the_paper_preset_has_the_authors_numbers() {
     let q = preset("quick").resolve("half_cheetah_disabled").unwrap();
     assert_eq!(q.model.embedding_dim, 10);
     assert_eq!(q.adapt.window, 16);
+    for f in &preset("quick").families {
+        let fc = preset("quick").resolve(f).unwrap();
+        assert_eq!(fc.adapt.selection, EmbeddingSelection::Argmax, "{f}");
+    }
     assert!(q.mac.population < hc.mac.population);
 }

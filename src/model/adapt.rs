@@ -6,24 +6,39 @@ use std::sync::Arc;
 
 use candle_core::{Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use super::{Context, ModelError, NeuralModel};
 use crate::data::{Dataset, Transition};
 
 /// How the starting embedding is chosen from the training embeddings.
+///
+/// Whatever the rule, adaptation starts from *one* training embedding, and
+/// [`Context::likely_task`] names the one actually used. No weighted mean of embeddings is ever
+/// formed: with window losses within a few tenths of each other such a mean sits near the
+/// average of all embeddings and names no task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum EmbeddingSelection {
     /// The embedding with the highest window log-likelihood (lowest mean squared normalised
     /// error), paper eq. 13.
     Argmax,
-    /// The softmax-weighted mean `Σ_i w_i h_i` with `w ∝ exp(−temperature · L_i)`, `L_i` the
-    /// window loss of embedding `i` (the released code's variant; large temperatures approach
-    /// `Argmax`).
+    /// The released code's rule: likelihoods `w_i ∝ exp(−temperature · L_i)` of the window
+    /// losses `L_i` (a softmax), then their argmax — the same embedding as `Argmax`, since the
+    /// softmax is monotone — or, with `sample`, one embedding drawn from them (its
+    /// `sample_model` flag, false in every stored configuration of the authors).
     Softmax {
         /// Inverse temperature β.
         temperature: f32,
+        /// Draw the embedding from the softmax instead of taking its argmax. Default false.
+        #[serde(default)]
+        sample: bool,
+        /// Seed of the draw. The draw is a function of the seed and the window losses, so
+        /// episodes adapted in parallel stay reproducible. Default 0.
+        #[serde(default)]
+        seed: u64,
     },
 }
 
@@ -141,32 +156,45 @@ fn check_window(model: &NeuralModel, window: &Window) -> Result<(), ModelError> 
     Ok(())
 }
 
-/// Picks the starting embedding from the window losses.
+/// Picks the starting embedding from the window losses: its index and a copy of it.
 fn select(losses: &[f32], embeddings: &[Vec<f32>], how: EmbeddingSelection) -> (usize, Vec<f32>) {
+    // A NaN loss (a diverged prediction) never wins.
+    let key = |l: f32| if l.is_nan() { f32::INFINITY } else { l };
     let best = losses
         .iter()
         .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
+        .min_by(|a, b| key(*a.1).total_cmp(&key(*b.1)))
         .map(|(i, _)| i)
         .unwrap_or(0);
-    match how {
-        EmbeddingSelection::Argmax => (best, embeddings[best].clone()),
-        EmbeddingSelection::Softmax { temperature } => {
-            let lmin = losses[best];
-            let w: Vec<f32> = losses
+    let chosen = match how {
+        EmbeddingSelection::Softmax {
+            temperature,
+            sample: true,
+            seed,
+        } => {
+            let lmin = key(losses[best]);
+            let w: Vec<f64> = losses
                 .iter()
-                .map(|l| (-(l - lmin) * temperature).exp())
+                .map(|&l| f64::from(-(key(l) - lmin) * temperature).exp())
                 .collect();
-            let z: f32 = w.iter().sum();
-            let mut h = vec![0.0; embeddings[0].len()];
-            for (wi, e) in w.iter().zip(embeddings) {
-                for (hk, ek) in h.iter_mut().zip(e) {
-                    *hk += wi / z * ek;
-                }
+            // The draw's generator is seeded from the seed and the losses' bits: reproducible for
+            // a given window without state shared between parallel episodes.
+            let mut h = seed ^ 0x9e37_79b9_7f4a_7c15;
+            for l in losses {
+                h = (h ^ u64::from(l.to_bits())).wrapping_mul(0x1000_0000_01b3);
             }
-            (best, h)
+            let u: f64 = StdRng::seed_from_u64(h).random::<f64>() * w.iter().sum::<f64>();
+            let mut acc = 0.0;
+            w.iter()
+                .position(|wi| {
+                    acc += wi;
+                    u < acc
+                })
+                .unwrap_or(best)
         }
-    }
+        EmbeddingSelection::Argmax | EmbeddingSelection::Softmax { .. } => best,
+    };
+    (chosen, embeddings[chosen].clone())
 }
 
 /// FAMLE adaptation of `model` (`θ*`, `H*`) to `window`: returns the frozen `φ_test, h_test`.
@@ -276,21 +304,46 @@ mod tests {
     }
 
     #[test]
-    fn softmax_selection_weights_embeddings() {
-        let e = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
-        let (i, h) = select(&[0.1, 5.0], &e, EmbeddingSelection::Argmax);
-        assert_eq!((i, h), (0, vec![1.0, 0.0]));
-        let (_, h) = select(
-            &[1.0, 1.0],
-            &e,
-            EmbeddingSelection::Softmax { temperature: 2.0 },
-        );
-        assert!((h[0] - 0.5).abs() < 1e-6 && (h[1] - 0.5).abs() < 1e-6);
-        let (_, h) = select(
-            &[0.0, 10.0],
-            &e,
-            EmbeddingSelection::Softmax { temperature: 100.0 },
-        );
-        assert!(h[0] > 0.999);
+    fn softmax_selection_is_the_argmax_unless_it_samples() {
+        let e = vec![vec![1.0, 0.0], vec![0.0, 1.0], vec![0.5, 0.5]];
+        let argmax = EmbeddingSelection::Argmax;
+        assert_eq!(select(&[0.3, 0.1, 0.2], &e, argmax), (1, vec![0.0, 1.0]));
+        // Losses within a few tenths: the released code still takes one embedding, never a mean.
+        let softmax = EmbeddingSelection::Softmax {
+            temperature: 0.9,
+            sample: false,
+            seed: 0,
+        };
+        assert_eq!(select(&[0.3, 0.1, 0.2], &e, softmax), (1, vec![0.0, 1.0]));
+        // A NaN loss never wins.
+        assert_eq!(select(&[f32::NAN, 0.5, 0.2], &e, argmax).0, 2);
+    }
+
+    #[test]
+    fn sampled_selection_follows_the_softmax_and_is_seeded() {
+        let e = vec![vec![1.0], vec![2.0]];
+        let how = |seed| EmbeddingSelection::Softmax {
+            temperature: 1.0,
+            sample: true,
+            seed,
+        };
+        // w ∝ (1, e^-1): embedding 0 with probability 1 / (1 + e^-1) ≈ 0.731.
+        let mut zeros = 0;
+        for k in 0..2000u32 {
+            let losses = [0.0, 1.0 + k as f32 * 1e-6]; // a different window each time
+            let (i, h) = select(&losses, &e, how(7));
+            assert_eq!(h, e[i]);
+            assert_eq!(select(&losses, &e, how(7)).0, i, "same seed, same draw");
+            zeros += usize::from(i == 0);
+        }
+        let p = zeros as f64 / 2000.0;
+        assert!((p - 0.731).abs() < 0.04, "embedding 0 drawn with rate {p}");
+        let differ = (0..64u32)
+            .filter(|&k| {
+                let losses = [0.0, 1.0 + k as f32 * 1e-6];
+                select(&losses, &e, how(1)).0 != select(&losses, &e, how(2)).0
+            })
+            .count();
+        assert!(differ > 0, "the seed changes the draws");
     }
 }

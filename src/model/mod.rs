@@ -69,7 +69,8 @@ pub struct Context {
     pub net: Option<Arc<FrozenNet>>,
     /// The embedding used (after adaptation), for ENN models.
     pub embedding: Option<Vec<f32>>,
-    /// Index of the most likely training embedding, for ENN models.
+    /// Index of the training embedding adaptation started from, for ENN models: the most likely
+    /// one, or the one drawn when the selection samples ([`EmbeddingSelection`]).
     pub likely_task: Option<usize>,
     /// Mean squared normalised prediction error on the window before adaptation.
     pub loss_before: Option<f32>,
