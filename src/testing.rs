@@ -464,6 +464,53 @@ impl DynamicsModel for ToyModel {
     }
 }
 
+/// Two dynamics behind one [`DynamicsModel`], told apart by the context: `reference` predicts for
+/// [`Switch::reference_context`] (a context tagged `likely_task = Some(0)`, the reference task's
+/// index), `current` for every other context. Planner tests use it to give MAC exact reference
+/// predictions and a chosen model of the current task.
+#[derive(Debug, Clone)]
+pub struct Switch<R, C> {
+    /// Dynamics of the reference task.
+    pub reference: R,
+    /// Dynamics the planner believes in for the current task.
+    pub current: C,
+}
+
+impl<R, C> Switch<R, C> {
+    /// The context that selects `reference`.
+    pub fn reference_context() -> Context {
+        Context {
+            likely_task: Some(0),
+            ..Context::default()
+        }
+    }
+}
+
+impl<R: DynamicsModel, C: DynamicsModel> DynamicsModel for Switch<R, C> {
+    fn state_dim(&self) -> usize {
+        self.current.state_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.current.action_dim()
+    }
+    fn predict(
+        &self,
+        ctx: &Context,
+        states: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ModelError> {
+        if ctx.likely_task == Some(0) {
+            self.reference.predict(ctx, states, actions, out)
+        } else {
+            self.current.predict(ctx, states, actions, out)
+        }
+    }
+    fn adapt(&self, window: &Window) -> Result<Context, ModelError> {
+        self.current.adapt(window)
+    }
+}
+
 /// Random-action datasets, one per training task of `family`, collected on the toy physics
 /// (`rollouts` × `len` steps each, seeded by `seed` and the task index).
 pub fn toy_datasets(

@@ -7,7 +7,7 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::{PlanError, Planner, check_observation, sequence_returns, top_k};
+use super::{PlanError, Planner, Standing, check_observation, sequence_returns, top_k};
 use crate::model::{Context, DynamicsModel};
 use crate::task::Task;
 
@@ -115,7 +115,7 @@ impl Planner for Cem {
             .collect();
         let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
         let mut actions = vec![0.0f32; h * n * ad];
-        let mut best = (f32::NEG_INFINITY, vec![0.0f32; h * ad]);
+        let mut best: (Option<Standing>, Vec<f32>) = (None, vec![0.0f32; h * ad]);
         for _ in 0..self.cfg.iterations {
             for t in 0..h {
                 for i in 0..n {
@@ -137,8 +137,8 @@ impl Planner for Cem {
                 self.cfg.discount,
             )?;
             let elites = top_k(&ret, self.cfg.elites);
-            if ret[elites[0]] > best.0 {
-                best.0 = ret[elites[0]];
+            if best.0.is_none_or(|b| ret[elites[0]].rank(&b).is_gt()) {
+                best.0 = Some(ret[elites[0]]);
                 for t in 0..h {
                     let src = (t * n + elites[0]) * ad;
                     best.1[t * ad..(t + 1) * ad].copy_from_slice(&actions[src..src + ad]);

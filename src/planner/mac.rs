@@ -1,14 +1,27 @@
-//! The Meta Adaptation Controller (paper Alg. 3).
+//! The Meta Adaptation Controller (paper Alg. 3), in two configurations of one planner.
 //!
 //! At each horizon step MAC asks the reference policy what it would do in every imagined state,
 //! predicts where that would lead *in the reference task* (meta model `θ*` with the reference
 //! embedding `h_ref`), samples candidate actions, predicts where they lead *in the current task*
-//! (the adapted `φ_test, h_test`), and scores each candidate by the cosine similarity of the two
-//! next states plus a weighted predicted reward. The `elites` best rows survive and the whole
-//! population is refilled from them (a beam search), so every row stays one coherent action
-//! sequence from the current state — unlike the released code, which re-sorts actions per step.
-//! The first action of the best sequence is executed and the sampling distribution moves towards
-//! the elites (an exponential moving average), shifted one step for the next control step.
+//! (the adapted `φ_test, h_test`), and compares the two next states by a cosine similarity. The
+//! `elites` best rows survive and the whole population is refilled from them (a beam search), so
+//! every row stays one coherent action sequence from the current state — unlike the released
+//! code, which re-sorts actions per step so the executed action does not belong to the sequence
+//! that scored best. The first action of the best sequence is executed.
+//!
+//! - [`MacConfig::default`] ("MAC", ours): cosine of the standardised predicted *changes*
+//!   ([`Similarity::Delta`]), score `Σ_t γ^t (sim_t + 0.1 r_t)` ([`Ranking::Score`]), candidates
+//!   from a per-step Gaussian that follows the elites with a std floor, a quarter of them centred
+//!   on each row's own reference action ([`Sampler::Gaussian`]). None of these extras is in the
+//!   paper or the released code; the README's ablation switches each off.
+//! - [`MacConfig::paper`] ("MAC (paper)"): cosine of the raw next states, the ε most similar rows
+//!   kept at every step and the final pick by summed similarity with the predicted reward breaking
+//!   ties ([`Ranking::Similarity`]), candidates from a PERT distribution on the action range
+//!   around a moving average of the mean reference action ([`Sampler::Pert`]), as the released
+//!   code does (REFERENCE.md).
+//!
+//! In both, a row the task declares terminated ranks below the rows that live longer, and a NaN
+//! prediction ranks last ([`Standing`]).
 //!
 //! Reference predictions are computed once per distinct parent state (one state at the first
 //! step, `elites` states after), not once per row, which keeps the cost near one model pass of
@@ -18,10 +31,10 @@ use std::sync::Arc;
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand_distr::{Distribution, StandardNormal};
+use rand_distr::{Beta, Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::{PlanError, Planner, check_observation, top_k};
+use super::{PlanError, Planner, Standing, check_observation, top_k};
 use crate::model::{Context, DynamicsModel, NeuralModel};
 use crate::policy::Policy;
 use crate::task::Task;
@@ -30,7 +43,7 @@ use crate::task::Task;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Similarity {
-    /// Cosine of the raw state vectors (the paper's wording).
+    /// Cosine of the raw state vectors (the paper and the released code).
     Raw,
     /// Cosine of the states standardised with the model's state statistics, so components with
     /// large units (positions) do not drown the rest.
@@ -43,7 +56,57 @@ pub enum Similarity {
     Delta,
 }
 
-/// MAC settings.
+/// How MAC draws its candidate actions.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum Sampler {
+    /// Ours: a Gaussian per horizon step, started on the reference action with std
+    /// `init_std`, moved towards the elite sequences (rate `ema`) with a floor `min_std`, and
+    /// shifted one step for the next control step; a `reference_fraction` of the rows is
+    /// centred on their own reference action instead of the mean.
+    #[default]
+    Gaussian,
+    /// The released code: at every horizon step, candidates from a PERT distribution (a scaled
+    /// Beta) on the action range whose mode `m` is a moving average of the mean reference
+    /// action, `m ← keep · m + (1 − keep) · mean(π_ref(S_t))`; after the plan, `m` moves the same
+    /// way towards the elites' mean action of the next step. The Gaussian fields are unused.
+    Pert {
+        /// Shape λ: Beta(1 + λ (m − lo) / r, 1 + λ (hi − m) / r) on [lo, hi], r = hi − lo.
+        /// Default 4.
+        #[serde(default = "pert_lambda")]
+        lambda: f32,
+        /// Weight of the previous mode in the moving average (the released code's `alpha`).
+        /// Default 0.1.
+        #[serde(default = "pert_keep")]
+        keep: f32,
+    },
+}
+
+fn pert_lambda() -> f32 {
+    4.0
+}
+
+fn pert_keep() -> f32 {
+    0.1
+}
+
+/// How MAC ranks its rows (which survive each horizon step, which one is executed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ranking {
+    /// Ours: the discounted score `Σ_t γ^t (sim_t + reward_weight · r_t)` so far, both for the
+    /// elites of every step and for the executed sequence.
+    #[default]
+    Score,
+    /// The paper and the released code: at every horizon step the ε rows whose next state is
+    /// most similar to the reference one survive (the discounted predicted reward so far breaks
+    /// ties); the executed sequence has the highest summed similarity, the discounted predicted
+    /// reward breaking ties. `reward_weight` is unused.
+    Similarity,
+}
+
+/// MAC settings. The defaults are ours ("MAC"); [`MacConfig::paper`] is the paper's ("MAC
+/// (paper)").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MacConfig {
@@ -53,21 +116,26 @@ pub struct MacConfig {
     pub horizon: usize,
     /// `ε`: rows kept per horizon step. Default 64 (the paper: 512 of 8192).
     pub elites: usize,
-    /// Weight of the predicted reward against the similarity (in [−1, 1]) in the score.
-    /// Default 0.1.
+    /// Weight of the predicted reward against the similarity (in [−1, 1]) in the score
+    /// ([`Ranking::Score`] only). Default 0.1 (not in the paper).
     pub reward_weight: f32,
-    /// Discount of later horizon steps in the score. Default 0.99.
+    /// Discount of later horizon steps in the score and the predicted reward. Default 0.99.
     pub discount: f32,
-    /// Comparison space. Default `Delta`.
+    /// Comparison space. Default `Delta` (the paper: `Raw`).
     pub similarity: Similarity,
-    /// EMA rate of the sampling distribution towards the elites. Default 0.1 (the paper's code).
+    /// Candidate distribution. Default `Gaussian` (the released code: `Pert`).
+    pub sampler: Sampler,
+    /// Row ranking. Default `Score` (the paper: `Similarity`).
+    pub ranking: Ranking,
+    /// EMA rate of the Gaussian towards the elites. Default 0.1.
     pub ema: f32,
-    /// Initial standard deviation as a fraction of the action half-range. Default 0.5.
+    /// Initial standard deviation of the Gaussian as a fraction of the action half-range.
+    /// Default 0.5.
     pub init_std: f32,
-    /// Floor of the standard deviation (same unit). Default 0.05.
+    /// Floor of the Gaussian's standard deviation (same unit). Default 0.05 (not in the paper).
     pub min_std: f32,
-    /// Fraction of rows sampled around their own reference action instead of the distribution
-    /// mean. Default 0.25.
+    /// Fraction of the Gaussian's rows sampled around their own reference action instead of the
+    /// distribution mean. Default 0.25 (not in the paper).
     pub reference_fraction: f32,
     /// Sampler seed. Default 0.
     pub seed: u64,
@@ -82,11 +150,34 @@ impl Default for MacConfig {
             reward_weight: 0.1,
             discount: 0.99,
             similarity: Similarity::Delta,
+            sampler: Sampler::Gaussian,
+            ranking: Ranking::Score,
             ema: 0.1,
             init_std: 0.5,
             min_std: 0.05,
             reference_fraction: 0.25,
             seed: 0,
+        }
+    }
+}
+
+impl MacConfig {
+    /// The paper's MAC as the released code runs it (REFERENCE.md): raw-state cosine, PERT
+    /// candidates (λ 4) around a moving average (keep 0.1) of the mean reference action, the ε
+    /// most similar rows kept, the final pick by summed similarity then predicted reward; the
+    /// other fields at their defaults (population, horizon and elites are set per preset).
+    pub fn paper() -> Self {
+        Self {
+            similarity: Similarity::Raw,
+            sampler: Sampler::Pert {
+                lambda: pert_lambda(),
+                keep: pert_keep(),
+            },
+            ranking: Ranking::Similarity,
+            reward_weight: 0.0,
+            reference_fraction: 0.0,
+            min_std: 0.0,
+            ..Self::default()
         }
     }
 }
@@ -111,6 +202,7 @@ pub struct Mac {
     rng: StdRng,
     low: Vec<f32>,
     high: Vec<f32>,
+    /// Gaussian: per-step means (`horizon × action_dim`); PERT: the mode (`action_dim`).
     mean: Vec<f32>,
     std: Vec<f32>,
     stats: MacStats,
@@ -141,6 +233,13 @@ impl Mac {
             return Err(PlanError::Config(
                 "reference_fraction and ema must be in [0, 1]".into(),
             ));
+        }
+        if let Sampler::Pert { lambda, keep } = cfg.sampler
+            && !(lambda > 0.0 && lambda.is_finite() && (0.0..=1.0).contains(&keep))
+        {
+            return Err(PlanError::Config(format!(
+                "the PERT sampler needs lambda > 0 and keep in [0, 1], got {lambda} and {keep}"
+            )));
         }
         if policy.observation_dim() != task.observation_dim()
             || policy.action_dim() != task.action_dim()
@@ -210,7 +309,9 @@ impl Mac {
         &self.best
     }
 
-    /// Cosine similarity of rows `a` and `b` (both predicted from state `s`) in the configured space.
+    /// Cosine similarity of rows `a` and `b` (both predicted from state `s`) in the configured
+    /// space: NaN when either holds a NaN or an infinity (so the row ranks last), 0 when either
+    /// is zero (nothing to compare, as the released code's `CosineSimilarity`).
     fn similarity(&self, s: &[f32], a: &[f32], b: &[f32]) -> f32 {
         let (mut dot, mut na, mut nb) = (0.0f32, 0.0f32, 0.0f32);
         for k in 0..a.len() {
@@ -230,7 +331,35 @@ impl Mac {
             nb += y * y;
         }
         let denom = (na * nb).sqrt();
-        if denom > 1e-12 { dot / denom } else { 1.0 }
+        if !(dot.is_finite() && denom.is_finite()) {
+            f32::NAN
+        } else if denom > 1e-12 {
+            dot / denom
+        } else {
+            0.0
+        }
+    }
+
+    /// The PERT distributions of the action components around the current mode.
+    fn pert(&self, lambda: f32) -> Result<Vec<Beta<f32>>, PlanError> {
+        (0..self.low.len())
+            .map(|k| {
+                let (lo, hi) = (self.low[k], self.high[k]);
+                let r = (hi - lo).max(f32::MIN_POSITIVE);
+                let m = self.mean[k].clamp(lo, hi);
+                Beta::new(1.0 + lambda * (m - lo) / r, 1.0 + lambda * (hi - m) / r)
+                    .map_err(|e| PlanError::Config(format!("PERT around mode {m}: {e}")))
+            })
+            .collect()
+    }
+
+    /// Moves the PERT mode towards `target` (kept when `target` is not finite).
+    fn move_mode(&mut self, keep: f32, target: &[f32]) {
+        if target.iter().all(|v| v.is_finite()) {
+            for (m, t) in self.mean.iter_mut().zip(target) {
+                *m = keep * *m + (1.0 - keep) * t;
+            }
+        }
     }
 }
 
@@ -259,9 +388,11 @@ impl Planner for Mac {
         let mut acts = vec![0.0f32; n * ad];
         let mut rewards = vec![0.0f32; n];
         let mut term = vec![false; n];
+        let mut step_sim = vec![0.0f32; n];
         let mut score = vec![0.0f32; n];
         let mut sim_sum = vec![0.0f32; n];
         let mut rew_sum = vec![0.0f32; n];
+        let mut lived = vec![0usize; n];
         let mut alive = vec![true; n];
         let mut hist = vec![0.0f32; n * h * ad];
         let mut elites: Vec<usize> = Vec::new();
@@ -284,26 +415,54 @@ impl Planner for Mac {
             }
             let mut s_ref = vec![0.0f32; m * sd];
             model.predict(&self.reference, &unique, &a_ref, &mut s_ref)?;
-            if self.mean.len() != h * ad {
-                // First call: centre the distribution on the reference action at the start state.
-                self.mean = a_ref[..ad].iter().copied().cycle().take(h * ad).collect();
-                self.std = (0..h * ad)
-                    .map(|j| self.cfg.init_std * half[j % ad])
-                    .collect();
-            }
-            // Candidate actions.
             for i in 0..n {
                 let p = parent[i];
                 states[i * sd..(i + 1) * sd].copy_from_slice(&unique[p * sd..(p + 1) * sd]);
-                for k in 0..ad {
-                    let centre = if i < n_ref {
-                        a_ref[p * ad + k]
-                    } else {
-                        self.mean[t * ad + k]
-                    };
-                    let z: f32 = StandardNormal.sample(&mut self.rng);
-                    acts[i * ad + k] =
-                        (centre + self.std[t * ad + k] * z).clamp(self.low[k], self.high[k]);
+            }
+            // Candidate actions.
+            match self.cfg.sampler {
+                Sampler::Gaussian => {
+                    if self.mean.len() != h * ad {
+                        // First call: centre on the reference action at the start state.
+                        self.mean = a_ref[..ad].iter().copied().cycle().take(h * ad).collect();
+                        self.std = (0..h * ad)
+                            .map(|j| self.cfg.init_std * half[j % ad])
+                            .collect();
+                    }
+                    for i in 0..n {
+                        let p = parent[i];
+                        for k in 0..ad {
+                            let centre = if i < n_ref {
+                                a_ref[p * ad + k]
+                            } else {
+                                self.mean[t * ad + k]
+                            };
+                            let z: f32 = StandardNormal.sample(&mut self.rng);
+                            acts[i * ad + k] = (centre + self.std[t * ad + k] * z)
+                                .clamp(self.low[k], self.high[k]);
+                        }
+                    }
+                }
+                Sampler::Pert { lambda, keep } => {
+                    if self.mean.len() != ad {
+                        // The released code starts from a zero mode.
+                        self.mean = vec![0.0; ad];
+                    }
+                    // The mean reference action over the rows (each parent weighted by its rows).
+                    let mut mean_ref = vec![0.0f32; ad];
+                    for &p in &parent {
+                        for k in 0..ad {
+                            mean_ref[k] += a_ref[p * ad + k] / n as f32;
+                        }
+                    }
+                    self.move_mode(keep, &mean_ref);
+                    let dists = self.pert(lambda)?;
+                    for i in 0..n {
+                        for (k, d) in dists.iter().enumerate() {
+                            let (lo, hi) = (self.low[k], self.high[k]);
+                            acts[i * ad + k] = lo + (hi - lo) * d.sample(&mut self.rng);
+                        }
+                    }
                 }
             }
             model.predict(ctx, &states, &acts, &mut next)?;
@@ -313,6 +472,8 @@ impl Planner for Mac {
                 hist[(i * h + t) * ad..(i * h + t + 1) * ad]
                     .copy_from_slice(&acts[i * ad..(i + 1) * ad]);
                 if !alive[i] {
+                    // Fell earlier: ranks below the living rows by `lived`.
+                    step_sim[i] = f32::NEG_INFINITY;
                     continue;
                 }
                 let p = parent[i];
@@ -321,13 +482,29 @@ impl Planner for Mac {
                     &next[i * sd..(i + 1) * sd],
                     &s_ref[p * sd..(p + 1) * sd],
                 );
+                step_sim[i] = sim;
                 sim_sum[i] += sim;
                 rew_sum[i] += g * rewards[i];
                 score[i] += g * (sim + self.cfg.reward_weight * rewards[i]);
                 alive[i] = !term[i];
+                lived[i] += usize::from(alive[i]);
             }
             g *= self.cfg.discount;
-            elites = top_k(&score, eps);
+            let standings: Vec<Standing> = (0..n)
+                .map(|i| match self.cfg.ranking {
+                    Ranking::Score => Standing {
+                        lived: lived[i],
+                        score: score[i],
+                        tie: 0.0,
+                    },
+                    Ranking::Similarity => Standing {
+                        lived: lived[i],
+                        score: step_sim[i],
+                        tie: rew_sum[i],
+                    },
+                })
+                .collect();
+            elites = top_k(&standings, eps);
             if t + 1 < h {
                 // Refill the population from the elites, carrying their whole history.
                 unique = elites
@@ -340,6 +517,7 @@ impl Planner for Mac {
                     rew_sum.clone(),
                     alive.clone(),
                     hist.clone(),
+                    lived.clone(),
                 );
                 for i in 0..n {
                     let j = i % elites.len();
@@ -349,10 +527,22 @@ impl Planner for Mac {
                     sim_sum[i] = old.1[e];
                     rew_sum[i] = old.2[e];
                     alive[i] = old.3[e];
+                    lived[i] = old.5[e];
                     hist[i * h * ad..(i * h + t + 1) * ad]
                         .copy_from_slice(&old.4[e * h * ad..(e * h + t + 1) * ad]);
                 }
             }
+        }
+        if self.cfg.ranking == Ranking::Similarity {
+            // The executed sequence: the highest summed similarity, the reward breaking ties.
+            let standings: Vec<Standing> = (0..n)
+                .map(|i| Standing {
+                    lived: lived[i],
+                    score: sim_sum[i],
+                    tie: rew_sum[i],
+                })
+                .collect();
+            elites = top_k(&standings, eps);
         }
         let best = elites[0];
         self.stats = MacStats {
@@ -365,7 +555,37 @@ impl Planner for Mac {
             .map(|&v| f64::from(v))
             .collect();
 
-        // Move the sampling distribution towards the elite sequences, then shift it one step.
+        match self.cfg.sampler {
+            Sampler::Pert { keep, .. } => {
+                // Towards the elites' mean action of the next control step (the released code).
+                let step = usize::from(h > 1);
+                let k = elites.len() as f32;
+                let target: Vec<f32> = (0..ad)
+                    .map(|c| {
+                        elites
+                            .iter()
+                            .map(|&e| hist[(e * h + step) * ad + c])
+                            .sum::<f32>()
+                            / k
+                    })
+                    .collect();
+                self.move_mode(keep, &target);
+            }
+            Sampler::Gaussian => self.follow_elites(&elites, &hist, &half),
+        }
+        Ok(action)
+    }
+
+    fn reset(&mut self) {
+        self.mean.clear();
+        self.std.clear();
+    }
+}
+
+impl Mac {
+    /// Moves the Gaussian towards the elite sequences, then shifts it one step.
+    fn follow_elites(&mut self, elites: &[usize], hist: &[f32], half: &[f32]) {
+        let (h, ad) = (self.cfg.horizon, half.len());
         let k = elites.len() as f32;
         let a = self.cfg.ema;
         for j in 0..h * ad {
@@ -388,107 +608,129 @@ impl Planner for Mac {
             self.mean[lm..].copy_from_slice(&prev_m);
             self.std[lm..].copy_from_slice(&prev_s);
         }
-        Ok(action)
-    }
-
-    fn reset(&mut self) {
-        self.mean.clear();
-        self.std.clear();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{ToyModel, ToyParams, ToyRun, toy_family, toy_reference_policy};
+    use crate::testing::{Switch, ToyModel, ToyParams, ToyRun, toy_family, toy_reference_policy};
 
     /// Regression for the released code's defect: it re-sorted actions at every horizon step,
     /// so the executed first action did not belong to the sequence that scored best. Here the
-    /// chosen sequence, replayed through the model, must reproduce the score MAC reported.
+    /// chosen sequence, replayed through the model, must reproduce the score MAC reported, in
+    /// both configurations.
     #[test]
     fn chosen_sequence_is_one_coherent_rollout() {
         let fam = toy_family();
         let params = ToyParams::from_task(&fam.test[0].params).unwrap();
-        let model = ToyModel::new(params, 2);
-        let reference = ToyModel::new(ToyParams::default(), 2);
+        let both = Switch {
+            reference: ToyModel::new(ToyParams::default(), 2),
+            current: ToyModel::new(params, 2),
+        };
+        let ref_ctx = Switch::<ToyModel, ToyModel>::reference_context();
         let task: Arc<dyn Task> = Arc::new(ToyRun);
-        let cfg = MacConfig {
-            population: 256,
-            horizon: 5,
-            elites: 16,
+        let policy = Arc::new(toy_reference_policy());
+        let ours = MacConfig {
             similarity: Similarity::Raw,
-            seed: 1,
             ..MacConfig::default()
         };
-        // Reference predictions through a second true model: wrap it as the reference context by
-        // running MAC with a model that dispatches on the context's `likely_task` tag.
-        struct Two(ToyModel, ToyModel);
-        impl DynamicsModel for Two {
-            fn state_dim(&self) -> usize {
-                2
+        for base in [ours, MacConfig::paper()] {
+            let cfg = MacConfig {
+                population: 256,
+                horizon: 5,
+                elites: 16,
+                seed: 1,
+                ..base
+            };
+            let mut mac =
+                Mac::new(cfg.clone(), task.clone(), policy.clone(), ref_ctx.clone()).unwrap();
+            let obs = [0.3, -0.2];
+            // A second plan too: the warm-started distribution must not break coherence.
+            mac.plan(&obs, &both, &Context::default()).unwrap();
+            let first = mac.plan(&obs, &both, &Context::default()).unwrap();
+            let seq = mac.last_sequence().to_vec();
+            assert_eq!(seq.len(), 5 * 2);
+            assert_eq!(first, vec![f64::from(seq[0]), f64::from(seq[1])]);
+            // Replay the sequence.
+            let mut s = vec![obs[0] as f32, obs[1] as f32];
+            let (mut sim, mut rew, mut g) = (0.0f32, 0.0f32, 1.0f32);
+            for t in 0..5 {
+                let a = &seq[t * 2..t * 2 + 2];
+                let mut a_ref = [0.0f32; 2];
+                policy.act_batch(&s, &mut a_ref);
+                let mut s_ref = [0.0f32; 2];
+                both.predict(&ref_ctx, &s, &a_ref, &mut s_ref).unwrap();
+                let mut s2 = [0.0f32; 2];
+                both.predict(&Context::default(), &s, a, &mut s2).unwrap();
+                let mut r = [0.0f32];
+                task.reward_batch(&s, a, &s2, &mut r);
+                sim += mac.similarity(&s, &s2, &s_ref);
+                rew += g * r[0];
+                g *= cfg.discount;
+                s = s2.to_vec();
             }
-            fn action_dim(&self) -> usize {
-                2
-            }
-            fn predict(
-                &self,
-                ctx: &Context,
-                s: &[f32],
-                a: &[f32],
-                out: &mut [f32],
-            ) -> Result<(), crate::model::ModelError> {
-                if ctx.likely_task == Some(0) {
-                    self.1.predict(ctx, s, a, out)
-                } else {
-                    self.0.predict(ctx, s, a, out)
-                }
-            }
-            fn adapt(&self, _: &crate::model::Window) -> Result<Context, crate::model::ModelError> {
-                Ok(Context::default())
-            }
+            let stats = mac.stats();
+            assert!(
+                (stats.similarity - sim / 5.0).abs() < 1e-4,
+                "{:?}: {} vs {}",
+                cfg.ranking,
+                stats.similarity,
+                sim / 5.0
+            );
+            assert!(
+                (stats.reward - rew).abs() < 1e-3,
+                "{:?}: {} vs {rew}",
+                cfg.ranking,
+                stats.reward
+            );
         }
-        let both = Two(model.clone(), reference);
-        let ref_ctx = Context {
-            likely_task: Some(0),
-            ..Context::default()
-        };
+    }
+
+    #[test]
+    fn similarity_of_nan_is_nan_and_of_zero_is_zero() {
+        let task: Arc<dyn Task> = Arc::new(ToyRun);
         let policy = Arc::new(toy_reference_policy());
-        let mut mac = Mac::new(cfg.clone(), task.clone(), policy.clone(), ref_ctx.clone()).unwrap();
-        let obs = [0.3, -0.2];
-        let first = mac.plan(&obs, &both, &Context::default()).unwrap();
-        let seq = mac.last_sequence().to_vec();
-        assert_eq!(seq.len(), 5 * 2);
-        assert_eq!(first, vec![f64::from(seq[0]), f64::from(seq[1])]);
-        // Replay the sequence.
-        let mut s = vec![obs[0] as f32, obs[1] as f32];
-        let (mut sim, mut rew, mut g) = (0.0f32, 0.0f32, 1.0f32);
-        for t in 0..5 {
-            let a = &seq[t * 2..t * 2 + 2];
-            let mut a_ref = [0.0f32; 2];
-            policy.act_batch(&s, &mut a_ref);
-            let mut s_ref = [0.0f32; 2];
-            both.predict(&ref_ctx, &s, &a_ref, &mut s_ref).unwrap();
-            let mut s2 = [0.0f32; 2];
-            both.predict(&Context::default(), &s, a, &mut s2).unwrap();
-            let mut r = [0.0f32];
-            task.reward_batch(&s, a, &s2, &mut r);
-            sim += mac.similarity(&s, &s2, &s_ref);
-            rew += g * r[0];
-            g *= cfg.discount;
-            s = s2.to_vec();
+        for similarity in [Similarity::Raw, Similarity::Standardized, Similarity::Delta] {
+            let cfg = MacConfig {
+                similarity,
+                ..MacConfig::default()
+            };
+            let mac = Mac::new(cfg, task.clone(), policy.clone(), Context::default())
+                .unwrap()
+                .with_scales(vec![0.0; 2], vec![1.0; 2], vec![1.0; 2]);
+            let s = [0.0, 0.0];
+            assert!(mac.similarity(&s, &[f32::NAN, 1.0], &[1.0, 1.0]).is_nan());
+            assert!(
+                mac.similarity(&s, &[1.0, 1.0], &[f32::INFINITY, 0.0])
+                    .is_nan()
+            );
+            assert_eq!(mac.similarity(&s, &[0.0, 0.0], &[1.0, 1.0]), 0.0);
+            assert!((mac.similarity(&s, &[2.0, 0.0], &[1.0, 0.0]) - 1.0).abs() < 1e-6);
         }
-        let stats = mac.stats();
-        assert!(
-            (stats.similarity - sim / 5.0).abs() < 1e-4,
-            "{} vs {}",
-            stats.similarity,
-            sim / 5.0
-        );
-        assert!(
-            (stats.reward - rew).abs() < 1e-3,
-            "{} vs {rew}",
-            stats.reward
-        );
+    }
+
+    #[test]
+    fn pert_candidates_centre_on_the_moving_mode() {
+        let task: Arc<dyn Task> = Arc::new(ToyRun);
+        let policy = Arc::new(toy_reference_policy());
+        let mut mac = Mac::new(MacConfig::paper(), task, policy, Context::default()).unwrap();
+        mac.mean = vec![0.0, 0.0];
+        mac.move_mode(0.1, &[0.5, -1.0]);
+        assert_eq!(mac.mean, vec![0.45, -0.9]);
+        mac.move_mode(0.1, &[f32::NAN, 0.0]);
+        assert_eq!(mac.mean, vec![0.45, -0.9], "a NaN target leaves the mode");
+        // PERT on [−1, 1] with mode m has mean (−1 + 4m + 1) / 6 and stays in range.
+        let d = mac.pert(4.0).unwrap();
+        let mut rng = StdRng::seed_from_u64(3);
+        for (k, m) in [0.45f32, -0.9].into_iter().enumerate() {
+            let xs: Vec<f32> = (0..20_000)
+                .map(|_| -1.0 + 2.0 * d[k].sample(&mut rng))
+                .collect();
+            assert!(xs.iter().all(|x| (-1.0..=1.0).contains(x)));
+            let mean = xs.iter().sum::<f32>() / xs.len() as f32;
+            assert!((mean - 4.0 * m / 6.0).abs() < 0.02, "mode {m}: mean {mean}");
+        }
     }
 
     #[test]

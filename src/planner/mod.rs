@@ -3,14 +3,17 @@
 //! Every planner scores its whole population with one batched model call per horizon step.
 //! - [`RandomShooting`]: uniform random action sequences, best discounted return.
 //! - [`Cem`]: the cross-entropy method with elites, smoothing and a warm start.
-//! - [`Mac`]: the Meta Adaptation Controller (paper Alg. 3).
+//! - [`Mac`]: the Meta Adaptation Controller (paper Alg. 3), ours and the paper's.
+//!
+//! All rank their rows the same way ([`Standing`]): a predicted fall below every longer life,
+//! a NaN prediction last.
 
 mod cem;
 mod mac;
 mod shooting;
 
 pub use cem::{Cem, CemConfig};
-pub use mac::{Mac, MacConfig, Similarity};
+pub use mac::{Mac, MacConfig, MacStats, Ranking, Sampler, Similarity};
 pub use shooting::{RandomShooting, ShootingConfig};
 
 use crate::model::{Context, DynamicsModel, ModelError};
@@ -58,11 +61,51 @@ pub fn check_observation(obs: &[f64], dim: usize) -> Result<(), PlanError> {
     Ok(())
 }
 
-/// Discounted predicted returns of the action sequences in `actions` from one start state.
+/// How one row of a population ranks against the others (greater is better, see
+/// [`Standing::rank`]).
+///
+/// A row the task declares terminated (a fall) earns nothing afterwards, and it ranks below every
+/// row that stayed alive longer, whatever its score: the horizon cannot see that a fall forfeits
+/// every later reward of the episode, so a planner comparing horizon scores alone would prefer a
+/// quick fall to a living sequence whose steps score negative.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Standing {
+    /// Horizon steps before the first predicted terminal state (the horizon when there is none).
+    pub lived: usize,
+    /// The planner's score (a discounted return, a summed similarity…). NaN ranks last.
+    pub score: f32,
+    /// Breaks ties between equal scores (MAC (paper): the predicted reward). NaN ranks last.
+    pub tie: f32,
+}
+
+impl Standing {
+    /// `Greater` when `self` is the better row: a NaN score below everything, then longer
+    /// lives, then higher scores, then higher tie-breaks.
+    pub fn rank(&self, other: &Self) -> std::cmp::Ordering {
+        let finite = |v: f32| !v.is_nan();
+        let value = |a: f32, b: f32| {
+            finite(a).cmp(&finite(b)).then_with(|| {
+                if finite(a) {
+                    a.total_cmp(&b)
+                } else {
+                    std::cmp::Ordering::Equal
+                }
+            })
+        };
+        finite(self.score)
+            .cmp(&finite(other.score))
+            .then(self.lived.cmp(&other.lived))
+            .then_with(|| value(self.score, other.score))
+            .then_with(|| value(self.tie, other.tie))
+    }
+}
+
+/// Standings of the action sequences in `actions` from one start state: the discounted predicted
+/// return of each and how long it stays alive.
 ///
 /// `actions` is laid out horizon-major (`horizon × n × action_dim`), so the actions of one
 /// horizon step are one contiguous batch for the model. A row that the task declares
-/// terminated earns nothing afterwards.
+/// terminated earns nothing afterwards (see [`Standing`]).
 pub fn sequence_returns(
     model: &dyn DynamicsModel,
     ctx: &Context,
@@ -71,7 +114,7 @@ pub fn sequence_returns(
     actions: &[f32],
     horizon: usize,
     discount: f32,
-) -> Result<Vec<f32>, PlanError> {
+) -> Result<Vec<Standing>, PlanError> {
     let (sd, ad) = (model.state_dim(), model.action_dim());
     let n = actions.len() / (horizon * ad).max(1);
     let mut s: Vec<f32> = obs.iter().copied().cycle().take(n * sd).collect();
@@ -79,7 +122,7 @@ pub fn sequence_returns(
     let mut r = vec![0.0f32; n];
     let mut term = vec![false; n];
     let mut alive = vec![true; n];
-    let mut ret = vec![0.0f32; n];
+    let mut out = vec![Standing::default(); n];
     let mut g = 1.0f32;
     for t in 0..horizon {
         let a = &actions[t * n * ad..(t + 1) * n * ad];
@@ -88,22 +131,23 @@ pub fn sequence_returns(
         task.terminated_batch(&s2, &mut term);
         for i in 0..n {
             if alive[i] {
-                ret[i] += g * r[i];
+                out[i].score += g * r[i];
                 alive[i] = !term[i];
+                out[i].lived += usize::from(alive[i]);
             }
         }
         g *= discount;
         std::mem::swap(&mut s, &mut s2);
     }
-    Ok(ret)
+    Ok(out)
 }
 
-/// Indices of the `k` largest scores, best first; ties go to the lower index so the result is
-/// deterministic.
-pub fn top_k(scores: &[f32], k: usize) -> Vec<usize> {
-    let k = k.min(scores.len());
-    let cmp = |a: &usize, b: &usize| scores[*b].total_cmp(&scores[*a]).then(a.cmp(b));
-    let mut idx: Vec<usize> = (0..scores.len()).collect();
+/// Indices of the `k` best rows by [`Standing::rank`], best first; ties go to the lower index so
+/// the result is deterministic.
+pub fn top_k(rows: &[Standing], k: usize) -> Vec<usize> {
+    let k = k.min(rows.len());
+    let cmp = |a: &usize, b: &usize| rows[*b].rank(&rows[*a]).then(a.cmp(b));
+    let mut idx: Vec<usize> = (0..rows.len()).collect();
     if k < idx.len() && k > 0 {
         idx.select_nth_unstable_by(k - 1, cmp);
         idx.truncate(k);
@@ -116,11 +160,53 @@ pub fn top_k(scores: &[f32], k: usize) -> Vec<usize> {
 mod tests {
     use super::*;
 
+    fn scores(v: &[f32]) -> Vec<Standing> {
+        v.iter()
+            .map(|&score| Standing {
+                score,
+                ..Standing::default()
+            })
+            .collect()
+    }
+
     #[test]
     fn top_k_is_sorted_and_stable() {
-        let s = [0.5, 2.0, 2.0, -1.0, 3.0];
+        let s = scores(&[0.5, 2.0, 2.0, -1.0, 3.0]);
         assert_eq!(top_k(&s, 3), vec![4, 1, 2]);
         assert_eq!(top_k(&s, 10), vec![4, 1, 2, 0, 3]);
+    }
+
+    #[test]
+    fn nan_scores_rank_last() {
+        let s = scores(&[f32::NAN, -5.0, -f32::NAN, f32::NEG_INFINITY, 1.0]);
+        assert_eq!(top_k(&s, 5), vec![4, 1, 3, 0, 2]);
+        assert_eq!(top_k(&s, 1), vec![4]);
+        // Even below rows that lived less.
+        let mut rows = scores(&[f32::NAN, -1.0]);
+        rows[0].lived = 5;
+        assert_eq!(top_k(&rows, 2), vec![1, 0]);
+    }
+
+    #[test]
+    fn a_fall_ranks_below_a_longer_life_whatever_its_score() {
+        let rows = [
+            Standing {
+                lived: 2,
+                score: 10.0,
+                tie: 0.0,
+            },
+            Standing {
+                lived: 5,
+                score: -3.0,
+                tie: 0.0,
+            },
+            Standing {
+                lived: 5,
+                score: -3.0,
+                tie: 1.0,
+            },
+        ];
+        assert_eq!(top_k(&rows, 3), vec![2, 1, 0]);
     }
 
     #[test]
