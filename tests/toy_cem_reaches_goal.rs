@@ -6,6 +6,8 @@ use std::sync::Arc;
 
 use mac_rl::prelude::*;
 use mac_rl::testing::{ToyModel, ToyParams, ToyReach, toy_env, toy_family};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 
 #[test]
 fn cem_with_true_dynamics_reaches_the_goal() {
@@ -41,29 +43,41 @@ fn random_shooting_beats_random_actions_on_reach() {
     let task = Arc::new(ToyReach::default());
     let mt = toy_family().train[0].clone();
     let model = ToyModel::new(ToyParams::from_task(&mt.params).unwrap(), 4);
-    let mut rs = RandomShooting::new(
-        ShootingConfig {
-            population: 500,
-            horizon: 10,
-            seed: 1,
-            ..ShootingConfig::default()
-        },
-        task.clone(),
-    )
-    .unwrap();
     let mut env = toy_env(task.clone(), &mt.params).unwrap();
-    let mut obs = env.reset(Some(1)).unwrap();
     let mut planned = 0.0;
-    for _ in 0..60 {
-        let a = rs.plan(&obs, &model, &Context::default()).unwrap();
-        let s = env.step(&a).unwrap();
-        planned += s.reward;
-        obs = s.obs;
+    let mut random = 0.0;
+    let seeds = 5;
+    for seed in 0..seeds {
+        let mut rs = RandomShooting::new(
+            ShootingConfig {
+                population: 500,
+                horizon: 10,
+                seed,
+                ..ShootingConfig::default()
+            },
+            task.clone(),
+        )
+        .unwrap();
+        let mut obs = env.reset(Some(seed)).unwrap();
+        for _ in 0..60 {
+            let a = rs.plan(&obs, &model, &Context::default()).unwrap();
+            let s = env.step(&a).unwrap();
+            planned += s.reward / seeds as f64;
+            obs = s.obs;
+        }
+        // The baseline: uniformly random actions from the same start state.
+        env.reset(Some(seed)).unwrap();
+        let mut rng = StdRng::seed_from_u64(100 + seed);
+        for _ in 0..60 {
+            let a = [rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)];
+            random += env.step(&a).unwrap().reward / seeds as f64;
+        }
     }
-    env.reset(Some(1)).unwrap();
-    let mut idle = 0.0;
-    for _ in 0..60 {
-        idle += env.step(&[0.0, 0.0]).unwrap().reward;
-    }
-    assert!(planned > 0.5 * idle, "planned {planned} vs idle {idle}");
+    // Rewards are minus the distance to the goal: planning must at least halve the summed
+    // distance of random actions.
+    eprintln!("summed reward: planned {planned:.1}, random actions {random:.1}");
+    assert!(
+        planned > 0.5 * random,
+        "planned {planned} vs random {random}"
+    );
 }

@@ -56,10 +56,12 @@ fn the_perturbations_take_effect() {
     let after = p.body_position("lower_leg_4").unwrap();
     assert!(after[0] < before[0] - 0.05, "{before:?} -> {after:?}");
 
-    // HalfCheetah-disabled blocks a joint: its motor no longer moves it.
+    // HalfCheetah-disabled blocks a joint: its motor no longer moves it. Under full torque on
+    // that joint alone, the blocked joint moves exactly as it does with no torque at all (the
+    // passive motion under gravity), while the free joint moves clearly more.
     let b = benchmark("half_cheetah_disabled").unwrap();
     let blocked = &b.family.test[0].params; // joint 4 (fshin)
-    let moved = |params| {
+    let moved = |params, torque: f64| {
         let mut env = ControlEnv::with_params(
             robots::load("half_cheetah").unwrap(),
             b.task.clone(),
@@ -69,15 +71,17 @@ fn the_perturbations_take_effect() {
         env.reset(Some(1)).unwrap();
         let q0 = env.physics().qpos()[3 + 4];
         let mut a = vec![0.0; 6];
-        a[4] = 1.0;
+        a[4] = torque;
         env.step(&a).unwrap();
         env.physics().qpos()[3 + 4] - q0
     };
-    let free = moved(mac_rl::physics::TaskParams::nominal());
-    let stuck = moved(blocked.clone());
+    let nominal = mac_rl::physics::TaskParams::nominal;
+    let passive = moved(nominal(), 0.0);
+    let free = moved(nominal(), 1.0) - passive;
+    let stuck = moved(blocked.clone(), 1.0) - passive;
     assert!(
-        free > 0.05 && stuck.abs() < 0.5 * free,
-        "fshin moved {free} free, {stuck} blocked"
+        free > 0.05 && stuck.abs() < 1e-9,
+        "fshin moved {free} free, {stuck} blocked (beyond its passive motion {passive})"
     );
 
     // Ant-gravity: under weaker gravity the ant falls more slowly.
