@@ -4,8 +4,13 @@
 //! ```text
 //! cargo run --release --example custom_urdf -- robots/urdf/two_link_arm.urdf
 //! cargo run --release --example custom_urdf -- my_robot.urdf --actuate shoulder,elbow --gear 5
+//! cargo run --release --example custom_urdf -- my_legged.urdf --floating
 //! cargo run --release --example custom_urdf -- my_legged.urdf --floating --height 0.6
 //! ```
+//! A floating robot starts with its lowest collision point just above the floor unless
+//! `--height` is given. STL and OBJ collision meshes load; `package://` URIs are looked up in
+//! `--package-path` folders, `ROS_PACKAGE_PATH` and the folders above the URDF. Mimic joints
+//! follow their leaders and ball joints are passive; neither is an actuator.
 //! The task holds every joint half a radian (or metre) from its start position (`JointReach`).
 //! MAC's reference behaviour is a joint-space PD controller tuned for the nominal gravity: MAC
 //! reproduces what it does at 9.81 m/s² under other gravities, using the adapted model.
@@ -35,9 +40,13 @@ struct Args {
     /// The robot's root moves freely (legged robots) instead of being fixed to the world.
     #[arg(long)]
     floating: bool,
-    /// Height of the root at the start, in metres.
-    #[arg(long, default_value_t = 0.0)]
-    height: f64,
+    /// Height of the root at the start, in metres (default: 0 for a fixed base; a floating
+    /// robot starts with its lowest point just above the floor).
+    #[arg(long)]
+    height: Option<f64>,
+    /// Folders holding the packages of `package://` mesh URIs (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    package_path: Vec<std::path::PathBuf>,
     /// Training gravities (m/s², downwards).
     #[arg(long, value_delimiter = ',', default_value = "6,9.81,13")]
     train: Vec<f64>,
@@ -78,9 +87,15 @@ fn main() -> Result<()> {
             Base::Fixed
         },
         base_pose: BasePose {
-            position: [0.0, 0.0, args.height],
+            position: [0.0, 0.0, args.height.unwrap_or(0.0)],
             ..BasePose::default()
         },
+        auto_height: if args.height.is_some() {
+            None
+        } else {
+            RapierOptions::default().auto_height
+        },
+        package_paths: args.package_path.clone(),
         ..RapierOptions::default()
     };
     let probe = RapierPhysics::from_urdf_file(&args.urdf, options.clone())
@@ -95,6 +110,15 @@ fn main() -> Result<()> {
         options.actuators = Some(joints.iter().map(|j| ActuatorSpec::new(j, gear)).collect());
     }
     let physics = RapierPhysics::from_urdf_file(&args.urdf, options)?;
+    for note in physics.loader_notes() {
+        println!("note: {note}");
+    }
+    if !physics.is_floating() && physics.looks_legged() {
+        println!(
+            "note: the robot looks legged but its base is fixed to the world at height {:.2} m;              if it walks, run with --floating (and --height if it should not start on the floor)",
+            args.height.unwrap_or(0.0)
+        );
+    }
     if physics.n_actuators() == 0 {
         bail!("{}: no actuated joint", args.urdf.display());
     }
@@ -106,7 +130,17 @@ fn main() -> Result<()> {
         physics.actuator_joints(),
         physics.total_mass()
     );
-    let reach = JointReach::for_physics(&physics, None);
+    if !physics.mimic_joints().is_empty() || !physics.ball_joints().is_empty() {
+        println!(
+            "mimic joints (follow their leaders) {:?}, ball joints (passive) {:?}",
+            physics.mimic_joints(),
+            physics.ball_joints()
+        );
+    }
+    if physics.is_floating() {
+        println!("the root starts at height {:.3} m", physics.qpos0()[2]);
+    }
+    let reach = JointReach::for_rapier(&physics, None);
     let target = reach.target.clone();
     let task: Arc<dyn Task> = Arc::new(reach);
     let family = gravity_family("custom_gravity", &args.train, &args.test);
@@ -162,21 +196,23 @@ fn main() -> Result<()> {
     );
 
     // 3. The reference behaviour: joint-space PD towards the target, clamped to the controls.
+    // Observation indices of each actuated joint's position and velocity (after the root).
     let n = target.len();
-    let acts: Vec<usize> = physics
+    let (qo, vo) = if physics.is_floating() {
+        (7, 6)
+    } else {
+        (0, 0)
+    };
+    let offsets = physics.joint_offsets();
+    let acts: Vec<(usize, usize)> = physics
         .actuator_joints()
         .iter()
-        .map(|a| {
-            physics
-                .joint_names()
-                .iter()
-                .position(|j| j == a)
-                .unwrap_or(0)
-        })
+        .filter_map(|a| physics.joint_names().iter().position(|j| j == a))
+        .map(|j| (offsets[j].0 - qo, offsets[j].1 - vo))
         .collect();
     let policy = Arc::new(FnPolicy::new(sd, ad, move |o: &[f64]| {
         acts.iter()
-            .map(|&j| (2.0 * (target[j] - o[j]) - 0.3 * o[n + j]).clamp(-1.0, 1.0))
+            .map(|&(q, v)| (2.0 * (target[q] - o[q]) - 0.3 * o[n + v]).clamp(-1.0, 1.0))
             .collect()
     }));
     let reference = family

@@ -21,27 +21,52 @@
 //!   configurable physics step and Rapier solver iterations ([`RapierOptions`]).
 //! - MuJoCo's generalised-coordinate layout (see [`RapierPhysics`]), so a task written for the
 //!   MuJoCo robots runs on their URDF twins in [`robots`].
+//! - Joints: fixed, revolute, continuous, prismatic, and spherical (three rotational degrees of
+//!   freedom: a unit quaternion `w, x, y, z` in `qpos`, the child's angular velocity in its own
+//!   frame in `qvel`, as MuJoCo's ball joints; passive). `mimic` joints follow their leader
+//!   (`q = multiplier × q_leader + offset`) through a stiff implicit motor; they keep their
+//!   place in `qpos` but are never actuators.
 //! - Actuators on named joints with gear and control range ([`ActuatorSpec`]); by default one
-//!   motor per revolute, continuous and prismatic joint. Torques are re-applied every substep
-//!   (Rapier would otherwise keep stale user forces).
+//!   motor per revolute, continuous and prismatic joint that mimics nothing. Torques are
+//!   re-applied every substep (Rapier would otherwise keep stale user forces).
 //! - `<dynamics damping friction>` (which `rapier3d-urdf` ignores) become the multibody's
 //!   implicit joint damping and dry friction; armature and joint springs, which URDF cannot
 //!   express, come from [`JointExtras`].
-//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and meshes with the
-//!   `stl`, `wavefront` or `collada` cargo features. An optional floor ([`Floor`]).
-//! - Start poses: a base pose and initial joint positions define `qpos0`.
+//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL and OBJ
+//!   meshes (Collada `.dae` with the `collada` cargo feature) with their `<scale>`. Links that
+//!   move get the mesh's convex hull (or a convex decomposition), links that never move keep
+//!   the triangles ([`MeshShapes`]). Mesh paths may be relative, absolute, `file://` or
+//!   `package://` URIs, resolved as ROS tools do (see [`RapierOptions::package_paths`]).
+//! - Safe starts: parent-child contacts are filtered ([`RapierOptions::parent_child_collisions`]),
+//!   a floating robot starts with its lowest point just above the floor
+//!   ([`RapierOptions::auto_height`]), and a robot that diverges in its first half second gets
+//!   an error that says what to try (a floating base, a start height, no self-collisions).
+//! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped and a
+//!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do;
+//!   [`RapierPhysics::loader_notes`] lists these fixes.
+//! - An optional floor ([`Floor`]). Start poses: a base pose and initial joint positions define
+//!   `qpos0`.
 //! - A watchdog: non-finite states, or velocities and positions beyond [`Watchdog`]'s bounds,
 //!   end the step with [`PhysicsError::Diverged`](mac_rl::physics::PhysicsError::Diverged).
 //! - [`Physics::apply`](mac_rl::physics::Physics::apply) supports gravity, actuator gains, joint
 //!   damping and limb scaling (the multibody is rebuilt from the scaled URDF).
-//! - Errors name the file and the problem: malformed XML, a joint naming a missing link, an
-//!   unknown actuated joint, an unsupported joint type, a missing mesh file.
+//! - Errors name the file and the problem: malformed XML, xacro (expand it first), a joint naming
+//!   a missing link, an unknown actuated joint, an unsupported joint type, a mesh that cannot
+//!   be found (a `package://` miss names the package and the folders searched) or read,
+//!   negative or non-finite masses and sizes.
+//!
+//! ## Cargo features
+//! - `collada`: read Collada (`.dae`) collision meshes (adds `roxmltree`).
 //!
 //! ## Limitations
-//! - Refused with an error: `mimic` joints, `planar`, `floating` and `spherical` joints, kinematic
-//!   loops, several root links, `package://` mesh paths.
+//! - Refused with an error: `planar` and `floating` joints, kinematic loops, several root links,
+//!   actuators on ball or mimic joints, xacro files, mesh formats other than STL and OBJ
+//!   (and Collada with its feature), URI schemes other than `package://` and `file://`.
 //! - Ignored: `<limit effort velocity>` (except as the default gear), `<safety_controller>`,
-//!   `<calibration>`, `<transmission>`, visual shapes.
+//!   `<calibration>`, `<transmission>`, `<gazebo>`, visual shapes (their mesh files need not
+//!   exist), limits of ball joints, spring extras on ball joints.
+//! - A mimic joint pulls its follower only: the leader feels no reaction, and a follower pushed
+//!   hard (a contact) lags its target until the motor catches up.
 //! - Joint limits are hard constraints (MuJoCo's are soft), contacts use Rapier's soft-contact
 //!   model, and Rapier computes in `f32`: trajectories agree with MuJoCo's qualitatively, not to
 //!   the digit (see `robots/README.md`).
@@ -49,14 +74,19 @@
 //!   have no body to query.
 
 mod geom;
+mod lenient;
 mod load;
+mod mesh;
 mod options;
 mod physics;
 pub mod robots;
 mod scale;
 pub mod tasks;
 
-pub use options::{ActuatorSpec, Base, BasePose, Floor, JointExtras, RapierOptions, Watchdog};
+pub use mesh::{write_obj, write_stl};
+pub use options::{
+    ActuatorSpec, Base, BasePose, Floor, JointExtras, MeshShapes, RapierOptions, Watchdog,
+};
 pub use physics::RapierPhysics;
 pub use rapier3d;
 pub use rapier3d_urdf::urdf_rs;

@@ -2,13 +2,16 @@
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use mac_rl::physics::{PhysicsError, PhysicsResult};
 use rapier3d::prelude::*;
 use rapier3d_urdf::urdf_rs::{self, Geometry, JointType, Robot};
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
-use crate::geom::{quat_wxyz, to_quat};
+use crate::geom::{pose_of, quat_wxyz, to_quat};
+use crate::lenient;
+use crate::mesh::{self, MeshCache, PackageSearch};
 use crate::options::{Base, RapierOptions};
 
 /// The URDF as parsed, with where it came from (for error messages and mesh lookup).
@@ -18,10 +21,19 @@ pub(crate) struct Source {
     pub label: String,
     /// The parsed robot (nominal, unscaled).
     pub robot: Robot,
-    /// Directory meshes are resolved against.
+    /// Directory relative mesh paths are resolved against.
     pub mesh_dir: PathBuf,
+    /// The URDF file's directory (`None` for text), whose ancestors may hold `package://`
+    /// packages.
+    pub urdf_dir: Option<PathBuf>,
     /// Hash of the URDF text.
     pub text_hash: u64,
+    /// What the lenient pre-pass changed.
+    pub notes: Vec<String>,
+    /// Collision mesh files by their URDF `filename`, resolved by [`validate`].
+    pub mesh_paths: HashMap<String, PathBuf>,
+    /// Meshes read and converted so far.
+    pub meshes: Arc<MeshCache>,
 }
 
 pub(crate) fn model_error(label: &str, message: impl Into<String>) -> PhysicsError {
@@ -42,14 +54,24 @@ pub(crate) fn fnv(bytes: &[u8], seed: u64) -> u64 {
 
 impl Source {
     /// Parses URDF text; `label` names the file in errors.
-    pub fn parse(text: &str, label: &str, mesh_dir: PathBuf) -> PhysicsResult<Self> {
-        let robot = urdf_rs::read_from_string(text)
+    pub fn parse(
+        text: &str,
+        label: &str,
+        mesh_dir: PathBuf,
+        urdf_dir: Option<PathBuf>,
+    ) -> PhysicsResult<Self> {
+        let (clean, notes) = lenient::prepare(text).map_err(|e| model_error(label, e))?;
+        let robot = urdf_rs::read_from_string(&clean)
             .map_err(|e| model_error(label, format!("malformed URDF: {e}")))?;
         Ok(Self {
             label: label.to_string(),
             robot,
             mesh_dir,
+            urdf_dir,
             text_hash: fnv(text.as_bytes(), 0),
+            notes,
+            mesh_paths: HashMap::new(),
+            meshes: Arc::default(),
         })
     }
 
@@ -58,12 +80,13 @@ impl Source {
         let label = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| model_error(&label, format!("cannot read the file: {e}")))?;
-        let dir = mesh_dir.unwrap_or_else(|| {
-            path.parent()
-                .map(Path::to_path_buf)
-                .unwrap_or_else(|| PathBuf::from("."))
-        });
-        Self::parse(&text, &label, dir)
+        let dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or_else(|| PathBuf::from("."));
+        let mesh_dir = mesh_dir.unwrap_or_else(|| dir.clone());
+        Self::parse(&text, &label, mesh_dir, Some(dir))
     }
 }
 
@@ -74,6 +97,21 @@ pub(crate) enum JointKind {
     Revolute,
     /// One translational degree of freedom.
     Prismatic,
+    /// Three rotational degrees of freedom (URDF `spherical`): a unit quaternion in `qpos`,
+    /// three angular velocities in `qvel`.
+    Ball,
+}
+
+impl JointKind {
+    /// Entries in `qpos`.
+    pub fn nq(self) -> usize {
+        if self == Self::Ball { 4 } else { 1 }
+    }
+
+    /// Entries in `qvel` (degrees of freedom).
+    pub fn nv(self) -> usize {
+        if self == Self::Ball { 3 } else { 1 }
+    }
 }
 
 /// A movable URDF joint as it lives in the multibody.
@@ -83,9 +121,9 @@ pub(crate) struct JointSlot {
     pub kind: JointKind,
     /// Multibody link id of the child body.
     pub link: usize,
-    /// Index of the joint's degree of freedom in the multibody's generalised velocity.
+    /// Index of the joint's (first) degree of freedom in the multibody's generalised velocity.
     pub dof: usize,
-    /// Spatial axis index (0..3 linear, 3..6 angular) of the free degree of freedom.
+    /// Spatial axis index (0..3 linear, 3..6 angular) of the (first) free degree of freedom.
     pub axis: usize,
     pub child: RigidBodyHandle,
     pub parent: RigidBodyHandle,
@@ -95,6 +133,16 @@ pub(crate) struct JointSlot {
     pub anchor_in_child: Vector,
     /// URDF `<dynamics damping>` or its override.
     pub damping: f64,
+}
+
+/// A joint that follows another: `q = multiplier × q_leader + offset`, enforced by a stiff
+/// implicit motor on the follower whose target is updated every substep.
+#[derive(Debug, Clone)]
+pub(crate) struct MimicSlot {
+    pub follower: usize,
+    pub leader: usize,
+    pub multiplier: f64,
+    pub offset: f64,
 }
 
 /// An actuator bound to a joint slot.
@@ -156,16 +204,101 @@ pub(crate) struct Model {
     /// Every link's rigid body (for clearing forces).
     pub link_bodies: Vec<RigidBodyHandle>,
     pub qpos0: Vec<f64>,
+    /// Mimic joints, updated before every substep.
+    pub mimics: Vec<MimicSlot>,
+    /// What to try if the robot diverges in its first steps.
+    pub start_hint: String,
+    /// Whether the robot looks legged (see [`looks_legged`]).
+    pub legged: bool,
     /// Unique id of this build, so snapshots of another build are refused.
     pub build_id: u64,
+}
+
+impl Model {
+    /// Lengths of `qpos` and `qvel`.
+    pub fn dims(&self) -> (usize, usize) {
+        let (q, v) = if self.floating { (7, 6) } else { (0, 0) };
+        self.joints
+            .iter()
+            .fold((q, v), |(q, v), j| (q + j.kind.nq(), v + j.kind.nv()))
+    }
 }
 
 fn movable(t: &JointType) -> Option<JointKind> {
     match t {
         JointType::Revolute | JointType::Continuous => Some(JointKind::Revolute),
         JointType::Prismatic => Some(JointKind::Prismatic),
+        JointType::Spherical => Some(JointKind::Ball),
         _ => None,
     }
+}
+
+/// A number that stays finite as Rapier's `f32`.
+fn finite(v: f64) -> bool {
+    (v as f32).is_finite()
+}
+
+fn finite_pose(p: &urdf_rs::Pose) -> bool {
+    p.xyz.0.iter().chain(p.rpy.0.iter()).all(|v| finite(*v))
+}
+
+fn geometry_ok(g: &Geometry) -> bool {
+    let ok = |v: f64| finite(v) && v >= 0.0;
+    match g {
+        Geometry::Box { size } => size.0.iter().all(|v| ok(*v)),
+        Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
+            ok(*radius) && ok(*length)
+        }
+        Geometry::Sphere { radius } => ok(*radius),
+        Geometry::Mesh { scale, .. } => scale.is_none_or(|s| s.0.iter().all(|v| finite(*v))),
+    }
+}
+
+/// Checks the numbers of links and joints (non-finite or negative values would poison the
+/// solver).
+fn validate_numbers(robot: &Robot) -> Result<(), String> {
+    for l in &robot.links {
+        let i = &l.inertial;
+        let m = [i.inertia.ixx, i.inertia.iyy, i.inertia.izz];
+        let off = [i.inertia.ixy, i.inertia.ixz, i.inertia.iyz];
+        if !(finite_pose(&i.origin)
+            && finite(i.mass.value)
+            && i.mass.value >= 0.0
+            && m.iter().all(|v| finite(*v) && *v >= 0.0)
+            && off.iter().all(|v| finite(*v)))
+        {
+            return Err(format!(
+                "link `{}` has a negative or non-finite mass, inertia or inertial origin",
+                l.name
+            ));
+        }
+        for c in &l.collision {
+            if !finite_pose(&c.origin) || !geometry_ok(&c.geometry) {
+                return Err(format!(
+                    "link `{}` has a collision shape with a negative or non-finite size or origin",
+                    l.name
+                ));
+            }
+        }
+    }
+    for j in &robot.joints {
+        let d = j.dynamics.as_ref();
+        let lim = [j.limit.lower, j.limit.upper];
+        if !finite_pose(&j.origin)
+            || j.axis.xyz.0.iter().any(|v| !finite(*v))
+            || lim.iter().any(|v| v.is_nan())
+            || d.is_some_and(|d| {
+                !(finite(d.damping) && finite(d.friction) && d.damping >= 0.0 && d.friction >= 0.0)
+            })
+        {
+            return Err(format!(
+                "joint `{}` has a non-finite origin, axis or limit, or a negative or non-finite \
+                 damping or friction",
+                j.name
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn joint_type_name(t: &JointType) -> &'static str {
@@ -180,29 +313,24 @@ fn joint_type_name(t: &JointType) -> &'static str {
     }
 }
 
-/// Resolves a mesh reference against `mesh_dir` (accepting `file://` prefixes).
-pub(crate) fn mesh_path(mesh_dir: &Path, filename: &str) -> PathBuf {
-    let f = filename.strip_prefix("file://").unwrap_or(filename);
-    let p = Path::new(f);
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        mesh_dir.join(p)
+/// Why a joint type is not modelled, and what to do instead.
+fn unsupported_joint_hint(t: &JointType) -> &'static str {
+    match t {
+        JointType::Floating => {
+            "; for a free-moving root use Base::Floating (custom_urdf --floating) and drop the \
+             floating joint to the world"
+        }
+        JointType::Planar => "; model it as two prismatic joints and a revolute one",
+        _ => "",
     }
 }
 
-fn mesh_feature_enabled(ext: &str) -> bool {
-    match ext {
-        "stl" => cfg!(feature = "stl"),
-        "obj" => cfg!(feature = "wavefront"),
-        "dae" => cfg!(feature = "collada"),
-        _ => false,
-    }
-}
-
-/// Checks the robot and the options against each other; every problem is a
-/// [`PhysicsError::Model`] naming the file.
-pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> {
+/// Checks the robot and the options against each other and resolves the collision meshes;
+/// every problem is a [`PhysicsError::Model`] naming the file.
+pub(crate) fn validate(
+    src: &Source,
+    opts: &RapierOptions,
+) -> PhysicsResult<HashMap<String, PathBuf>> {
     let label = src.label.as_str();
     let robot = &src.robot;
     let err = |m: String| model_error(label, m);
@@ -215,9 +343,13 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
     if opts.solver_iterations == 0 {
         return Err(err("solver_iterations must be at least 1".into()));
     }
+    if opts.auto_height.is_some_and(|h| !h.is_finite()) {
+        return Err(err("options.auto_height must be finite".into()));
+    }
     if robot.links.is_empty() {
         return Err(err("the robot has no link".into()));
     }
+    validate_numbers(robot).map_err(err)?;
     let mut links = HashSet::new();
     for l in &robot.links {
         if !links.insert(l.name.as_str()) {
@@ -238,6 +370,12 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
                 )));
             }
         }
+        if j.parent.link == j.child.link {
+            return Err(err(format!(
+                "joint `{}` connects link `{}` to itself",
+                j.name, j.child.link
+            )));
+        }
         if !has_parent.insert(j.child.link.as_str()) {
             return Err(err(format!(
                 "link `{}` is the child of more than one joint (kinematic loops are not supported)",
@@ -247,18 +385,16 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
         if movable(&j.joint_type).is_none() && j.joint_type != JointType::Fixed {
             return Err(err(format!(
                 "joint `{}` has type {}, which the rapier backend cannot model \
-                 (supported: fixed, revolute, continuous, prismatic)",
+                 (supported: fixed, revolute, continuous, prismatic, spherical){}",
                 j.name,
-                joint_type_name(&j.joint_type)
+                joint_type_name(&j.joint_type),
+                unsupported_joint_hint(&j.joint_type)
             )));
         }
-        if let Some(m) = &j.mimic {
-            return Err(err(format!(
-                "joint `{}` mimics `{}`; mimic joints are not supported",
-                j.name, m.joint
-            )));
-        }
-        if movable(&j.joint_type).is_some() {
+        if matches!(
+            j.joint_type,
+            JointType::Revolute | JointType::Continuous | JointType::Prismatic
+        ) {
             let a = j.axis.xyz.0;
             let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
             if !(n.is_finite() && n > 1e-9) {
@@ -269,7 +405,7 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
             }
         }
         if matches!(j.joint_type, JointType::Revolute | JointType::Prismatic)
-            && (j.limit.lower.is_nan() || j.limit.upper.is_nan() || j.limit.lower > j.limit.upper)
+            && j.limit.lower > j.limit.upper
         {
             return Err(err(format!(
                 "joint `{}` has limit lower {} > upper {}",
@@ -290,48 +426,22 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
             roots
         )));
     }
+    validate_mimics(robot).map_err(err)?;
+
+    // Collision meshes (visual shapes are not simulated, so their files are not needed).
+    let packages = PackageSearch::new(&opts.package_paths, src.urdf_dir.clone());
+    let mut mesh_paths = HashMap::new();
     for l in &robot.links {
-        let geoms = l
-            .collision
-            .iter()
-            .map(|c| &c.geometry)
-            .chain(l.visual.iter().map(|v| &v.geometry));
-        for g in geoms {
-            if let Geometry::Mesh { filename, .. } = g {
-                let p = mesh_path(&src.mesh_dir, filename);
-                if filename.starts_with("package://") {
-                    return Err(err(format!(
-                        "link `{}` references mesh `{filename}`: `package://` paths are not \
-                         resolved; use a path relative to the mesh directory",
-                        l.name
-                    )));
-                }
-                if !p.is_file() {
-                    return Err(err(format!(
-                        "link `{}` references mesh `{filename}`, which does not exist at {}",
-                        l.name,
-                        p.display()
-                    )));
-                }
-            }
-        }
         for c in &l.collision {
             if let Geometry::Mesh { filename, .. } = &c.geometry {
-                let ext = Path::new(filename)
-                    .extension()
-                    .and_then(|e| e.to_str())
-                    .map(str::to_ascii_lowercase)
-                    .unwrap_or_default();
-                if !mesh_feature_enabled(&ext) {
-                    return Err(err(format!(
-                        "link `{}` has collision mesh `{filename}`: mesh format `.{ext}` is not \
-                         enabled (build mac-rapier with feature `stl`, `wavefront` or `collada`)",
-                        l.name
-                    )));
-                }
+                let p = mesh::resolve(filename, &src.mesh_dir, &packages)
+                    .and_then(|p| mesh::mesh_format(&p).map(|_| p))
+                    .map_err(|e| err(format!("link `{}`: {e}", l.name)))?;
+                mesh_paths.insert(filename.clone(), p);
             }
         }
     }
+
     let movable_joints: HashMap<&str, &urdf_rs::Joint> = robot
         .joints
         .iter()
@@ -339,22 +449,30 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
         .map(|j| (j.name.as_str(), j))
         .collect();
     let known = || {
-        let mut v: Vec<&str> = robot
-            .joints
-            .iter()
-            .filter(|j| movable(&j.joint_type).is_some())
-            .map(|j| j.name.as_str())
-            .collect();
+        let mut v: Vec<&str> = movable_joints.keys().copied().collect();
         v.sort_unstable();
         v.join(", ")
     };
     if let Some(acts) = &opts.actuators {
         for a in acts {
-            if !movable_joints.contains_key(a.joint.as_str()) {
+            let Some(j) = movable_joints.get(a.joint.as_str()) else {
                 return Err(err(format!(
                     "actuated joint `{}` is not a movable joint of the robot (movable joints: {})",
                     a.joint,
                     known()
+                )));
+            };
+            if j.joint_type == JointType::Spherical {
+                return Err(err(format!(
+                    "actuated joint `{}` is spherical: ball joints are passive here (actuate \
+                     revolute, continuous or prismatic joints)",
+                    a.joint
+                )));
+            }
+            if let Some(m) = &j.mimic {
+                return Err(err(format!(
+                    "actuated joint `{}` mimics `{}`: actuate the leader instead",
+                    a.joint, m.joint
                 )));
             }
             if !(a.gear.is_finite() && a.ctrl_range.iter().all(|v| v.is_finite()))
@@ -375,11 +493,17 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
         ("joints", opts.joints.keys().collect::<Vec<_>>()),
     ] {
         for n in names {
-            if !movable_joints.contains_key(n.as_str()) {
+            let Some(j) = movable_joints.get(n.as_str()) else {
                 return Err(err(format!(
                     "options.{what} names joint `{n}`, which is not a movable joint of the robot \
                      (movable joints: {})",
                     known()
+                )));
+            };
+            if what == "initial_joints" && j.joint_type == JointType::Spherical {
+                return Err(err(format!(
+                    "options.initial_joints names spherical joint `{n}`, which has no single \
+                     coordinate (set its orientation with set_state)"
                 )));
             }
         }
@@ -393,6 +517,67 @@ pub(crate) fn validate(src: &Source, opts: &RapierOptions) -> PhysicsResult<()> 
         return Err(err(
             "options.base_pose has a zero or non-finite orientation or position".into(),
         ));
+    }
+    Ok(mesh_paths)
+}
+
+/// Mimic joints: the leader exists and is a one-coordinate joint, and no chain of mimics loops.
+fn validate_mimics(robot: &Robot) -> Result<(), String> {
+    let by_name: HashMap<&str, &urdf_rs::Joint> =
+        robot.joints.iter().map(|j| (j.name.as_str(), j)).collect();
+    let scalar = |j: &urdf_rs::Joint| {
+        matches!(
+            j.joint_type,
+            JointType::Revolute | JointType::Continuous | JointType::Prismatic
+        )
+    };
+    for j in &robot.joints {
+        let Some(m) = &j.mimic else { continue };
+        if !scalar(j) {
+            return Err(format!(
+                "joint `{}` ({}) mimics `{}`: only revolute, continuous and prismatic joints \
+                 can mimic",
+                j.name,
+                joint_type_name(&j.joint_type),
+                m.joint
+            ));
+        }
+        let multiplier = m.multiplier.unwrap_or(1.0);
+        let offset = m.offset.unwrap_or(0.0);
+        if !(finite(multiplier) && finite(offset)) {
+            return Err(format!(
+                "joint `{}` mimics `{}` with a non-finite multiplier or offset",
+                j.name, m.joint
+            ));
+        }
+        let mut seen = HashSet::from([j.name.as_str()]);
+        let mut leader = m.joint.as_str();
+        loop {
+            let Some(l) = by_name.get(leader) else {
+                return Err(format!(
+                    "joint `{}` mimics `{leader}`, which the file does not define",
+                    j.name
+                ));
+            };
+            if !scalar(l) {
+                return Err(format!(
+                    "joint `{}` mimics `{leader}`, a {} joint: the leader must be revolute, \
+                     continuous or prismatic",
+                    j.name,
+                    joint_type_name(&l.joint_type)
+                ));
+            }
+            if !seen.insert(leader) {
+                return Err(format!(
+                    "mimic joints loop: `{}` follows itself through `{leader}`",
+                    j.name
+                ));
+            }
+            match &l.mimic {
+                Some(next) => leader = next.joint.as_str(),
+                None => break,
+            }
+        }
     }
     Ok(())
 }
@@ -420,32 +605,58 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         ),
         to_quat(opts.base_pose.orientation),
     );
+    let blueprint = ColliderBuilder::default()
+        .density(0.0)
+        .friction(opts.friction as Real)
+        .friction_combine_rule(CoefficientCombineRule::Max);
     let loader = UrdfLoaderOptions {
         create_colliders_from_collision_shapes: true,
         create_colliders_from_visual_shapes: false,
         apply_imported_mass_props: true,
-        enable_joint_collisions: false,
+        enable_joint_collisions: opts.parent_child_collisions,
         make_roots_fixed: !floating,
         shift: base_pose,
-        collider_blueprint: ColliderBuilder::default()
-            .density(0.0)
-            .friction(opts.friction as Real)
-            .friction_combine_rule(CoefficientCombineRule::Max),
+        collider_blueprint: blueprint.clone(),
         rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
         ..UrdfLoaderOptions::default()
     };
-    let urdf = UrdfRobot::from_robot(robot, loader, &src.mesh_dir);
-    // The loader silently skips meshes it cannot read: refuse instead.
+    // What rapier3d-urdf sees: meshes become empty placeholders (it skips zero boxes, and the
+    // link keeps its shape so it is not merged away) because we attach them ourselves with a
+    // shape per link and resolved paths; spherical joints get the X axis so that their joint
+    // rotation is the URDF child frame's rotation.
+    let mut prepared = robot.clone();
+    for l in &mut prepared.links {
+        for c in &mut l.collision {
+            if matches!(c.geometry, Geometry::Mesh { .. }) {
+                c.geometry = Geometry::Box {
+                    size: urdf_rs::Vec3([0.0; 3]),
+                };
+            }
+        }
+    }
+    for j in &mut prepared.joints {
+        if j.joint_type == JointType::Spherical {
+            j.axis.xyz = urdf_rs::Vec3([1.0, 0.0, 0.0]);
+        }
+    }
+    let urdf = UrdfRobot::from_robot(&prepared, loader, &src.mesh_dir);
+    // The loader silently skips shapes it cannot build: refuse instead.
     for link in &urdf.links {
         let l = &robot.links[link.urdf_link_index];
-        if l.collision.len() > link.colliders.len() {
+        let primitives = l
+            .collision
+            .iter()
+            .filter(|c| !matches!(c.geometry, Geometry::Mesh { .. }))
+            .count();
+        if primitives > link.colliders.len() {
             return Err(err(format!(
                 "link `{}`: {} collision shape(s) could not be loaded",
                 l.name,
-                l.collision.len() - link.colliders.len()
+                primitives - link.colliders.len()
             )));
         }
     }
+    let urdf_link_of: Vec<usize> = urdf.links.iter().map(|l| l.urdf_link_index).collect();
     // Which rapier link / joint came from which URDF link / joint.
     let link_names: Vec<String> = urdf
         .links
@@ -473,6 +684,31 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         mb_opts,
     );
     let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+    let still = still_links(robot, floating);
+    for (k, &ui) in urdf_link_of.iter().enumerate() {
+        let l = &robot.links[ui];
+        for c in &l.collision {
+            let Geometry::Mesh { filename, scale } = &c.geometry else {
+                continue;
+            };
+            let path = src
+                .mesh_paths
+                .get(filename)
+                .ok_or_else(|| err(format!("internal: mesh `{filename}` was not resolved")))?;
+            let (shape, local) = src
+                .meshes
+                .shape(
+                    path,
+                    scale.map(|s| s.0).unwrap_or([1.0; 3]),
+                    opts.mesh_shapes,
+                    !still.contains(l.name.as_str()),
+                )
+                .map_err(|e| err(format!("link `{}`: {e}", l.name)))?;
+            let mut collider = blueprint.clone().position(pose_of(&c.origin) * local);
+            collider.shape = shape;
+            colliders.insert_with_parent(collider, link_bodies[k], &mut bodies);
+        }
+    }
     // Rapier computes mass properties lazily at the first step; the start pose and the
     // velocities of `set_state` need them now.
     for h in &link_bodies {
@@ -569,6 +805,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
             1 => Vector::Y,
             _ => Vector::Z,
         };
+        debug_assert!(*kind != JointKind::Ball || axis == 3);
         let uj = &robot.joints[ji];
         let extras = opts.joints.get(name);
         let damping = extras
@@ -594,6 +831,20 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         .map(|(i, j)| (j.name.clone(), i))
         .collect();
 
+    let mimics: Vec<MimicSlot> = robot
+        .joints
+        .iter()
+        .filter_map(|u| {
+            let m = u.mimic.as_ref()?;
+            Some(MimicSlot {
+                follower: *joint_index.get(&u.name)?,
+                leader: *joint_index.get(&m.joint)?,
+                multiplier: m.multiplier.unwrap_or(1.0),
+                offset: m.offset.unwrap_or(0.0),
+            })
+        })
+        .collect();
+
     // Passive joint properties: rapier puts a default damping of 0.1 on angular degrees of
     // freedom (including the free root's); MuJoCo's models have none, so start from zero.
     {
@@ -610,20 +861,47 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
                 .friction
                 .or(uj.and_then(|u| u.dynamics.as_ref()).map(|d| d.friction))
                 .unwrap_or(0.0);
-            mb.damping_mut()[j.dof] = j.damping as Real;
-            mb.frictions_mut()[j.dof] = friction as Real;
-            mb.armature_mut()[j.dof] = extras.armature.unwrap_or(opts.default_armature) as Real;
-            if let Some(k) = extras.stiffness {
+            let armature = extras.armature.unwrap_or(opts.default_armature);
+            for d in j.dof..j.dof + j.kind.nv() {
+                mb.damping_mut()[d] = j.damping as Real;
+                mb.frictions_mut()[d] = friction as Real;
+                mb.armature_mut()[d] = armature as Real;
+            }
+            if let Some(k) = extras.stiffness
+                && j.kind != JointKind::Ball
+            {
                 let rest = extras.spring_ref.unwrap_or(0.0);
                 if let Some(link) = mb.link_mut(j.link) {
                     link.joint.set_spring(j.axis, k as Real, rest as Real);
                 }
             }
         }
-        // Start pose: move the joints from q = 0 (where the loader leaves them).
+        for m in &mimics {
+            let j = &joints[m.follower];
+            if let Some(link) = mb.link_mut(j.link) {
+                link.joint.data.set_motor(
+                    joint_axis(j.axis),
+                    0.0,
+                    0.0,
+                    MIMIC_STIFFNESS,
+                    MIMIC_DAMPING,
+                );
+            }
+        }
+        // Start pose: move the joints from q = 0 (where the loader leaves them); followers
+        // start where their leaders put them.
+        let mut q: Vec<f64> = joints
+            .iter()
+            .map(|j| opts.initial_joints.get(&j.name).copied().unwrap_or(0.0))
+            .collect();
+        for _ in 0..mimics.len() {
+            for m in &mimics {
+                q[m.follower] = m.multiplier * q[m.leader] + m.offset;
+            }
+        }
         let mut disp = vec![Real::default(); mb.ndofs()];
-        for j in &joints {
-            if let Some(q) = opts.initial_joints.get(&j.name) {
+        for (j, q) in joints.iter().zip(&q) {
+            if j.kind != JointKind::Ball {
                 disp[j.dof] = *q as Real;
             }
         }
@@ -631,6 +909,40 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         mb.forward_kinematics(&bodies, false);
         mb.update_rigid_bodies(&mut bodies, true);
     }
+    let lifted = if let (true, Some(clearance), Some(floor)) =
+        (floating, opts.auto_height, opts.floor)
+        && let Some(low) = lowest_point(&bodies, &colliders, &link_bodies, None)
+    {
+        // The whole robot moves up (or down) so its lowest point clears the floor.
+        let dz = floor.height + clearance - low;
+        let root_body = handles.links[root_pos].body;
+        let mut pose = *bodies[root_body].position();
+        pose.translation.z += dz as Real;
+        bodies[root_body].set_position(pose, false);
+        let mb = multibody_joints
+            .get_multibody_mut(multibody)
+            .ok_or_else(|| err("internal: multibody missing".into()))?;
+        mb.forward_kinematics(&bodies, true);
+        mb.update_rigid_bodies(&mut bodies, true);
+        true
+    } else {
+        false
+    };
+    let legged = looks_legged(robot);
+    let start_hint = start_hint(
+        opts,
+        legged,
+        lifted,
+        opts.floor.and_then(|f| {
+            let moving: Vec<RigidBodyHandle> = link_bodies
+                .iter()
+                .zip(&urdf_link_of)
+                .filter(|(_, ui)| floating || !still.contains(robot.links[**ui].name.as_str()))
+                .map(|(h, _)| *h)
+                .collect();
+            lowest_point(&bodies, &colliders, &moving, None).map(|low| f.height - low)
+        }),
+    );
 
     let actuators: Vec<ActuatorSlot> = match &opts.actuators {
         Some(list) => list
@@ -644,6 +956,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         None => joints
             .iter()
             .enumerate()
+            .filter(|(i, j)| j.kind != JointKind::Ball && !mimics.iter().any(|m| m.follower == *i))
             .map(|(i, j)| {
                 let effort = robot
                     .joints
@@ -684,16 +997,186 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         bodies: body_map,
         link_bodies,
         qpos0: Vec::new(),
+        mimics,
+        start_hint,
+        legged,
         build_id: BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
     };
     model.qpos0 = read_qpos(&model, &model.template);
     Ok(model)
 }
 
+/// Stiffness and damping of the implicit motor that makes a mimic joint follow its leader
+/// (acceleration-based: independent of the link's inertia; critically damped at 1000 rad/s).
+const MIMIC_STIFFNESS: Real = 1.0e6;
+const MIMIC_DAMPING: Real = 2.0e3;
+
+fn joint_axis(i: usize) -> JointAxis {
+    match i {
+        0 => JointAxis::LinX,
+        1 => JointAxis::LinY,
+        2 => JointAxis::LinZ,
+        3 => JointAxis::AngX,
+        4 => JointAxis::AngY,
+        _ => JointAxis::AngZ,
+    }
+}
+
+/// Points the mimic motors at `multiplier × leader + offset` (and the leader's velocity
+/// scaled), for the next substep.
+pub(crate) fn update_mimics(model: &Model, world: &mut World) {
+    if model.mimics.is_empty() {
+        return;
+    }
+    let mb = world.multibody_mut(model.multibody);
+    for m in &model.mimics {
+        let (l, f) = (&model.joints[m.leader], &model.joints[m.follower]);
+        let q = mb
+            .link(l.link)
+            .map(|k| k.joint.coords()[l.axis])
+            .unwrap_or(0.0);
+        let v = mb.generalized_velocity()[l.dof];
+        let (k, c) = (m.multiplier as Real, m.offset as Real);
+        if let Some(link) = mb.link_mut(f.link) {
+            link.joint.data.set_motor(
+                joint_axis(f.axis),
+                k * q + c,
+                k * v,
+                MIMIC_STIFFNESS,
+                MIMIC_DAMPING,
+            );
+        }
+    }
+}
+
+/// Links that never move: with a fixed base, the root and what is welded to it by fixed joints.
+fn still_links(robot: &Robot, floating: bool) -> HashSet<&str> {
+    let mut still = HashSet::new();
+    if floating {
+        return still;
+    }
+    let children: HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    still.extend(
+        robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !children.contains(n)),
+    );
+    loop {
+        let before = still.len();
+        for j in &robot.joints {
+            if j.joint_type == JointType::Fixed && still.contains(j.parent.link.as_str()) {
+                still.insert(j.child.link.as_str());
+            }
+        }
+        if still.len() == before {
+            return still;
+        }
+    }
+}
+
+/// A robot "looks legged" when at least two limbs of two or more movable joints in a row hang
+/// off its root (quadrupeds, humanoids, hexapods; also two-armed torsos).
+pub(crate) fn looks_legged(robot: &Robot) -> bool {
+    let root_group = still_links(robot, false);
+    let mut by_parent: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    for j in &robot.joints {
+        by_parent.entry(j.parent.link.as_str()).or_default().push(j);
+    }
+    // Longest chain of movable joints below `link` (the tree is checked acyclic before).
+    fn depth<'a>(
+        link: &'a str,
+        by_parent: &HashMap<&'a str, Vec<&'a urdf_rs::Joint>>,
+        guard: usize,
+    ) -> usize {
+        if guard == 0 {
+            return 0;
+        }
+        by_parent
+            .get(link)
+            .map(|js| {
+                js.iter()
+                    .map(|j| {
+                        usize::from(j.joint_type != JointType::Fixed)
+                            + depth(j.child.link.as_str(), by_parent, guard - 1)
+                    })
+                    .max()
+                    .unwrap_or(0)
+            })
+            .unwrap_or(0)
+    }
+    let limbs = robot
+        .joints
+        .iter()
+        .filter(|j| root_group.contains(j.parent.link.as_str()) && j.joint_type != JointType::Fixed)
+        .filter(|j| 1 + depth(j.child.link.as_str(), &by_parent, robot.joints.len()) >= 2)
+        .count();
+    limbs >= 2
+}
+
+/// The lowest world height of the colliders on `bodies` (`except` one body), or `None` if they
+/// have none.
+pub(crate) fn lowest_point(
+    bodies: &RigidBodySet,
+    colliders: &ColliderSet,
+    on: &[RigidBodyHandle],
+    except: Option<RigidBodyHandle>,
+) -> Option<f64> {
+    let on: HashSet<RigidBodyHandle> = on.iter().copied().filter(|h| Some(*h) != except).collect();
+    colliders
+        .iter()
+        .filter_map(|(_, c)| {
+            let parent = c.parent().filter(|p| on.contains(p))?;
+            let pose = bodies.get(parent)?.position() * c.position_wrt_parent()?;
+            Some(f64::from(c.shape().compute_aabb(&pose).mins.z))
+        })
+        .reduce(f64::min)
+}
+
+/// What to try when the robot diverges in its first steps, given how it starts (`inside`: how
+/// deep its lowest moving point starts below the floor).
+fn start_hint(opts: &RapierOptions, legged: bool, lifted: bool, inside: Option<f64>) -> String {
+    let mut tips = Vec::new();
+    let floating = opts.base == Base::Floating;
+    if !floating && legged {
+        tips.push(
+            "the base is fixed to the world but the robot looks legged: try a floating base \
+             (Base::Floating, custom_urdf --floating)"
+                .to_string(),
+        );
+    }
+    if let Some(d) = inside.filter(|d| *d > 1e-3) {
+        tips.push(if floating {
+            format!(
+                "the robot starts {d:.3} m inside the floor: start higher (base_pose, \
+                 custom_urdf --height) or let the height be automatic (auto_height)"
+            )
+        } else {
+            format!(
+                "moving links start {d:.3} m inside the floor: lift the base (base_pose, \
+                 custom_urdf --height) or float it"
+            )
+        });
+    }
+    if floating && !lifted && opts.floor.is_some() && inside.is_none_or(|d| d <= 1e-3) {
+        tips.push("check the start height (base_pose, custom_urdf --height)".to_string());
+    }
+    if opts.self_collisions {
+        tips.push(
+            "self-collisions are on and links that overlap at the start push each other apart: \
+             try self_collisions = false"
+                .to_string(),
+        );
+    }
+    tips.push("a smaller timestep or more solver_iterations".to_string());
+    format!("it diverged in its first steps; try: {}", tips.join("; "))
+}
+
 /// Generalised positions of `world` in the model's layout.
 pub(crate) fn read_qpos(model: &Model, world: &World) -> Vec<f64> {
     let mb = world.multibody(model.multibody);
-    let mut q = Vec::with_capacity(model.joints.len() + 7);
+    let mut q = Vec::with_capacity(model.dims().0);
     if model.floating {
         let pose = world.bodies[model.root.handle].position();
         let t = pose.translation;
@@ -701,20 +1184,25 @@ pub(crate) fn read_qpos(model: &Model, world: &World) -> Vec<f64> {
         q.extend(quat_wxyz(pose.rotation));
     }
     for j in &model.joints {
-        let c = mb
-            .link(j.link)
-            .map(|l| l.joint.coords()[j.axis])
-            .unwrap_or(0.0);
-        q.push(f64::from(c));
+        let Some(link) = mb.link(j.link) else {
+            q.extend(std::iter::repeat_n(0.0, j.kind.nq()));
+            continue;
+        };
+        match j.kind {
+            JointKind::Ball => q.extend(quat_wxyz(link.joint.joint_rot())),
+            _ => q.push(f64::from(link.joint.coords()[j.axis])),
+        }
     }
     q
 }
 
-/// Generalised velocities of `world` in the model's layout (see [`crate::Base::Floating`]).
+/// Generalised velocities of `world` in the model's layout (see [`crate::Base::Floating`]; a
+/// ball joint's three are the child's angular velocity relative to its parent, in the child's
+/// joint frame, as MuJoCo's).
 pub(crate) fn read_qvel(model: &Model, world: &World) -> Vec<f64> {
     let mb = world.multibody(model.multibody);
     let v = mb.generalized_velocity();
-    let mut out = Vec::with_capacity(model.joints.len() + 6);
+    let mut out = Vec::with_capacity(model.dims().1);
     if model.floating {
         let rb = &world.bodies[model.root.handle];
         let pose = rb.position();
@@ -726,7 +1214,18 @@ pub(crate) fn read_qvel(model: &Model, world: &World) -> Vec<f64> {
         out.extend([w_body.x, w_body.y, w_body.z].map(f64::from));
     }
     for j in &model.joints {
-        out.push(f64::from(v[j.dof]));
+        match j.kind {
+            JointKind::Ball => {
+                // Rapier's three are in the parent's joint frame.
+                let rot = mb
+                    .link(j.link)
+                    .map(|l| l.joint.joint_rot())
+                    .unwrap_or(Rotation::IDENTITY);
+                let w = rot.inverse() * Vector::new(v[j.dof], v[j.dof + 1], v[j.dof + 2]);
+                out.extend([w.x, w.y, w.z].map(f64::from));
+            }
+            _ => out.push(f64::from(v[j.dof])),
+        }
     }
     out
 }

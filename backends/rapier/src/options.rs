@@ -102,6 +102,27 @@ impl Default for Floor {
     }
 }
 
+/// How a `<collision><mesh>` becomes a Rapier collision shape.
+///
+/// Rapier's contacts between two triangle meshes are not supported and a moving triangle mesh
+/// has no volume, so links that move get convex shapes; links that never move (the root of a
+/// fixed base and what is welded to it) may keep the exact triangles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshShapes {
+    /// Convex hull on links that move, the triangle mesh on links that never move (default).
+    #[default]
+    Auto,
+    /// Convex hull on every link.
+    ConvexHull,
+    /// Convex decomposition (V-HACD, for concave parts such as a gripper's palm) on links that
+    /// move, the triangle mesh on links that never move. Slower to load than a hull.
+    ConvexDecomposition,
+    /// The triangle mesh on every link (moving meshes touch the floor and primitive shapes, not
+    /// other meshes).
+    TriMesh,
+}
+
 /// Bounds of the divergence watchdog: a step whose state leaves them is a
 /// [`mac_rl::physics::PhysicsError::Diverged`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -151,10 +172,25 @@ pub struct RapierOptions {
     pub friction: f64,
     /// Collisions between the robot's own links (MuJoCo's gym robots have none). Default false.
     pub self_collisions: bool,
+    /// With `self_collisions`, also collide a link with its parent. Default false: adjacent
+    /// links usually overlap at the joint, and ROS tools, Gazebo, PyBullet and MuJoCo all
+    /// filter these pairs.
+    pub parent_child_collisions: bool,
+    /// Floating base only: lift the root so that the robot's lowest collision point at `qpos0`
+    /// sits this many metres above the floor, replacing `base_pose.position[2]`.
+    /// `None` keeps the given height. Default `Some(0.01)`.
+    pub auto_height: Option<f64>,
+    /// How collision meshes become shapes. Default [`MeshShapes::Auto`].
+    pub mesh_shapes: MeshShapes,
+    /// Folders searched for the packages of `package://name/...` mesh URIs, before the
+    /// `ROS_PACKAGE_PATH` and `AMENT_PREFIX_PATH` environment variables and the folders above the
+    /// URDF file. A folder matches if it is the package (its name is the package's), contains
+    /// it, or contains it a few levels down (a ROS workspace's `src/`). Default: none.
+    pub package_paths: Vec<PathBuf>,
     /// A floor to stand on. Default `Some(Floor::default())`, a plane at z = 0.
     pub floor: Option<Floor>,
-    /// Directory meshes are resolved against. Default: the URDF file's directory (the current
-    /// directory for URDF given as a string).
+    /// Directory relative mesh paths are resolved against. Default: the URDF file's directory
+    /// (the current directory for URDF given as a string).
     pub mesh_dir: Option<PathBuf>,
     /// Divergence bounds.
     pub watchdog: Watchdog,
@@ -174,6 +210,10 @@ impl Default for RapierOptions {
             default_armature: 0.0,
             friction: 1.0,
             self_collisions: false,
+            parent_child_collisions: false,
+            auto_height: Some(0.01),
+            mesh_shapes: MeshShapes::Auto,
+            package_paths: Vec::new(),
             floor: Some(Floor::default()),
             mesh_dir: None,
             watchdog: Watchdog::default(),

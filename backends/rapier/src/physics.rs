@@ -15,6 +15,9 @@ use crate::scale::scale_limb;
 
 const BACKEND: &str = "rapier";
 
+/// Divergence before this simulated time (s) gets the start hints.
+const EARLY: f64 = 0.5;
+
 /// What a snapshot holds: the whole dynamic world of one build.
 struct SavedState {
     build_id: u64,
@@ -97,12 +100,12 @@ impl RapierPhysics {
             .mesh_dir
             .clone()
             .unwrap_or_else(|| PathBuf::from("."));
-        let src = Source::parse(urdf, label, dir)?;
+        let src = Source::parse(urdf, label, dir, None)?;
         Self::from_source(src, options)
     }
 
-    fn from_source(src: Source, options: RapierOptions) -> PhysicsResult<Self> {
-        load::validate(&src, &options)?;
+    fn from_source(mut src: Source, options: RapierOptions) -> PhysicsResult<Self> {
+        src.mesh_paths = load::validate(&src, &options)?;
         let model = load::build(&src, &src.robot, &options)?;
         let params = IntegrationParameters {
             dt: options.timestep as Real,
@@ -157,6 +160,66 @@ impl RapierPhysics {
         let mut v: Vec<&str> = self.model.bodies.keys().map(String::as_str).collect();
         v.sort_unstable();
         v
+    }
+
+    /// What the lenient URDF reader changed to load the file (a stray element dropped, a
+    /// number such as `-1.57.` read as `-1.57`), one note each.
+    pub fn loader_notes(&self) -> &[String] {
+        &self.source.notes
+    }
+
+    /// Whether two or more limbs of at least two movable joints hang off the root: a legged
+    /// robot (or a two-armed torso), which usually needs [`crate::Base::Floating`].
+    pub fn looks_legged(&self) -> bool {
+        self.model.legged
+    }
+
+    /// The world height of the robot's lowest collision point now (`None` without collision
+    /// shapes).
+    pub fn lowest_point(&self) -> Option<f64> {
+        load::lowest_point(
+            &self.world.bodies,
+            &self.world.colliders,
+            &self.model.link_bodies,
+            None,
+        )
+    }
+
+    /// Names of the mimic joints (in `qpos` but driven by their leaders, never actuators).
+    pub fn mimic_joints(&self) -> Vec<&str> {
+        self.model
+            .mimics
+            .iter()
+            .map(|m| self.model.joints[m.follower].name.as_str())
+            .collect()
+    }
+
+    /// Names of the spherical joints, each with 4 `qpos` entries (unit quaternion `w, x, y, z`
+    /// of the child frame in the joint frame) and 3 `qvel` entries (angular velocity in the
+    /// child frame), as MuJoCo's ball joints.
+    pub fn ball_joints(&self) -> Vec<&str> {
+        self.model
+            .joints
+            .iter()
+            .filter(|j| j.kind == JointKind::Ball)
+            .map(|j| j.name.as_str())
+            .collect()
+    }
+
+    /// Where each movable joint's entries start in `qpos` and `qvel`, in
+    /// [`RapierPhysics::joint_names`] order.
+    pub fn joint_offsets(&self) -> Vec<(usize, usize)> {
+        let (mut q, mut v) = if self.model.floating { (7, 6) } else { (0, 0) };
+        self.model
+            .joints
+            .iter()
+            .map(|j| {
+                let at = (q, v);
+                q += j.kind.nq();
+                v += j.kind.nv();
+                at
+            })
+            .collect()
     }
 
     /// Whether the root moves freely.
@@ -252,6 +315,8 @@ impl RapierPhysics {
                     bodies[j.child].add_force_at_point(axis * u, p, false);
                     bodies[j.parent].add_force_at_point(-axis * u, p, false);
                 }
+                // Ball joints are never actuated (validation refuses them).
+                JointKind::Ball => {}
             }
         }
     }
@@ -285,10 +350,20 @@ impl RapierPhysics {
             }
         }
         for j in &self.model.joints {
-            let c = mb
-                .link(j.link)
-                .map(|l| l.joint.coords()[j.axis])
-                .unwrap_or(0.0);
+            let Some(link) = mb.link(j.link) else {
+                continue;
+            };
+            let c = match j.kind {
+                JointKind::Ball => {
+                    let r = link.joint.joint_rot();
+                    if [r.x, r.y, r.z, r.w].iter().all(|v| v.is_finite()) {
+                        0.0
+                    } else {
+                        Real::NAN
+                    }
+                }
+                _ => link.joint.coords()[j.axis],
+            };
             if !c.is_finite() || f64::from(c.abs()) > wd.max_position {
                 return Err(diverged(format!("joint `{}` position is {c}", j.name)));
             }
@@ -325,6 +400,7 @@ impl Physics for RapierPhysics {
         let gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
         for _ in 0..n_substeps {
             self.apply_controls();
+            load::update_mimics(&self.model, &mut self.world);
             let w = &mut self.world;
             self.pipeline.step(
                 gravity,
@@ -342,7 +418,16 @@ impl Physics for RapierPhysics {
                 &(),
             );
             w.time += self.options.timestep;
-            self.check_state()?;
+            self.check_state().map_err(|e| match e {
+                // Early divergence is nearly always the start pose or the setup: say what to try.
+                PhysicsError::Diverged { time, reason } if time <= EARLY => {
+                    PhysicsError::Diverged {
+                        time,
+                        reason: format!("{reason}; {}", self.model.start_hint),
+                    }
+                }
+                e => e,
+            })?;
         }
         Ok(())
     }
@@ -360,42 +445,39 @@ impl Physics for RapierPhysics {
     }
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> PhysicsResult<()> {
-        let nj = self.model.joints.len();
-        let (nq, nv) = if self.model.floating {
-            (nj + 7, nj + 6)
-        } else {
-            (nj, nj)
-        };
+        let (nq, nv) = self.model.dims();
         check_vector("qpos", qpos, nq)?;
         check_vector("qvel", qvel, nv)?;
-        let (jq, jv) = if self.model.floating {
-            (&qpos[7..], &qvel[6..])
-        } else {
-            (qpos, qvel)
-        };
-        if self.model.floating && qpos[3..7].iter().map(|v| v * v).sum::<f64>() < 1e-18 {
+        let floating = self.model.floating;
+        if floating && qpos[3..7].iter().map(|v| v * v).sum::<f64>() < 1e-18 {
             return Err(PhysicsError::NonFinite {
                 what: "qpos root quaternion (zero norm)",
                 index: 3,
             });
+        }
+        let offsets = self.joint_offsets();
+        for (j, (qi, _)) in self.model.joints.iter().zip(&offsets) {
+            if j.kind == JointKind::Ball
+                && qpos[*qi..qi + 4].iter().map(|v| v * v).sum::<f64>() < 1e-18
+            {
+                return Err(PhysicsError::NonFinite {
+                    what: "qpos ball-joint quaternion (zero norm)",
+                    index: *qi,
+                });
+            }
         }
         // Start from the template (no stale contacts), keeping the clock.
         let time = self.world.time;
         let mut w = self.model.template.clone();
         w.time = time;
         let root = self.model.root.handle;
-        if self.model.floating {
+        if floating {
             let pose = Pose::from_parts(
                 Vector::new(qpos[0] as Real, qpos[1] as Real, qpos[2] as Real),
                 to_quat([qpos[3], qpos[4], qpos[5], qpos[6]]),
             );
             w.bodies[root].set_position(pose, false);
         }
-        let q0 = if self.model.floating {
-            &self.model.qpos0[7..]
-        } else {
-            &self.model.qpos0[..]
-        };
         let mb_index = self.model.multibody;
         {
             let World {
@@ -406,16 +488,29 @@ impl Physics for RapierPhysics {
             let mb = multibody_joints
                 .get_multibody_mut(mb_index)
                 .unwrap_or_else(|| unreachable!("the robot's multibody exists"));
+            // Displacements from the template's pose (qpos0): coordinates for one-coordinate
+            // joints, a rotation vector for ball joints.
             let mut disp = vec![Real::default(); mb.ndofs()];
-            for (j, (q, q0)) in self.model.joints.iter().zip(jq.iter().zip(q0)) {
-                disp[j.dof] = (q - q0) as Real;
+            let mut rots = Vec::new();
+            for (j, (qi, _)) in self.model.joints.iter().zip(&offsets) {
+                let q0 = &self.model.qpos0[*qi..qi + j.kind.nq()];
+                let q = &qpos[*qi..qi + j.kind.nq()];
+                if j.kind == JointKind::Ball {
+                    let target = to_quat([q[0], q[1], q[2], q[3]]);
+                    let start = to_quat([q0[0], q0[1], q0[2], q0[3]]);
+                    let d = (target * start.inverse()).to_scaled_axis();
+                    disp[j.dof..j.dof + 3].copy_from_slice(&[d.x, d.y, d.z]);
+                    rots.push(target);
+                } else {
+                    disp[j.dof] = (q[0] - q0[0]) as Real;
+                }
             }
             mb.apply_displacements(&disp);
             mb.forward_kinematics(bodies, true);
             mb.update_rigid_bodies(bodies, true);
             let mut vel = mb.generalized_velocity_mut();
             vel.fill(0.0);
-            if self.model.floating {
+            if floating {
                 let rb = &bodies[root];
                 let pose = *rb.position();
                 let w_world =
@@ -427,8 +522,23 @@ impl Physics for RapierPhysics {
                     vel[3 + k] = w_world[k];
                 }
             }
-            for (j, v) in self.model.joints.iter().zip(jv) {
-                vel[j.dof] = *v as Real;
+            let mut rots = rots.into_iter();
+            for (j, (_, vi)) in self.model.joints.iter().zip(&offsets) {
+                if j.kind == JointKind::Ball {
+                    // MuJoCo's child-frame angular velocity into Rapier's parent joint frame.
+                    let rot = rots.next().unwrap_or(Rotation::IDENTITY);
+                    let v = rot
+                        * Vector::new(
+                            qvel[*vi] as Real,
+                            qvel[vi + 1] as Real,
+                            qvel[vi + 2] as Real,
+                        );
+                    for k in 0..3 {
+                        vel[j.dof + k] = v[k];
+                    }
+                } else {
+                    vel[j.dof] = qvel[*vi] as Real;
+                }
             }
         }
         self.world = w;
@@ -538,9 +648,11 @@ impl Physics for RapierPhysics {
                         });
                     }
                     model.joints[j].damping = *damping;
-                    let dof = model.joints[j].dof;
-                    model.template.multibody_mut(model.multibody).damping_mut()[dof] =
-                        *damping as Real;
+                    let (dof, nv) = (model.joints[j].dof, model.joints[j].kind.nv());
+                    let mb = model.template.multibody_mut(model.multibody);
+                    for d in dof..dof + nv {
+                        mb.damping_mut()[d] = *damping as Real;
+                    }
                 }
                 Perturbation::LimbScale { .. } => {}
             }

@@ -96,6 +96,8 @@ pub fn ant_options() -> RapierOptions {
             position: [0.0, 0.0, 0.75],
             orientation: [1.0, 0.0, 0.0, 0.0],
         },
+        // The standard model's start height, not the automatic one.
+        auto_height: None,
         // The ankles start inside their ranges, at the ±1 rad of the standard file's
         // `init_qpos`: MuJoCo starts them at 0 and lets its soft limits push them in, but
         // Rapier's hard limits would correct a 30° violation in one step and kick the torso.

@@ -2,7 +2,8 @@
 //! robot (the paper's HalfCheetah and Ant tasks live in `mac_rl::task` and run on the robots of
 //! [`crate::robots`] unchanged).
 //!
-//! Nothing here depends on Rapier: [`JointReach`] is written against [`Physics`] only.
+//! [`JointReach`] is written against [`Physics`]; [`JointReach::for_rapier`] also knows the
+//! layout of ball joints.
 
 use rand::{Rng, RngCore};
 
@@ -11,12 +12,16 @@ use mac_rl::task::{MetaTask, Task, TaskFamily};
 
 /// Hold the joints at target positions: observation `[joint q…, joint q̇…]` (the root pose of a
 /// floating base is left out), reward `−‖q − target‖ − velocity_cost‖q̇‖² − action_cost‖a‖²`.
+/// With ball joints, `q` holds their quaternions and `q̇` their three angular velocities.
 #[derive(Debug, Clone)]
 pub struct JointReach {
     /// Task name.
     pub name: String,
-    /// Target joint positions (one per movable joint).
+    /// Target joint positions (one per joint `qpos` entry after the root).
     pub target: Vec<f64>,
+    /// Joint `qvel` entries observed after the positions (the length of `target` unless the
+    /// robot has ball joints).
+    pub velocity_dim: usize,
     /// Number of actuators.
     pub n_actuators: usize,
     /// Leading `qpos` entries to skip (7 for a floating base).
@@ -37,20 +42,58 @@ pub struct JointReach {
 
 impl JointReach {
     /// The task for `physics` with `target` joint positions (`None`: half a radian or metre
-    /// from `qpos0` on every joint).
+    /// from `qpos0` on every joint). It takes a robot whose `qpos` has one more entry than
+    /// `qvel` to have a floating base: for robots with ball joints use
+    /// [`JointReach::for_rapier`].
     pub fn for_physics(physics: &dyn Physics, target: Option<Vec<f64>>) -> Self {
         let (nq, nv) = (physics.qpos0().len(), physics.qvel().len());
         // A floating base adds 7 position and 6 velocity coordinates.
-        let floating = nq == nv + 1;
+        let floating = nq == nv + 1 && nv >= 6;
         let (qo, vo) = if floating { (7, 6) } else { (0, 0) };
         let q0 = &physics.qpos0()[qo..];
         let target = target.unwrap_or_else(|| q0.iter().map(|q| q + 0.5).collect());
         Self {
-            name: "joint_reach".into(),
-            target,
-            n_actuators: physics.n_actuators(),
             qpos_offset: qo,
             qvel_offset: vo,
+            velocity_dim: nv - vo,
+            ..Self::with_target(physics.n_actuators(), target)
+        }
+    }
+
+    /// The task for a Rapier robot, which may have ball joints: their quaternion entries
+    /// target the start orientation (`None` target: half a radian or metre from `qpos0` on every
+    /// other joint).
+    pub fn for_rapier(physics: &crate::RapierPhysics, target: Option<Vec<f64>>) -> Self {
+        let floating = physics.is_floating();
+        let (qo, vo) = if floating { (7, 6) } else { (0, 0) };
+        let q0 = physics.qpos0();
+        let balls = physics.ball_joints();
+        let target = target.unwrap_or_else(|| {
+            let mut t = q0[qo..].to_vec();
+            for (name, (qi, _)) in physics.joint_names().iter().zip(physics.joint_offsets()) {
+                if !balls.contains(name) {
+                    t[qi - qo] += 0.5;
+                }
+            }
+            t
+        });
+        Self {
+            qpos_offset: qo,
+            qvel_offset: vo,
+            velocity_dim: physics.qvel().len() - vo,
+            ..Self::with_target(physics.n_actuators(), target)
+        }
+    }
+
+    /// The defaults around a target.
+    fn with_target(n_actuators: usize, target: Vec<f64>) -> Self {
+        Self {
+            name: "joint_reach".into(),
+            velocity_dim: target.len(),
+            target,
+            n_actuators,
+            qpos_offset: 0,
+            qvel_offset: 0,
             control_dt: 0.05,
             episode_steps: 100,
             init_noise: 0.1,
@@ -69,7 +112,7 @@ impl Task for JointReach {
         &self.name
     }
     fn observation_dim(&self) -> usize {
-        2 * self.n_joints()
+        self.n_joints() + self.velocity_dim
     }
     fn action_dim(&self) -> usize {
         self.n_actuators

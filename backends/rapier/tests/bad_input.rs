@@ -70,7 +70,7 @@ fn an_unknown_actuated_joint_is_reported() {
 }
 
 #[test]
-fn unsupported_joint_types_and_mimic_are_refused() {
+fn unsupported_joint_types_and_a_mimic_of_a_missing_joint_are_refused() {
     let msg = error_of(
         "planar.urdf",
         &common::one_joint_urdf("planar", "0 0 1"),
@@ -124,4 +124,67 @@ fn a_missing_file_and_bad_options_are_reported() {
     // A string is named `<string>`.
     let err = RapierPhysics::from_urdf_str("<robot", RapierOptions::default()).unwrap_err();
     expect(&err.to_string(), &["<string>"]);
+}
+
+#[test]
+fn what_stays_unsupported_is_refused_with_what_to_do() {
+    let base = common::one_joint_urdf("revolute", "0 0 1");
+    let msg = error_of(
+        "planar_hint.urdf",
+        &common::one_joint_urdf("planar", "0 0 1"),
+        RapierOptions::default(),
+    );
+    expect(&msg, &["two prismatic joints"]);
+    let msg = error_of(
+        "floating_hint.urdf",
+        &common::one_joint_urdf("floating", "0 0 1"),
+        RapierOptions::default(),
+    );
+    expect(&msg, &["Base::Floating", "--floating"]);
+    // Mesh formats other than STL and OBJ (Collada only with its feature).
+    let dir = std::env::temp_dir().join(format!("mac-rapier-bad-input-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for ext in ["ply", "dae"] {
+        std::fs::write(dir.join(format!("arm.{ext}")), "not read").unwrap();
+        let text = base.replace(
+            "<box size=\"1 0.1 0.1\"/>",
+            &format!("<mesh filename=\"arm.{ext}\"/>"),
+        );
+        let msg = error_of(&format!("mesh_{ext}.urdf"), &text, RapierOptions::default());
+        expect(
+            &msg,
+            &["link `arm`", &format!("`.{ext}`"), "supported: .stl, .obj"],
+        );
+    }
+    let text = base.replace(
+        "<box size=\"1 0.1 0.1\"/>",
+        "<mesh filename=\"model://arm/meshes/arm.stl\"/>",
+    );
+    let msg = error_of("uri.urdf", &text, RapierOptions::default());
+    expect(&msg, &["`model://`", "not supported"]);
+    // Ball joints are passive; mimic chains must not loop.
+    let opts = RapierOptions {
+        actuators: Some(vec![ActuatorSpec::new("j", 1.0)]),
+        ..RapierOptions::default()
+    };
+    let msg = error_of(
+        "ball_actuator.urdf",
+        &common::one_joint_urdf("spherical", "1 0 0"),
+        opts,
+    );
+    expect(&msg, &["spherical", "passive"]);
+    let looped = base.replace("</joint>", "<mimic joint=\"j\"/></joint>");
+    let msg = error_of("mimic_loop.urdf", &looped, RapierOptions::default());
+    expect(&msg, &["mimic", "loop"]);
+    // Garbage numbers that no C parser would read either.
+    let text = base.replace("<mass value=\"2\"/>", "<mass value=\"heavy\"/>");
+    expect(
+        &error_of("bad_number.urdf", &text, RapierOptions::default()),
+        &["malformed URDF"],
+    );
+    let text = base.replace("<mass value=\"2\"/>", "<mass value=\"-2\"/>");
+    expect(
+        &error_of("negative_mass.urdf", &text, RapierOptions::default()),
+        &["link `arm`", "negative or non-finite mass"],
+    );
 }

@@ -71,3 +71,101 @@ pub fn run_for(p: &mut dyn Physics, t: f64) {
     let n = (t / p.timestep()).round() as usize;
     p.step(n).unwrap();
 }
+
+/// A fresh, empty temporary folder for one test (named after it and the process).
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mac-rapier-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Vertices and outward-wound triangles of a box centred at the origin with half-extents `h`.
+pub fn box_mesh(h: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let v: Vec<[f32; 3]> = (0..8)
+        .map(|i| {
+            [
+                if i & 1 == 0 { -h[0] } else { h[0] },
+                if i & 2 == 0 { -h[1] } else { h[1] },
+                if i & 4 == 0 { -h[2] } else { h[2] },
+            ]
+        })
+        .collect();
+    let f = vec![
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    (v, f)
+}
+
+/// The triangles of [`box_mesh`], for STL.
+pub fn box_triangles(h: [f32; 3]) -> Vec<[[f32; 3]; 3]> {
+    let (v, f) = box_mesh(h);
+    f.iter()
+        .map(|t| [v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]])
+        .collect()
+}
+
+/// A small quadruped: a 0.4 × 0.2 × 0.1 m torso with four legs of a hip and a knee (hinges
+/// about y, ±1 rad) and a ball foot; the foot bottoms are 0.33 m below the torso origin when the
+/// legs are straight.
+pub fn quadruped_urdf() -> String {
+    let inertial = |m: f64, i: f64| {
+        format!(
+            "<inertial><mass value=\"{m}\"/><inertia ixx=\"{i}\" ixy=\"0\" ixz=\"0\" \
+             iyy=\"{i}\" iyz=\"0\" izz=\"{i}\"/></inertial>"
+        )
+    };
+    let mut s = format!(
+        "<robot name=\"quadruped\">\n<link name=\"torso\">{}<collision><geometry>\
+         <box size=\"0.4 0.2 0.1\"/></geometry></collision></link>\n",
+        inertial(5.0, 0.05)
+    );
+    for (leg, x, y) in [
+        ("fl", 0.15, 0.1),
+        ("fr", 0.15, -0.1),
+        ("hl", -0.15, 0.1),
+        ("hr", -0.15, -0.1),
+    ] {
+        s += &format!(
+            "<link name=\"{leg}_thigh\">{}<collision><origin xyz=\"0 0 -0.075\"/><geometry>\
+             <box size=\"0.04 0.04 0.15\"/></geometry></collision></link>\n\
+             <link name=\"{leg}_shin\">{}<collision><origin xyz=\"0 0 -0.075\"/><geometry>\
+             <box size=\"0.03 0.03 0.15\"/></geometry></collision><collision>\
+             <origin xyz=\"0 0 -0.15\"/><geometry><sphere radius=\"0.03\"/></geometry>\
+             </collision></link>\n\
+             <joint name=\"{leg}_hip\" type=\"revolute\"><parent link=\"torso\"/>\
+             <child link=\"{leg}_thigh\"/><origin xyz=\"{x} {y} 0\"/><axis xyz=\"0 1 0\"/>\
+             <limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"10\"/>\
+             <dynamics damping=\"0.5\"/></joint>\n\
+             <joint name=\"{leg}_knee\" type=\"revolute\"><parent link=\"{leg}_thigh\"/>\
+             <child link=\"{leg}_shin\"/><origin xyz=\"0 0 -0.15\"/><axis xyz=\"0 1 0\"/>\
+             <limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"10\"/>\
+             <dynamics damping=\"0.5\"/></joint>\n",
+            inertial(0.3, 0.001),
+            inertial(0.3, 0.001),
+        );
+    }
+    s + "</robot>\n"
+}
+
+/// Writes `dir/link.stl` (a bar of half-extents 0.2 × 0.03 × 0.03 m) and returns
+/// [`one_joint_urdf`] with a hinge about y whose arm collides through the mesh at `uri`.
+pub fn mesh_arm(dir: &std::path::Path, uri: &str) -> String {
+    std::fs::create_dir_all(dir).unwrap();
+    mac_rapier::write_stl(&dir.join("link.stl"), &box_triangles([0.2, 0.03, 0.03])).unwrap();
+    one_joint_urdf("revolute", "0 1 0").replace(
+        "<box size=\"1 0.1 0.1\"/>",
+        &format!("<mesh filename=\"{uri}\"/>"),
+    )
+}

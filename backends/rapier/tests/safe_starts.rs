@@ -1,0 +1,137 @@
+//! Safe starts: a floating robot starts just above the floor, a dropped quadruped stays finite
+//! and comes to rest, parent-child contacts are filtered by default, and a robot that diverges
+//! at once gets an error saying what to try.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use mac_rapier::{Base, JointExtras, RapierOptions, RapierPhysics, robots};
+use mac_rl::physics::{Physics, PhysicsError};
+
+fn sprung_joints(p: &str) -> std::collections::BTreeMap<String, JointExtras> {
+    let probe = RapierPhysics::from_urdf_str(p, RapierOptions::default()).unwrap();
+    probe
+        .joint_names()
+        .iter()
+        .map(|j| {
+            (
+                j.to_string(),
+                JointExtras {
+                    stiffness: Some(20.0),
+                    ..JointExtras::default()
+                },
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_dropped_quadruped_starts_just_above_the_floor_and_comes_to_rest() {
+    let urdf = common::quadruped_urdf();
+    let opts = RapierOptions {
+        base: Base::Floating,
+        joints: sprung_joints(&urdf),
+        ..RapierOptions::default()
+    };
+    let mut p = RapierPhysics::from_urdf_str(&urdf, opts).unwrap();
+    assert!(p.looks_legged());
+    let low = p.lowest_point().unwrap();
+    assert!((low - 0.01).abs() < 1e-3, "lowest point starts at {low}");
+    assert!((p.qpos0()[2] - 0.34).abs() < 1e-3, "{:?}", p.qpos0());
+    p.step(300).unwrap();
+    let (q, v) = (p.qpos(), p.qvel());
+    assert!(q.iter().chain(&v).all(|x| x.is_finite()));
+    let speed = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    eprintln!("after 3 s: torso z {:.3}, largest speed {speed:.2e}", q[2]);
+    assert!(speed < 0.05, "still moving: {v:?}");
+    assert!(q[2] > 0.2, "it stands: {q:?}");
+    assert!(p.lowest_point().unwrap() > -0.01);
+}
+
+#[test]
+fn a_given_height_is_kept_and_arms_do_not_look_legged() {
+    let opts = RapierOptions {
+        base: Base::Floating,
+        auto_height: None,
+        base_pose: mac_rapier::BasePose {
+            position: [0.0, 0.0, 1.0],
+            ..Default::default()
+        },
+        ..RapierOptions::default()
+    };
+    let p = RapierPhysics::from_urdf_str(&common::quadruped_urdf(), opts).unwrap();
+    assert_eq!(p.qpos0()[2], 1.0);
+    assert!(!robots::two_link_arm().unwrap().looks_legged());
+}
+
+/// Two boxes that overlap at their hinge.
+const OVERLAPPING: &str = r#"<robot name="overlap">
+  <link name="base"><collision><geometry><box size="0.4 0.4 0.4"/></geometry></collision></link>
+  <link name="lid">
+    <inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <collision><origin xyz="0.2 0.1 0"/><geometry><box size="0.4 0.4 0.4"/></geometry></collision>
+  </link>
+  <joint name="hinge" type="revolute">
+    <parent link="base"/><child link="lid"/><origin xyz="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="10"/>
+  </joint>
+</robot>"#;
+
+#[test]
+fn parent_child_contacts_are_filtered_unless_asked_for() {
+    let run = |pc: bool| {
+        let opts = RapierOptions {
+            self_collisions: true,
+            parent_child_collisions: pc,
+            floor: None,
+            ..RapierOptions::default()
+        };
+        let mut p = RapierPhysics::from_urdf_str(OVERLAPPING, opts).unwrap();
+        let r = p.step(50);
+        (r, p.qpos()[0], p.qvel()[0])
+    };
+    let (r, q, v) = run(false);
+    r.unwrap();
+    assert!(
+        q.abs() < 1e-6 && v.abs() < 1e-6,
+        "filtered: the lid stays put ({q}, {v})"
+    );
+    let (r, q, v) = run(true);
+    eprintln!("with parent-child contacts: {r:?}, q {q}, v {v}");
+    assert!(
+        r.is_err() || q.abs() > 1e-3 || v.abs() > 1e-3,
+        "the overlap pushes"
+    );
+}
+
+#[test]
+fn early_divergence_says_what_to_try() {
+    // A quadruped whose base is fixed with its legs deep in the floor, and a tiny watchdog
+    // so the violent start counts as divergence.
+    let opts = RapierOptions {
+        base_pose: mac_rapier::BasePose {
+            position: [0.0, 0.0, 0.2],
+            ..Default::default()
+        },
+        watchdog: mac_rapier::Watchdog {
+            max_velocity: 1.0,
+            ..Default::default()
+        },
+        ..RapierOptions::default()
+    };
+    let mut p = RapierPhysics::from_urdf_str(&common::quadruped_urdf(), opts).unwrap();
+    match p.step(20) {
+        Err(PhysicsError::Diverged { reason, .. }) => {
+            for part in [
+                "Base::Floating",
+                "--floating",
+                "inside the floor",
+                "--height",
+            ] {
+                assert!(reason.contains(part), "`{reason}` should mention `{part}`");
+            }
+        }
+        other => panic!("expected a divergence, got {other:?}"),
+    }
+}
