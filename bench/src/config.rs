@@ -30,19 +30,24 @@ pub enum Method {
     Rmpc,
     /// FAMLE ENN + random-shooting MPC.
     Fmpc,
-    /// FAMLE ENN + the Meta Adaptation Controller with the reference policy.
+    /// FAMLE ENN + the paper's Meta Adaptation Controller as the released code runs it
+    /// ([`MacConfig::paper`], configured by `[mac_paper]`).
+    MacPaper,
+    /// FAMLE ENN + our Meta Adaptation Controller (`[mac]`: delta similarity, reward weight,
+    /// reference-centred candidates, std floor; README "Deviations from the paper").
     Mac,
 }
 
 impl Method {
-    /// The three methods in the table's column order.
-    pub const ALL: [Method; 3] = [Method::Rmpc, Method::Fmpc, Method::Mac];
+    /// The methods in the table's column order.
+    pub const ALL: [Method; 4] = [Method::Rmpc, Method::Fmpc, Method::MacPaper, Method::Mac];
 
     /// Lower-case name used in files and configs ("rmpc").
     pub fn as_str(self) -> &'static str {
         match self {
             Method::Rmpc => "rmpc",
             Method::Fmpc => "fmpc",
+            Method::MacPaper => "mac_paper",
             Method::Mac => "mac",
         }
     }
@@ -52,6 +57,7 @@ impl Method {
         match self {
             Method::Rmpc => "RMPC",
             Method::Fmpc => "FMPC",
+            Method::MacPaper => "MAC (paper)",
             Method::Mac => "MAC",
         }
     }
@@ -63,7 +69,7 @@ impl Method {
 
     /// Whether the method needs the family's reference policy (the reference stage).
     pub fn uses_reference(self) -> bool {
-        matches!(self, Method::Mac)
+        matches!(self, Method::Mac | Method::MacPaper)
     }
 }
 
@@ -149,7 +155,7 @@ pub struct TestConfig {
     pub seeds: usize,
     /// Seed of the first run; run `k` uses environment seed `seed + k`. Default 0.
     pub seed: u64,
-    /// Methods to run, in column order. Default `["rmpc", "fmpc", "mac"]`.
+    /// Methods to run, in column order. Default `["rmpc", "fmpc", "mac_paper", "mac"]`.
     pub methods: Vec<Method>,
     /// Indices of the test tasks to run; empty runs all of them. Default empty.
     pub tasks: Vec<usize>,
@@ -250,8 +256,10 @@ pub struct FamilyConfig {
     pub rmpc: ShootingConfig,
     /// FMPC's random shooting.
     pub fmpc: ShootingConfig,
-    /// MAC.
+    /// MAC, ours (defaults [`MacConfig::default`]).
     pub mac: MacConfig,
+    /// MAC (paper): the fields not given keep [`MacConfig::paper`]'s values.
+    pub mac_paper: MacPaperConfig,
     /// MAC's reference policy.
     pub reference: ReferenceConfig,
     /// The meta-test protocol.
@@ -274,6 +282,43 @@ impl FamilyConfig {
             m.remove("adapt");
         }
         toml::to_string(&t).map_err(|e| RunnerError::Config(e.to_string()))
+    }
+}
+
+/// The configuration of "MAC (paper)": a [`MacConfig`] whose unset fields default to
+/// [`MacConfig::paper`] (not to ours), so `[mac_paper]` needs only the scale (population,
+/// horizon, elites).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct MacPaperConfig(pub MacConfig);
+
+impl Default for MacPaperConfig {
+    fn default() -> Self {
+        Self(MacConfig::paper())
+    }
+}
+
+impl<'de> Deserialize<'de> for MacPaperConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let over = toml::Table::deserialize(d)?;
+        let mut base = to_table(&MacConfig::paper()).map_err(D::Error::custom)?;
+        merge(&mut base, &over);
+        toml::Value::Table(base)
+            .try_into()
+            .map(Self)
+            .map_err(D::Error::custom)
+    }
+}
+
+impl FamilyConfig {
+    /// The MAC settings of a MAC method (`None` for RMPC and FMPC).
+    pub fn mac_config(&self, method: Method) -> Option<&MacConfig> {
+        match method {
+            Method::Mac => Some(&self.mac),
+            Method::MacPaper => Some(&self.mac_paper.0),
+            Method::Rmpc | Method::Fmpc => None,
+        }
     }
 }
 
@@ -368,32 +413,41 @@ impl FamilyConfig {
                 "must be in (0, 1]",
             )?;
         }
-        let mac = &self.mac;
-        check(mac.population > 0, "mac.population", "must be at least 1")?;
-        check(mac.horizon > 0, "mac.horizon", "must be at least 1")?;
-        check(
-            mac.elites >= 1 && mac.elites <= mac.population,
-            "mac.elites",
-            format!(
-                "must be between 1 and mac.population ({}), got {}",
-                mac.population, mac.elites
-            ),
-        )?;
-        check(
-            (0.0..=1.0).contains(&mac.ema),
-            "mac.ema",
-            "must be in [0, 1]",
-        )?;
-        check(
-            (0.0..=1.0).contains(&mac.reference_fraction),
-            "mac.reference_fraction",
-            "must be in [0, 1]",
-        )?;
-        check(
-            mac.discount > 0.0 && mac.discount <= 1.0,
-            "mac.discount",
-            "must be in (0, 1]",
-        )?;
+        for (name, mac) in [("mac", &self.mac), ("mac_paper", &self.mac_paper.0)] {
+            check(
+                mac.population > 0,
+                &format!("{name}.population"),
+                "must be at least 1",
+            )?;
+            check(
+                mac.horizon > 0,
+                &format!("{name}.horizon"),
+                "must be at least 1",
+            )?;
+            check(
+                mac.elites >= 1 && mac.elites <= mac.population,
+                &format!("{name}.elites"),
+                format!(
+                    "must be between 1 and {name}.population ({}), got {}",
+                    mac.population, mac.elites
+                ),
+            )?;
+            check(
+                (0.0..=1.0).contains(&mac.ema),
+                &format!("{name}.ema"),
+                "must be in [0, 1]",
+            )?;
+            check(
+                (0.0..=1.0).contains(&mac.reference_fraction),
+                &format!("{name}.reference_fraction"),
+                "must be in [0, 1]",
+            )?;
+            check(
+                mac.discount > 0.0 && mac.discount <= 1.0,
+                &format!("{name}.discount"),
+                "must be in (0, 1]",
+            )?;
+        }
         let rf = &self.reference;
         check(
             rf.kind != ReferenceKind::Sac || rf.load.is_some() || rf.steps > 0,

@@ -66,6 +66,8 @@ mod plot;
 pub mod report;
 mod shard;
 pub mod slurm;
+/// Hashes of the source files each stage depends on (shared with the build script).
+pub mod source_hash;
 mod store;
 mod toy;
 
@@ -318,6 +320,45 @@ pub struct Provenance {
     pub crates: Vec<(String, String)>,
     /// The command line.
     pub command: Vec<String>,
+    /// Fingerprints of the code each stage runs; part of the stage keys. Default: this build's.
+    pub code: CodeFingerprints,
+}
+
+/// Fingerprints of the code each stage runs, hashed from the workspace sources when this crate
+/// was built ([`source_hash::SOURCE_GROUPS`]). They are part of the stage keys, so after a change
+/// to a stage's code (a planner, the adaptation, a task or a reward) a rerun recomputes that
+/// stage and every stage after it instead of silently reusing results of the old code.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct CodeFingerprints {
+    /// mac-rl's version, beside the hashes.
+    pub version: String,
+    /// Random-action data: environments, tasks, backends, robot files.
+    pub data: String,
+    /// REPTILE models: networks, models, meta-training.
+    pub model: String,
+    /// The SAC reference: networks, policies, environments.
+    pub reference: String,
+    /// Meta-test episodes: the whole core (planners, adaptation, rewards), backends, runner.
+    pub metatest: String,
+}
+
+impl CodeFingerprints {
+    /// The fingerprints of this build.
+    pub fn built() -> Self {
+        Self {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            data: env!("MAC_BENCH_CODE_DATA").to_string(),
+            model: env!("MAC_BENCH_CODE_MODEL").to_string(),
+            reference: env!("MAC_BENCH_CODE_REFERENCE").to_string(),
+            metatest: env!("MAC_BENCH_CODE_METATEST").to_string(),
+        }
+    }
+}
+
+impl Default for CodeFingerprints {
+    fn default() -> Self {
+        Self::built()
+    }
 }
 
 #[cfg(test)]

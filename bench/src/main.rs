@@ -101,7 +101,7 @@ struct RunArgs {
     /// The family of --stage.
     #[arg(long, requires = "stage")]
     family: Option<String>,
-    /// Meta-test shards: only this method (`rmpc`, `fmpc`, `mac`).
+    /// Meta-test shards: only this method (`rmpc`, `fmpc`, `mac_paper`, `mac`).
     #[arg(long, requires = "stage")]
     method: Option<Method>,
     /// Meta-test shards: only this test task index.
@@ -356,6 +356,7 @@ fn provenance() -> Provenance {
         rustc: rustc_version(),
         crates: crate_versions(),
         command: std::env::args().collect(),
+        code: mac_bench::CodeFingerprints::built(),
     }
 }
 

@@ -156,12 +156,12 @@ pub struct PaperRow {
 }
 
 impl PaperRow {
-    /// The paper's total for `method`.
+    /// The paper's total for `method` (its MAC for both MAC columns).
     pub fn total(&self, method: Method) -> f64 {
         match method {
             Method::Rmpc => self.totals[0],
             Method::Fmpc => self.totals[1],
-            Method::Mac => self.totals[2],
+            Method::Mac | Method::MacPaper => self.totals[2],
         }
     }
 }

@@ -614,6 +614,10 @@ impl<'a> Pipeline<'_, 'a> {
             ad,
             &cfg.data,
             train,
+            (
+                &self.run.provenance.code.version,
+                &self.run.provenance.code.data,
+            ),
         ))?;
         let dir = self.layout.stage(name, "data", &key);
         let done_path = dir.join("done.json");
@@ -726,7 +730,15 @@ impl<'a> Pipeline<'_, 'a> {
             adapt: AdaptConfig::default(),
             ..cfg.model.clone()
         };
-        let key = stage_key(&("model", data_key, kind.name(), &mcfg, &cfg.reptile))?;
+        let code = &self.run.provenance.code;
+        let key = stage_key(&(
+            "model",
+            data_key,
+            kind.name(),
+            &mcfg,
+            &cfg.reptile,
+            (&code.version, &code.model),
+        ))?;
         let dir = self
             .layout
             .stage(name, &format!("model-{}", kind.name()), &key);
@@ -869,6 +881,10 @@ impl<'a> Pipeline<'_, 'a> {
             spec.task.name(),
             reference,
             (rc.kind, &rc.load, rc.steps, &rc.sac),
+            (
+                &self.run.provenance.code.version,
+                &self.run.provenance.code.reference,
+            ),
         ))?;
         let fail = |message: String| RunnerError::Reference {
             family: name.to_string(),
@@ -1106,13 +1122,14 @@ impl<'a> Pipeline<'_, 'a> {
             Mac(&'a MacConfig, &'a str),
         }
         let started = Instant::now();
+        // RMPC and FMPC do not read it.
+        let mac_cfg = cfg.mac_config(method).unwrap_or(&cfg.mac);
         let planner_key = match method {
             Method::Rmpc => PlannerKey::Shooting(&cfg.rmpc),
             Method::Fmpc => PlannerKey::Shooting(&cfg.fmpc),
-            Method::Mac => PlannerKey::Mac(
-                &cfg.mac,
-                reference.map(|r| r.1.as_str()).unwrap_or_default(),
-            ),
+            Method::Mac | Method::MacPaper => {
+                PlannerKey::Mac(mac_cfg, reference.map(|r| r.1.as_str()).unwrap_or_default())
+            }
         };
         let key = stage_key(&(
             "metatest",
@@ -1122,6 +1139,10 @@ impl<'a> Pipeline<'_, 'a> {
             &cfg.adapt,
             cfg.test.steps_per_task,
             test,
+            (
+                &self.run.provenance.code.version,
+                &self.run.provenance.code.metatest,
+            ),
         ))?;
         let stage = format!("meta-test {}", method.as_str());
         let dir = self
@@ -1195,7 +1216,7 @@ impl<'a> Pipeline<'_, 'a> {
                 match method {
                     Method::Rmpc => cfg.rmpc.seed,
                     Method::Fmpc => cfg.fmpc.seed,
-                    Method::Mac => cfg.mac.seed,
+                    Method::Mac | Method::MacPaper => mac_cfg.seed,
                 },
                 &[t as u64, seed],
             );
@@ -1214,7 +1235,7 @@ impl<'a> Pipeline<'_, 'a> {
                         spec.task.clone(),
                     )?)
                 }
-                Method::Mac => {
+                Method::Mac | Method::MacPaper => {
                     let Some((Some(policy), _)) = reference else {
                         return Err(RunnerError::Config(
                             "internal: MAC without a reference policy".into(),
@@ -1223,7 +1244,7 @@ impl<'a> Pipeline<'_, 'a> {
                     Box::new(Mac::for_model(
                         MacConfig {
                             seed: planner_seed,
-                            ..cfg.mac.clone()
+                            ..mac_cfg.clone()
                         },
                         spec.task.clone(),
                         policy.clone(),

@@ -26,6 +26,7 @@ fn color(m: Method) -> RGBColor {
     match m {
         Method::Rmpc => RGBColor(0x1f, 0x77, 0xb4),
         Method::Fmpc => RGBColor(0xff, 0x7f, 0x0e),
+        Method::MacPaper => RGBColor(0xd6, 0x27, 0x28),
         Method::Mac => RGBColor(0x2c, 0xa0, 0x2c),
     }
 }

@@ -128,6 +128,20 @@ pub struct TableRow {
     pub mac_ge_fmpc: Option<bool>,
     /// MAC > RMPC (the paper: everywhere except Ant-gravity), when both ran.
     pub mac_gt_rmpc: Option<bool>,
+    /// MAC (paper) ≥ FMPC, when both ran.
+    pub mac_paper_ge_fmpc: Option<bool>,
+    /// MAC (paper) > RMPC, when both ran.
+    pub mac_paper_gt_rmpc: Option<bool>,
+}
+
+impl TableRow {
+    /// The paper's two orderings (≥ FMPC, > RMPC) for a MAC method.
+    pub fn orderings(&self, mac: Method) -> (Option<bool>, Option<bool>) {
+        match mac {
+            Method::MacPaper => (self.mac_paper_ge_fmpc, self.mac_paper_gt_rmpc),
+            _ => (self.mac_ge_fmpc, self.mac_gt_rmpc),
+        }
+    }
 }
 
 fn mean_std(xs: &[f64]) -> (f64, f64) {
@@ -194,6 +208,7 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
     methods.sort_by_key(|m| m.method);
     let get = |m: Method| methods.iter().find(|s| s.method == m).map(|s| s.total);
     let (r, f, mac) = (get(Method::Rmpc), get(Method::Fmpc), get(Method::Mac));
+    let paper_mac = get(Method::MacPaper);
     TableRow {
         family: o.name.clone(),
         title: title(&o.name),
@@ -202,6 +217,8 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
         paper_env_steps: paper.map(|p| p.env_steps),
         mac_ge_fmpc: mac.zip(f).map(|(a, b)| a >= b),
         mac_gt_rmpc: mac.zip(r).map(|(a, b)| a > b),
+        mac_paper_ge_fmpc: paper_mac.zip(f).map(|(a, b)| a >= b),
+        mac_paper_gt_rmpc: paper_mac.zip(r).map(|(a, b)| a > b),
         methods,
     }
 }
@@ -222,11 +239,11 @@ fn yes_no(b: Option<bool>) -> &'static str {
     }
 }
 
-/// One cell of the ordering table: yes / no, marked when MAC and `other` differ by less than the
-/// larger of their spreads, so a reader does not take noise for an ordering.
-fn ordering_cell(row: &TableRow, holds: Option<bool>, other: Method) -> String {
+/// One cell of the ordering table: yes / no, marked when the MAC method `mac` and `other` differ
+/// by less than the larger of their spreads, so a reader does not take noise for an ordering.
+fn ordering_cell(row: &TableRow, holds: Option<bool>, mac: Method, other: Method) -> String {
     let stats = |m: Method| row.methods.iter().find(|s| s.method == m);
-    let close = stats(Method::Mac)
+    let close = stats(mac)
         .zip(stats(other))
         .is_some_and(|(a, b)| (a.total - b.total).abs() < a.std.max(b.std));
     let word = yes_no(holds);
@@ -340,18 +357,27 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         }
     }
 
-    let _ = writeln!(
-        s,
-        "\n## The paper's ordering\n\n| Environment | MAC ≥ FMPC | MAC > RMPC (paper: not on Ant-gravity) |\n|---|---|---|"
-    );
+    let macs: Vec<Method> = [Method::MacPaper, Method::Mac]
+        .into_iter()
+        .filter(|m| methods.contains(m))
+        .collect();
+    let _ = write!(s, "\n## The paper's ordering\n\n| Environment |");
+    for m in &macs {
+        let _ = write!(s, " {m} ≥ FMPC | {m} > RMPC (paper: not on Ant-gravity) |");
+    }
+    let _ = writeln!(s, "\n|{}", "---|".repeat(1 + 2 * macs.len()));
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} |",
-            r.title,
-            ordering_cell(r, r.mac_ge_fmpc, Method::Fmpc),
-            ordering_cell(r, r.mac_gt_rmpc, Method::Rmpc)
-        );
+        let _ = write!(s, "| {} |", r.title);
+        for &m in &macs {
+            let (ge_fmpc, gt_rmpc) = r.orderings(m);
+            let _ = write!(
+                s,
+                " {} | {} |",
+                ordering_cell(r, ge_fmpc, m, Method::Fmpc),
+                ordering_cell(r, gt_rmpc, m, Method::Rmpc)
+            );
+        }
+        let _ = writeln!(s);
     }
 
     if !stages.is_empty() {
@@ -667,13 +693,16 @@ mod tests {
             ],
             mac_ge_fmpc: Some(true),
             mac_gt_rmpc: Some(true),
+            mac_paper_ge_fmpc: None,
+            mac_paper_gt_rmpc: None,
         };
+        let cell = |holds, other| ordering_cell(&row, holds, Method::Mac, other);
         assert_eq!(
-            ordering_cell(&row, row.mac_gt_rmpc, Method::Rmpc),
+            cell(row.mac_gt_rmpc, Method::Rmpc),
             "yes (within the spread)"
         );
-        assert_eq!(ordering_cell(&row, row.mac_ge_fmpc, Method::Fmpc), "yes");
-        assert_eq!(ordering_cell(&row, None, Method::Fmpc), "–");
+        assert_eq!(cell(row.mac_ge_fmpc, Method::Fmpc), "yes");
+        assert_eq!(cell(None, Method::Fmpc), "–");
     }
 
     #[test]

@@ -33,6 +33,10 @@ horizon = 2
 population = 16
 horizon = 2
 elites = 4
+[mac_paper]
+population = 16
+horizon = 2
+elites = 4
 [reference]
 steps = 120
 eval_episodes = 1
@@ -62,8 +66,8 @@ fn the_pipeline_runs_on_mujoco_robots() {
         provenance: Provenance::default(),
     })
     .unwrap();
-    // 2 test tasks (HalfCheetah) + 1 (Ant), 3 methods, 1 seed.
-    assert_eq!(s.episodes_computed, 9);
+    // 2 test tasks (HalfCheetah) + 1 (Ant), 4 methods, 1 seed.
+    assert_eq!(s.episodes_computed, 12);
     let md = &s.table_markdown;
     assert!(
         md.contains("| HalfCheetah-disabled | 2 | 16 (paper 5000) |"),
@@ -71,6 +75,10 @@ fn the_pipeline_runs_on_mujoco_robots() {
     );
     assert!(md.contains("| Ant-disabled | 1 | 8 (paper 2500) |"), "{md}");
     assert!(md.contains("upside down or rolling"), "{md}");
+    assert!(
+        md.contains("MAC (paper) ≥ FMPC"),
+        "both MAC columns get the ordering: {md}"
+    );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["backend_versions"][0][1], "3.17.0");

@@ -8,6 +8,7 @@ use std::path::Path;
 use mac_bench::{ConfigLoader, Method};
 use mac_rl::model::EmbeddingSelection;
 use mac_rl::nn::Activation;
+use mac_rl::planner::MacConfig;
 
 fn preset(name: &str) -> mac_bench::RunConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -64,4 +65,30 @@ fn the_paper_preset_has_the_authors_numbers() {
         assert_eq!(fc.adapt.selection, EmbeddingSelection::Argmax, "{f}");
     }
     assert!(q.mac.population < hc.mac.population);
+}
+
+#[test]
+fn paper_and_quick_presets_agree_on_what_the_network_sees_and_mac_paper_is_the_papers() {
+    let (paper, quick) = (preset("paper"), preset("quick"));
+    for f in &paper.families {
+        let (p, q) = (paper.resolve(f).unwrap(), quick.resolve(f).unwrap());
+        assert_eq!(p.model.ignored_inputs, q.model.ignored_inputs, "{f}");
+        assert_eq!(
+            p.model.ignored_inputs, p.reference.sac.masked_observations,
+            "{f}: the model and SAC hide the same positions"
+        );
+        for (name, c) in [("paper", &p), ("quick", &q)] {
+            let want = MacConfig {
+                population: c.mac.population,
+                horizon: c.mac.horizon,
+                elites: c.mac.elites,
+                ..MacConfig::paper()
+            };
+            assert_eq!(
+                c.mac_paper.0, want,
+                "{name} / {f}: MAC (paper) at MAC's scale"
+            );
+            assert_ne!(c.mac, want, "{name} / {f}: MAC keeps our extras");
+        }
+    }
 }

@@ -44,6 +44,7 @@ kind = "builtin"
 [test]
 steps_per_task = 20
 seeds = 2
+methods = ["rmpc", "fmpc", "mac"]   # MAC (paper) runs in the MuJoCo pipeline test
 [checkpoints]
 reptile_every = 10
 "#;
