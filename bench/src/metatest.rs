@@ -37,7 +37,8 @@ pub struct EpisodeResult {
     pub up_z: Vec<f32>,
     /// Torso angular speed about horizontal axes after every step, rad/s (empty without a probe).
     pub tilt_rate: Vec<f32>,
-    /// Most likely training embedding chosen at every step (−1 for the MLP).
+    /// The training embedding the adaptation of every step started from (−1 for the MLP): the
+    /// argmax, or the drawn one when `adapt.selection` samples.
     pub likely_task: Vec<i32>,
     /// Wall time of the episode in seconds.
     pub seconds: f64,

@@ -447,10 +447,12 @@ pub fn table_csv(rows: &[TableRow]) -> String {
     s
 }
 
-/// Per-step rewards of every episode of a family as CSV.
+/// Per-step rewards of every episode of a family as CSV, with the training embedding the
+/// adaptation of each step started from (`embedding`, −1 for the MLP: the one actually used,
+/// whatever `adapt.selection` says).
 pub fn rewards_csv(o: &FamilyOutcome) -> String {
     let mut s = String::from(
-        "family,method,task,task_name,seed,planner_seed,step,reward,env_reset,up_z,tilt_rate\n",
+        "family,method,task,task_name,seed,planner_seed,step,reward,env_reset,up_z,tilt_rate,embedding\n",
     );
     for eps in o.episodes.values() {
         for e in eps {
@@ -461,9 +463,10 @@ pub fn rewards_csv(o: &FamilyOutcome) -> String {
                     (Some(u), Some(w)) => (u.to_string(), w.to_string()),
                     _ => (String::new(), String::new()),
                 };
+                let emb = e.likely_task.get(t).map_or(String::new(), i32::to_string);
                 let _ = writeln!(
                     s,
-                    "{},{},{},{name},{},{},{t},{r},{reset},{u},{w}",
+                    "{},{},{},{name},{},{},{t},{r},{reset},{u},{w},{emb}",
                     e.family,
                     e.method.as_str(),
                     e.task,

@@ -46,3 +46,20 @@ pub fn assert_same_results(a: &Path, b: &Path, when: &str) {
         assert!(*x == y, "{name} differs {when}");
     }
 }
+
+/// Runs `cfg` on `factory` into `out` (its own cache), silently, with this build's provenance.
+pub fn run_silent(
+    cfg: &mac_bench::RunConfig,
+    factory: &dyn mac_bench::EnvFactory,
+    out: &Path,
+) -> mac_bench::RunSummary {
+    mac_bench::run(&mac_bench::Run {
+        config: cfg,
+        factory,
+        out_dir: out.to_path_buf(),
+        cache_dir: None,
+        observer: &mac_bench::Silent,
+        provenance: mac_bench::Provenance::default(),
+    })
+    .unwrap()
+}
