@@ -1,25 +1,27 @@
 //! Planner hot-path benchmarks.
 //!
 //! - `forward`: one batched prediction of a 3 × 512 ENN (HalfCheetah sizes: 18 states, 6
-//!   actions, embedding 10) through the fused [`FrozenNet`] and through candle (`matmul` +
-//!   broadcast bias + activation per layer, what a candle-nn `Linear` stack does).
+//!   actions, embedding 10) through the fused [`mac_rl::model::FrozenNet`].
 //! - `control_step`: one control step of random-shooting MPC and of MAC at population 1024 and
 //!   8192, horizon 10 and 20.
 //! - `reptile`: one REPTILE meta-iteration (k = 20 inner SGD steps at batch 32).
 //!
-//! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s; a summary
-//! with model rows per second and GFLOP/s is printed first. Compare with this machine's f32
-//! GEMM limit (about 84 GFLOP/s on 2 cores).
+//! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s. A summary is
+//! printed first: the machine's own f32 GEMM roofline (a 4096³ product and the ENN's layer
+//! shapes through the same `gemm` calls as the planner), then model rows per second, GFLOP/s
+//! and the share of that roofline for every case, beside PyTorch 2.15's figure on this machine
+//! kind where one was measured (`shared/REFERENCE.md`).
 
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;
 
-use candle_core::Tensor;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
+use mac_rl::nn::Threads;
+use mac_rl::nn::gemm::measure;
 use mac_rl::physics::{Physics, PhysicsResult};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
 use mac_rl::policy::FnPolicy;
@@ -80,11 +82,7 @@ fn data(n: usize, seed: u64) -> Dataset {
     d
 }
 
-fn candle_forward(m: &NeuralModel, x: &Tensor) -> Tensor {
-    m.forward(x, None).expect("forward")
-}
-
-fn summary(label: &str, flops: f64, rows: f64, mut f: impl FnMut()) {
+fn summary(label: &str, flops: f64, rows: f64, roof: f64, torch: &str, mut f: impl FnMut()) {
     f();
     let reps = 3;
     let t = Instant::now();
@@ -93,11 +91,11 @@ fn summary(label: &str, flops: f64, rows: f64, mut f: impl FnMut()) {
     }
     let dt = t.elapsed().as_secs_f64() / reps as f64;
     println!(
-        "{label:<34} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  ({:.0}% of 84)",
+        "{label:<26} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  {:>4.0}% of roofline  PyTorch: {torch}",
         dt * 1e3,
         rows / dt,
         flops / dt / 1e9,
-        flops / dt / 1e9 / 84.0 * 100.0
+        flops / dt / 1e9 / roof * 100.0
     );
 }
 
@@ -112,6 +110,20 @@ fn benches(c: &mut Criterion) {
     }));
     let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
 
+    println!("== roofline: f32 GEMM through mac_rl::nn::gemm (best of 3) ==");
+    let roof = measure(4096, 4096, 4096, Threads::Auto, 0.5);
+    println!("4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)");
+    for (m, n, k, t) in [
+        (256, 512, 512, Threads::One),
+        (256, 512, 34, Threads::One),
+        (8192, 512, 512, Threads::Auto),
+    ] {
+        println!(
+            "{m:>5}×{n:>4}×{k:>4}, {:<13}       {:>7.1} GFLOP/s",
+            format!("{t:?}"),
+            measure(m, n, k, t, 0.2)
+        );
+    }
     println!("== summary (mean of 3 after one warm-up) ==");
     for n in [1024usize, 8192] {
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
@@ -121,37 +133,9 @@ fn benches(c: &mut Criterion) {
             &format!("forward fused  n={n}"),
             fpr * n as f64,
             n as f64,
+            roof,
+            "—",
             || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
-        );
-        // candle path (the ENN's training forward without embedding: same 3 × 512 layers).
-        let x = Tensor::from_vec(
-            (0..n * (S + A + EMB))
-                .map(|i| (i as f32 * 0.37).sin())
-                .collect::<Vec<f32>>(),
-            (n, S + A + EMB),
-            &candle_core::Device::Cpu,
-        )
-        .expect("tensor");
-        let cm = {
-            let cfg = ModelConfig {
-                embedding_dim: 0,
-                ..ModelConfig::default()
-            };
-            NeuralModel::new(S + EMB, A, 1, cfg).expect("model")
-        };
-        let cf = cm
-            .net()
-            .sizes
-            .windows(2)
-            .map(|w| 2 * w[0] * w[1])
-            .sum::<usize>() as f64;
-        summary(
-            &format!("forward candle n={n}"),
-            cf * n as f64,
-            n as f64,
-            || {
-                black_box(candle_forward(&cm, &x));
-            },
         );
     }
     for (n, h) in [(1024usize, 10usize), (1024, 20), (8192, 10), (8192, 20)] {
@@ -164,10 +148,17 @@ fn benches(c: &mut Criterion) {
             task.clone(),
         )
         .expect("mpc");
+        let torch = if (n, h) == (1024, 10) {
+            "55.2 ms"
+        } else {
+            "—"
+        };
         summary(
             &format!("MPC step n={n} H={h}"),
             fpr * (n * h) as f64,
             (n * h) as f64,
+            roof,
+            torch,
             || {
                 black_box(mpc.plan(&obs, &m, &ctx).expect("plan"));
             },
@@ -176,9 +167,21 @@ fn benches(c: &mut Criterion) {
         let mut mac = mac_planner(&m, task.clone(), policy.clone(), n, h, elites);
         let ref_rows = 1 + elites * (h - 1);
         let rows = (n * h + ref_rows) as f64;
-        summary(&format!("MAC step n={n} H={h}"), fpr * rows, rows, || {
-            black_box(mac.plan(&obs, &m, &ctx).expect("plan"));
-        });
+        let torch = if (n, h) == (1024, 10) {
+            "121 ms"
+        } else {
+            "—"
+        };
+        summary(
+            &format!("MAC step n={n} H={h}"),
+            fpr * rows,
+            rows,
+            roof,
+            torch,
+            || {
+                black_box(mac.plan(&obs, &m, &ctx).expect("plan"));
+            },
+        );
     }
 
     let mut g = c.benchmark_group("forward");

@@ -7,8 +7,11 @@
 //! ## What is inside
 //! - [`physics`], [`task`], [`env`]: the contracts. A backend implements `Physics`; tasks are
 //!   written once against it; [`env::ControlEnv`] joins them with Gymnasium step semantics.
-//! - [`model`]: running normaliser, MLP and Embedding Neural Network (ENN) dynamics models on
-//!   candle, FAMLE online adaptation (most likely embedding, then gradient steps on weights and
+//! - [`nn`]: the project's networks on plain `f32` buffers and the fused CPU trainer (forward
+//!   keeping activations, backward as GEMMs, in-place SGD-with-momentum and Adam) that REPTILE,
+//!   online adaptation and SAC all train with.
+//! - [`model`]: running normaliser, MLP and Embedding Neural Network (ENN) dynamics models,
+//!   FAMLE online adaptation (most likely embedding, then gradient steps on weights and
 //!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
 //! - [`planner`]: random shooting and CEM MPC, and MAC (paper Alg. 3) with a reference policy.
@@ -23,9 +26,15 @@
 //!   bit-identical training and actions.
 //! - Planners score the whole population with one batched model call per horizon step.
 //!
+//! - Every matrix product goes through [`nn::gemm`] (the `gemm` crate, AVX-512 kernels chosen at
+//!   run time where the CPU has them); training and planning are measured against that roofline
+//!   in `benches/training.rs` and `benches/planning.rs`.
+//! - Feature `candle` (off by default): conversions of the networks to candle tensors
+//!   ([`nn::candle`]), the reference the trainer is tested against and a way to candle's devices.
+//!
 //! ## Limitations
-//! - CPU only (candle's CPU device); at the paper's scale a MAC step takes seconds on 2 cores,
-//!   so the CPU presets shrink population, horizon and width.
+//! - CPU only; at the paper's scale a MAC step takes seconds on 2 cores, so the CPU presets
+//!   shrink population, horizon and width.
 //! - The core ships no physics engine: see the `mac-mujoco` and `mac-rapier` crates; the paper
 //!   benchmark runner (Table I) is the `mac-bench` crate.
 

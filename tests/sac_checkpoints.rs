@@ -120,7 +120,9 @@ fn damaged_files_are_rejected_naming_the_file() {
     std::fs::write(&meta, &json[..json.len() / 3]).expect("write");
     let e = SacPolicy::load(&dir).expect_err("truncated metadata must be rejected");
     assert!(names(&e, &meta), "{e}");
-    std::fs::write(&meta, json.replace("\"format\": 1", "\"format\": 99")).expect("write");
+    let mut foreign: serde_json::Value = serde_json::from_str(&json).expect("json");
+    foreign["format"] = serde_json::json!(99);
+    std::fs::write(&meta, foreign.to_string()).expect("write");
     let e = SacPolicy::load(&dir).expect_err("unknown format must be rejected");
     assert!(names(&e, &meta) && e.to_string().contains("format"), "{e}");
 

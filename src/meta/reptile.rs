@@ -2,15 +2,15 @@
 //! `k` SGD steps from `(θ, h_i)`, then `θ ← θ + α(φ − θ)` (the embedding row `h_i` moves the same
 //! way, since only row `i` received gradients).
 
-use candle_core::Tensor;
 use rand::Rng;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
-use crate::model::{ModelError, NeuralModel};
-use crate::nn::SgdMomentum;
+use crate::model::{ModelError, NeuralModel, Prepared};
+use crate::nn::{Grads, Mlp, SgdMomentum, Tape, mse_grad};
 
 /// How the task of each iteration is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -45,6 +45,11 @@ pub struct ReptileConfig {
     pub task_order: TaskOrder,
     /// Seed of minibatch and task sampling. Default 0.
     pub seed: u64,
+    /// Tasks per meta-iteration (batched REPTILE, Nichol et al.): their inner loops run in
+    /// parallel from the same `θ` and the outer step moves `θ` by `α` times the mean of their
+    /// updates. Default 1, the paper's serial algorithm; results do not depend on the number
+    /// of threads either way.
+    pub meta_batch: usize,
 }
 
 impl Default for ReptileConfig {
@@ -59,6 +64,7 @@ impl Default for ReptileConfig {
             final_outer_lr: 0.0,
             task_order: TaskOrder::RoundRobin,
             seed: 0,
+            meta_batch: 1,
         }
     }
 }
@@ -114,58 +120,86 @@ pub fn reptile_train(
             model.n_tasks()
         )));
     }
-    if cfg.batch_size == 0 || cfg.inner_steps == 0 {
+    if cfg.batch_size == 0 || cfg.inner_steps == 0 || cfg.meta_batch == 0 {
         return Err(ModelError::Config(
-            "batch_size and inner_steps must be positive".into(),
+            "batch_size, inner_steps and meta_batch must be positive".into(),
         ));
     }
     if model.normalizer().input.count() == 0.0 {
         model.update_normalizer(data);
     }
-    let prepared = data
-        .iter()
-        .map(|d| model.prepare(d))
-        .collect::<Result<Vec<_>, _>>()?;
-    let vars = model.vars();
-    let mut opt = SgdMomentum::new(vars.clone(), cfg.inner_lr, cfg.momentum);
+    let prepared: Vec<Prepared> = data.iter().map(|d| model.prepare(d)).collect();
+    let b = cfg.meta_batch;
+    let mut workers: Vec<Inner> = (0..b).map(|_| Inner::new(model, cfg, b > 1)).collect();
+    let d = model.embedding_dim();
     let mut losses = Vec::with_capacity(cfg.iterations.saturating_sub(start));
     for t in start..cfg.iterations {
-        let mut rng =
-            StdRng::seed_from_u64(cfg.seed ^ (t as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let task = match cfg.task_order {
-            TaskOrder::RoundRobin => t % data.len(),
-            TaskOrder::Random => rng.random_range(0..data.len()),
+        // The task and minibatches of slot j of iteration t depend only on (seed, t, j).
+        let jobs: Vec<(usize, StdRng)> = (0..b)
+            .map(|j| {
+                let mut rng = StdRng::seed_from_u64(slot_seed(cfg.seed, t, j));
+                let task = match cfg.task_order {
+                    TaskOrder::RoundRobin => (t * b + j) % data.len(),
+                    TaskOrder::Random => rng.random_range(0..data.len()),
+                };
+                (task, rng)
+            })
+            .collect();
+        let theta: &NeuralModel = model;
+        let run = |w: &mut Inner, (task, rng): (usize, StdRng)| {
+            let h = theta.task_embedding(if d > 0 { task } else { 0 })?;
+            Ok::<f32, ModelError>(w.run(theta, h, &prepared[task], cfg, rng))
         };
-        let emb_task = if model.has_embeddings() { task } else { 0 };
-        let p = &prepared[task];
-        let theta: Vec<Tensor> = model.snapshot()?;
-        opt.reset();
-        let mut sum = 0.0f32;
-        for _ in 0..cfg.inner_steps {
-            let idx: Vec<u32> = (0..cfg.batch_size)
-                .map(|_| rng.random_range(0..p.len() as u32))
-                .collect();
-            let idx = Tensor::from_vec(idx, cfg.batch_size, p.inputs.device())?;
-            let x = p.inputs.index_select(&idx, 0)?;
-            let y = p.targets.index_select(&idx, 0)?;
-            let loss = model.loss(emb_task, &x, &y)?;
-            sum += loss.to_scalar::<f32>()?;
-            opt.backward_step(&loss)?;
+        let inner: Vec<f32> = if b == 1 {
+            vec![run(&mut workers[0], jobs[0].clone())?]
+        } else {
+            workers
+                .par_iter_mut()
+                .zip(jobs.clone())
+                .map(|(w, job)| run(w, job))
+                .collect::<Result<_, _>>()?
+        };
+        // θ ← θ + α·mean_j(φ_j − θ); each task's embedding row moves by α times the mean of
+        // its own slots' updates.
+        let alpha = cfg.outer_lr_at(t) as f32;
+        let theta = model.net_mut().params_mut();
+        if b == 1 {
+            for (th, phi) in theta.iter_mut().zip(workers[0].phi.params()) {
+                *th += alpha * (phi - *th);
+            }
+        } else {
+            for (i, th) in theta.iter_mut().enumerate() {
+                let mean = workers.iter().map(|w| w.phi.params()[i]).sum::<f32>() / b as f32;
+                *th += alpha * (mean - *th);
+            }
         }
-        let alpha = cfg.outer_lr_at(t);
-        for (v, th) in vars.iter().zip(&theta) {
-            // θ + α(φ − θ)
-            let phi = v.as_tensor();
-            v.set(&(th + ((phi - th)? * alpha)?)?)?;
+        let n_tasks = model.n_tasks();
+        if d > 0 {
+            let emb = model.embeddings_mut();
+            let mut delta = vec![0.0f32; emb.len()];
+            let mut counts = vec![0usize; n_tasks];
+            for (w, &(task, _)) in workers.iter().zip(&jobs) {
+                for (k, v) in w.h.iter().enumerate() {
+                    delta[task * d + k] += v - emb[task * d + k];
+                }
+                counts[task] += 1;
+            }
+            for (task, &c) in counts.iter().enumerate() {
+                if c > 0 {
+                    for k in 0..d {
+                        emb[task * d + k] += alpha * delta[task * d + k] / c as f32;
+                    }
+                }
+            }
         }
-        let loss = sum / cfg.inner_steps as f32;
+        let loss = inner.iter().sum::<f32>() / b as f32;
         losses.push(loss);
         let keep_going = progress(
             model,
             Progress {
                 iteration: t + 1,
                 iterations: cfg.iterations,
-                task,
+                task: jobs[0].0,
                 loss,
             },
         );
@@ -174,6 +208,102 @@ pub fn reptile_train(
         }
     }
     Ok(losses)
+}
+
+/// The seed of slot `j` of iteration `t` (slot 0 keeps the serial algorithm's seeds).
+fn slot_seed(seed: u64, t: usize, j: usize) -> u64 {
+    let s = seed ^ (t as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    if j == 0 {
+        s
+    } else {
+        s ^ (j as u64)
+            .wrapping_mul(0xD1B5_4A32_D192_ED03)
+            .rotate_left(17)
+    }
+}
+
+/// One inner loop's buffers: `φ`, `h`, their momentum, the tape and a minibatch.
+struct Inner {
+    phi: Mlp,
+    h: Vec<f32>,
+    opt: SgdMomentum,
+    opt_h: SgdMomentum,
+    tape: Tape,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    dout: Vec<f32>,
+    idx: Vec<usize>,
+}
+
+impl Inner {
+    fn new(model: &NeuralModel, cfg: &ReptileConfig, parallel_slots: bool) -> Self {
+        let net = model.net();
+        let (lr, mu) = (cfg.inner_lr as f32, cfg.momentum as f32);
+        let sd = net.output_dim();
+        let din = net.input_dim() - model.embedding_dim();
+        let tape = if parallel_slots {
+            // The slots already fill the cores.
+            Tape::new().single_threaded()
+        } else {
+            Tape::new()
+        };
+        Self {
+            phi: net.clone(),
+            h: vec![0.0; model.embedding_dim()],
+            opt: SgdMomentum::new(net.n_params(), lr, mu),
+            opt_h: SgdMomentum::new(model.embedding_dim(), lr, mu),
+            tape,
+            x: vec![0.0; cfg.batch_size * din],
+            y: vec![0.0; cfg.batch_size * sd],
+            dout: vec![0.0; cfg.batch_size * sd],
+            idx: vec![0; cfg.batch_size],
+        }
+    }
+
+    /// `k` SGD-with-momentum steps from `(θ, h)` on `data`; returns the mean minibatch loss
+    /// (each measured before its step).
+    fn run(
+        &mut self,
+        theta: &NeuralModel,
+        h: &[f32],
+        data: &Prepared,
+        cfg: &ReptileConfig,
+        mut rng: StdRng,
+    ) -> f32 {
+        self.phi.params_mut().copy_from_slice(theta.net().params());
+        self.h.copy_from_slice(h);
+        self.opt.reset();
+        self.opt_h.reset();
+        let n = cfg.batch_size;
+        let mut sum = 0.0f32;
+        for _ in 0..cfg.inner_steps {
+            for i in self.idx.iter_mut() {
+                *i = rng.random_range(0..data.rows as u32) as usize;
+            }
+            data.gather(&self.idx, &mut self.x, &mut self.y);
+            let pred = self.tape.forward(&self.phi, &self.x, n, &self.h);
+            sum += mse_grad(pred, &self.y, &mut self.dout);
+            let keep = self.opt.momentum;
+            let has_h = !self.h.is_empty();
+            self.tape.backward(
+                &self.phi,
+                &self.x,
+                &self.h,
+                &self.dout,
+                Grads {
+                    params: Some(self.opt.velocity_mut()),
+                    tail: has_h.then_some(self.opt_h.velocity_mut()),
+                    input: None,
+                    keep,
+                },
+            );
+            self.opt.apply(self.phi.params_mut());
+            if has_h {
+                self.opt_h.apply(&mut self.h);
+            }
+        }
+        sum / cfg.inner_steps as f32
+    }
 }
 
 #[cfg(test)]

@@ -1,17 +1,17 @@
 //! Online adaptation (paper Alg. 2, FAMLE): the window of recent transitions, the most likely
 //! training embedding, then gradient steps on both the weights and the embedding.
 
+use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use candle_core::{Tensor, Var};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use super::{Context, ModelError, NeuralModel};
 use crate::data::{Dataset, Transition};
+use crate::nn::{Adam, Grads, Mlp, Tape, mse_grad};
 
 /// How the starting embedding is chosen from the training embeddings.
 ///
@@ -197,11 +197,38 @@ fn select(losses: &[f32], embeddings: &[Vec<f32>], how: EmbeddingSelection) -> (
     (chosen, embeddings[chosen].clone())
 }
 
+/// Buffers of the adaptation, kept per thread so that a control step allocates nothing once
+/// warm (episodes may adapt on several threads at once).
+#[derive(Default)]
+struct Work {
+    phi: Option<Mlp>,
+    tape: Tape,
+    grad: Vec<f32>,
+    dout: Vec<f32>,
+    grad_h: Vec<f32>,
+    adam_w: Option<Adam>,
+    adam_h: Option<Adam>,
+}
+
+thread_local! {
+    static WORK: RefCell<Work> = RefCell::new(Work::default());
+}
+
+/// `slot` holding an optimiser for `n` parameters with learning rate `lr` and fresh moments.
+fn fresh_adam(slot: &mut Option<Adam>, n: usize, lr: f64) -> &mut Adam {
+    if slot.as_ref().is_none_or(|a| a.len() != n) {
+        *slot = Some(Adam::new(n, lr));
+    }
+    let adam = slot.get_or_insert_with(|| Adam::new(n, lr));
+    adam.reset();
+    adam.lr = lr;
+    adam
+}
+
 /// FAMLE adaptation of `model` (`θ*`, `H*`) to `window`: returns the frozen `φ_test, h_test`.
 pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, ModelError> {
     check_window(model, window)?;
     let cfg = &model.config().adapt;
-    let embeddings = model.embeddings()?;
     if window.is_empty() {
         let task = cfg.default_task.min(model.n_tasks().saturating_sub(1));
         return model.task_context(task);
@@ -210,80 +237,87 @@ pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, Mod
         super::DynamicsModel::state_dim(model),
         super::DynamicsModel::action_dim(model),
     );
-    let prepared = model.prepare(&window.to_dataset(sd, ad))?;
+    let prepared = model.prepare(&window.to_dataset(sd, ad));
     let (likely, h0) = if model.has_embeddings() {
-        let losses = model.embedding_losses(&prepared)?;
-        let (i, h) = select(&losses, &embeddings, cfg.selection);
+        let losses = model.embedding_losses(&prepared);
+        let (i, h) = select(&losses, &model.embeddings(), cfg.selection);
         (Some(i), Some(h))
     } else {
         (None, None)
     };
-    let h_tensor = match &h0 {
-        Some(h) => Some(Tensor::from_slice(h, h.len(), &candle_core::Device::Cpu)?),
-        None => None,
-    };
-    let loss_before = model
-        .forward(&prepared.inputs, h_tensor.as_ref())
-        .and_then(|p| Ok(candle_nn::loss::mse(&p, &prepared.targets)?))?
-        .to_scalar::<f32>()?;
-
     let train_weights = cfg.adapt_weights && cfg.steps > 0;
-    let train_h = cfg.adapt_embedding && cfg.steps > 0 && h_tensor.is_some();
-    if !train_weights && !train_h {
-        return Ok(Context {
-            net: Some(Arc::new(model.freeze(h0.as_deref())?)),
-            embedding: h0,
+    let train_h = cfg.adapt_embedding && cfg.steps > 0 && h0.is_some();
+    WORK.with(|cell| {
+        let mut work = cell.borrow_mut();
+        let Work {
+            phi,
+            tape,
+            grad,
+            dout,
+            grad_h,
+            adam_w,
+            adam_h,
+        } = &mut *work;
+        let mut h = h0.clone().unwrap_or_default();
+        let loss_before = model.loss_with(tape, &prepared, &h);
+        if !train_weights && !train_h {
+            return Ok(Context {
+                net: Some(Arc::new(model.freeze(h0.as_deref())?)),
+                embedding: h0,
+                likely_task: likely,
+                loss_before: Some(loss_before),
+                loss_after: Some(loss_before),
+            });
+        }
+        // φ starts from θ* (a copy: θ* itself stays untouched for the next control step).
+        let theta = model.net();
+        let phi = match phi {
+            Some(p) if p.sizes() == theta.sizes() && p.activation() == theta.activation() => {
+                p.params_mut().copy_from_slice(theta.params());
+                p
+            }
+            _ => phi.insert(theta.clone()),
+        };
+        let n = phi.n_params();
+        grad.resize(n, 0.0);
+        dout.resize(prepared.targets.len(), 0.0);
+        grad_h.resize(h.len(), 0.0);
+        let adam_w = fresh_adam(adam_w, n, cfg.lr);
+        let adam_h = fresh_adam(adam_h, h.len(), cfg.lr);
+        let mut loss_after = loss_before;
+        for step in 0..=cfg.steps {
+            let pred = tape.forward(phi, &prepared.inputs, prepared.rows, &h);
+            loss_after = mse_grad(pred, &prepared.targets, dout);
+            if step == cfg.steps {
+                break;
+            }
+            tape.backward(
+                phi,
+                &prepared.inputs,
+                &h,
+                dout,
+                Grads {
+                    params: train_weights.then_some(&mut grad[..]),
+                    tail: train_h.then_some(&mut grad_h[..]),
+                    input: None,
+                    keep: 0.0,
+                },
+            );
+            if train_weights {
+                adam_w.step(phi.params_mut(), grad);
+            }
+            if train_h {
+                adam_h.step(&mut h, grad_h);
+            }
+        }
+        let h_test = h0.is_some().then_some(h);
+        Ok(Context {
+            net: Some(Arc::new(model.freeze_with(phi, h_test.as_deref())?)),
+            embedding: h_test,
             likely_task: likely,
             loss_before: Some(loss_before),
-            loss_after: Some(loss_before),
-        });
-    }
-    // φ starts from θ* (a copy: θ* itself stays untouched for the next control step).
-    let phi = if train_weights {
-        model.deep_clone()?
-    } else {
-        model.clone()
-    };
-    let h_var = match &h_tensor {
-        Some(h) => Some(Var::from_tensor(&h.copy()?)?),
-        None => None,
-    };
-    let mut params: Vec<Var> = Vec::new();
-    if train_weights {
-        params.extend(phi.net().vars());
-    }
-    if train_h {
-        params.extend(h_var.clone());
-    }
-    let mut opt = AdamW::new(
-        params,
-        ParamsAdamW {
-            lr: cfg.lr,
-            weight_decay: 0.0,
-            ..ParamsAdamW::default()
-        },
-    )?;
-    let mut loss_after = loss_before;
-    for step in 0..=cfg.steps {
-        let h = h_var.as_ref().map(|v| v.as_tensor());
-        let pred = phi.forward(&prepared.inputs, h)?;
-        let loss = candle_nn::loss::mse(&pred, &prepared.targets)?;
-        loss_after = loss.to_scalar::<f32>()?;
-        if step == cfg.steps {
-            break;
-        }
-        opt.backward_step(&loss)?;
-    }
-    let h_test = match &h_var {
-        Some(v) => Some(v.as_tensor().to_vec1::<f32>()?),
-        None => None,
-    };
-    Ok(Context {
-        net: Some(Arc::new(phi.freeze(h_test.as_deref())?)),
-        embedding: h_test,
-        likely_task: likely,
-        loss_before: Some(loss_before),
-        loss_after: Some(loss_after),
+            loss_after: Some(loss_after),
+        })
     })
 }
 

@@ -3,7 +3,6 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{D, DType, Device, Tensor, Var};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -11,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::adapt::AdaptConfig;
 use super::{Context, DynamicsModel, FrozenNet, ModelError, Normalizer, Window, check_batch};
 use crate::data::Dataset;
-use crate::nn::{Activation, Mlp, uniform};
+use crate::nn::{Activation, Mlp, Tape, tensors, uniform};
 
 /// Architecture and adaptation settings of a [`NeuralModel`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,24 +61,37 @@ struct ModelMeta {
 const FORMAT: u32 = 1;
 const META_KEY: &str = "mac-rl.model";
 
-/// Training data of one task, normalised and on the device, ready for minibatches.
-#[derive(Debug, Clone)]
+/// Transitions normalised for training: inputs `(s, a)` and delta targets, row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Prepared {
-    /// `(n, state_dim + action_dim)` normalised inputs.
-    pub inputs: Tensor,
-    /// `(n, state_dim)` normalised delta targets.
-    pub targets: Tensor,
+    /// `rows × (state_dim + action_dim)` normalised inputs.
+    pub inputs: Vec<f32>,
+    /// `rows × state_dim` normalised delta targets.
+    pub targets: Vec<f32>,
+    /// Number of rows.
+    pub rows: usize,
 }
 
 impl Prepared {
     /// Number of rows.
     pub fn len(&self) -> usize {
-        self.inputs.dims()[0]
+        self.rows
     }
 
     /// Whether there is no row.
     pub fn is_empty(&self) -> bool {
-        self.len() == 0
+        self.rows == 0
+    }
+
+    /// Copies rows `idx` into `inputs` and `targets` (a minibatch).
+    pub fn gather(&self, idx: &[usize], inputs: &mut [f32], targets: &mut [f32]) {
+        let din = self.inputs.len() / self.rows.max(1);
+        let dout = self.targets.len() / self.rows.max(1);
+        for (k, &i) in idx.iter().enumerate() {
+            inputs[k * din..(k + 1) * din].copy_from_slice(&self.inputs[i * din..(i + 1) * din]);
+            targets[k * dout..(k + 1) * dout]
+                .copy_from_slice(&self.targets[i * dout..(i + 1) * dout]);
+        }
     }
 }
 
@@ -92,9 +104,9 @@ pub struct NeuralModel {
     action_dim: usize,
     n_tasks: usize,
     net: Mlp,
-    embeddings: Option<Var>,
+    /// `n_tasks × embedding_dim`, row-major (ENN only).
+    embeddings: Option<Vec<f32>>,
     normalizer: Normalizer,
-    device: Device,
 }
 
 impl NeuralModel {
@@ -125,23 +137,14 @@ impl NeuralModel {
                 "ignored input {i} is not a state component (state has {state_dim})"
             )));
         }
-        let device = Device::Cpu;
         let mut rng = StdRng::seed_from_u64(config.seed);
         let mut sizes = vec![state_dim + action_dim + config.embedding_dim];
         sizes.extend(&config.hidden);
         sizes.push(state_dim);
-        let net = Mlp::new(&sizes, config.activation, &mut rng, &device)?;
-        let embeddings = if config.embedding_dim > 0 {
-            let d = config.embedding_dim;
-            let init = uniform(&mut rng, n_tasks * d, 0.1);
-            Some(Var::from_tensor(&Tensor::from_vec(
-                init,
-                (n_tasks, d),
-                &device,
-            )?)?)
-        } else {
-            None
-        };
+        let net = Mlp::new(&sizes, config.activation, &mut rng)
+            .map_err(|e| ModelError::Config(e.to_string()))?;
+        let embeddings = (config.embedding_dim > 0)
+            .then(|| uniform(&mut rng, n_tasks * config.embedding_dim, 0.1));
         Ok(Self {
             state_dim,
             action_dim,
@@ -150,7 +153,6 @@ impl NeuralModel {
             embeddings,
             normalizer: Normalizer::new(state_dim, action_dim)
                 .with_ignored(config.ignored_inputs.clone()),
-            device,
             config,
         })
     }
@@ -204,151 +206,129 @@ impl NeuralModel {
         }
     }
 
-    /// The network.
+    /// The network (input `[s, a, h]` normalised, output the normalised delta).
     pub fn net(&self) -> &Mlp {
         &self.net
     }
 
-    /// All trainable parameters: network weights, then the embedding matrix.
-    pub fn vars(&self) -> Vec<Var> {
-        let mut v = self.net.vars();
-        v.extend(self.embeddings.clone());
-        v
+    /// The network, writable (REPTILE and adaptation train it in place).
+    pub fn net_mut(&mut self) -> &mut Mlp {
+        &mut self.net
     }
 
-    /// The learned embeddings, one row per training task.
-    pub fn embeddings(&self) -> Result<Vec<Vec<f32>>, ModelError> {
-        match &self.embeddings {
-            Some(e) => Ok(e.as_tensor().to_vec2()?),
-            None => Ok(Vec::new()),
+    /// Embedding size d (0 for a plain MLP).
+    pub fn embedding_dim(&self) -> usize {
+        if self.embeddings.is_some() {
+            self.config.embedding_dim
+        } else {
+            0
         }
     }
 
-    /// Copies of all parameters (for REPTILE's `θ`).
-    pub fn snapshot(&self) -> Result<Vec<Tensor>, ModelError> {
-        Ok(self
-            .vars()
-            .iter()
-            .map(|v| v.as_tensor().copy())
-            .collect::<Result<_, _>>()?)
-    }
-
-    /// Overwrites all parameters with `values` (from [`NeuralModel::snapshot`]).
-    pub fn load_snapshot(&self, values: &[Tensor]) -> Result<(), ModelError> {
-        for (v, t) in self.vars().iter().zip(values) {
-            v.set(t)?;
+    /// The learned embeddings, one row per training task (empty for a plain MLP).
+    pub fn embeddings(&self) -> Vec<Vec<f32>> {
+        match &self.embeddings {
+            Some(e) => e
+                .chunks_exact(self.config.embedding_dim)
+                .map(<[f32]>::to_vec)
+                .collect(),
+            None => Vec::new(),
         }
-        Ok(())
     }
 
-    /// A copy with its own parameters (for online adaptation).
-    pub fn deep_clone(&self) -> Result<Self, ModelError> {
-        let embeddings = match &self.embeddings {
-            Some(e) => Some(Var::from_tensor(&e.as_tensor().copy()?)?),
-            None => None,
-        };
-        Ok(Self {
-            net: self.net.deep_clone()?,
-            embeddings,
-            ..self.clone()
-        })
+    /// The embedding matrix (`n_tasks × d`, row-major; empty for a plain MLP), writable.
+    pub fn embeddings_mut(&mut self) -> &mut [f32] {
+        self.embeddings.as_deref_mut().unwrap_or(&mut [])
     }
 
-    /// Normalises a dataset into tensors.
-    pub fn prepare(&self, data: &Dataset) -> Result<Prepared, ModelError> {
-        let n = data.len();
-        let x = self.normalizer.inputs(&data.states, &data.actions);
-        let y = self.normalizer.targets(&data.states, &data.next_states);
-        Ok(Prepared {
-            inputs: Tensor::from_vec(x, (n, self.state_dim + self.action_dim), &self.device)?,
-            targets: Tensor::from_vec(y, (n, self.state_dim), &self.device)?,
-        })
-    }
-
-    /// Normalised delta predictions for normalised `inputs`, with `embedding` (`(d,)`) appended
-    /// to every row for an ENN.
-    pub fn forward(
-        &self,
-        inputs: &Tensor,
-        embedding: Option<&Tensor>,
-    ) -> Result<Tensor, ModelError> {
-        let x = match embedding {
-            Some(e) => {
-                let n = inputs.dims()[0];
-                let e = e
-                    .reshape((1, ()))?
-                    .broadcast_as((n, self.config.embedding_dim))?;
-                Tensor::cat(&[inputs, &e], 1)?
-            }
-            None => inputs.clone(),
-        };
-        Ok(self.net.forward(&x)?)
-    }
-
-    /// The embedding row of training task `task` as a `(d,)` tensor (part of the graph, so
-    /// gradients reach the embedding matrix).
-    pub fn task_embedding(&self, task: usize) -> Result<Option<Tensor>, ModelError> {
+    /// Embedding row of training task `task` (empty for a plain MLP).
+    pub fn task_embedding(&self, task: usize) -> Result<&[f32], ModelError> {
         match &self.embeddings {
             Some(e) => {
-                if task >= self.n_tasks {
-                    return Err(ModelError::Config(format!(
+                let d = self.config.embedding_dim;
+                e.get(task * d..(task + 1) * d).ok_or_else(|| {
+                    ModelError::Config(format!(
                         "task index {task} but the model has {} embeddings",
                         self.n_tasks
-                    )));
-                }
-                Ok(Some(e.as_tensor().get(task)?))
+                    ))
+                })
             }
-            None => Ok(None),
+            None => Ok(&[]),
         }
     }
 
-    /// Mean squared error of the normalised delta on a batch, for training task `task`.
-    pub fn loss(
-        &self,
-        task: usize,
-        inputs: &Tensor,
-        targets: &Tensor,
-    ) -> Result<Tensor, ModelError> {
-        let e = self.task_embedding(task)?;
-        let pred = self.forward(inputs, e.as_ref())?;
-        Ok(candle_nn::loss::mse(&pred, targets)?)
+    /// Normalises a dataset for training.
+    pub fn prepare(&self, data: &Dataset) -> Prepared {
+        Prepared {
+            inputs: self.normalizer.inputs(&data.states, &data.actions),
+            targets: self.normalizer.targets(&data.states, &data.next_states),
+            rows: data.len(),
+        }
+    }
+
+    /// Mean squared error of the normalised delta on `data` with embedding `h` (empty for a
+    /// plain MLP), by the fused forward pass on `tape`.
+    pub fn loss_with(&self, tape: &mut Tape, data: &Prepared, h: &[f32]) -> f32 {
+        let pred = tape.forward(&self.net, &data.inputs, data.rows, h);
+        let n = pred.len().max(1) as f64;
+        let se: f64 = pred
+            .iter()
+            .zip(&data.targets)
+            .map(|(p, t)| f64::from((p - t) * (p - t)))
+            .sum();
+        (se / n) as f32
     }
 
     /// Window loss under every training embedding at once (one forward pass of
     /// `n_tasks × window` rows): entry `i` is the mean squared normalised error with `h_i`,
     /// i.e. the negative log-likelihood up to constants.
-    pub fn embedding_losses(&self, window: &Prepared) -> Result<Vec<f32>, ModelError> {
+    pub fn embedding_losses(&self, window: &Prepared) -> Vec<f32> {
         let Some(e) = &self.embeddings else {
-            return Ok(Vec::new());
+            return Vec::new();
         };
-        let (o, k) = (window.len(), self.n_tasks);
-        let x = window.inputs.repeat((k, 1))?;
-        let y = window.targets.repeat((k, 1))?;
-        let idx: Vec<u32> = (0..k as u32)
-            .flat_map(|i| std::iter::repeat_n(i, o))
-            .collect();
-        let idx = Tensor::from_vec(idx, k * o, &self.device)?;
-        let emb = e.as_tensor().index_select(&idx, 0)?;
-        let pred = self.net.forward(&Tensor::cat(&[&x, &emb], 1)?)?;
-        let se = (pred - y)?
-            .sqr()?
-            .mean(D::Minus1)?
-            .reshape((k, o))?
-            .mean(1)?;
-        Ok(se.to_vec1()?)
+        let (o, k, d) = (window.rows, self.n_tasks, self.config.embedding_dim);
+        let din = self.state_dim + self.action_dim;
+        let mut x = Vec::with_capacity(k * o * (din + d));
+        for h in e.chunks_exact(d) {
+            for row in window.inputs.chunks_exact(din) {
+                x.extend_from_slice(row);
+                x.extend_from_slice(h);
+            }
+        }
+        let pred = self.net.forward(&x, k * o);
+        let sd = self.state_dim;
+        pred.chunks_exact(o * sd)
+            .map(|p| {
+                let se: f64 = p
+                    .iter()
+                    .zip(&window.targets)
+                    .map(|(p, t)| f64::from((p - t) * (p - t)))
+                    .sum();
+                (se / (o * sd).max(1) as f64) as f32
+            })
+            .collect()
     }
 
     /// Freezes the model with embedding `h` (ignored for a plain MLP) into the planner's fused
     /// network, folding normalisation, the embedding and the residual into the weights.
     pub fn freeze(&self, h: Option<&[f32]>) -> Result<FrozenNet, ModelError> {
+        self.freeze_with(&self.net, h)
+    }
+
+    /// [`NeuralModel::freeze`] with other network weights of the same shape (an adapted copy).
+    pub(crate) fn freeze_with(
+        &self,
+        net: &Mlp,
+        h: Option<&[f32]>,
+    ) -> Result<FrozenNet, ModelError> {
         let (sd, ad) = (self.state_dim, self.action_dim);
         let din = sd + ad;
-        let mut weights: Vec<Vec<f32>> = Vec::new();
-        let mut biases: Vec<Vec<f32>> = Vec::new();
-        for (w, b) in self.net.weights.iter().zip(&self.net.biases) {
-            weights.push(w.as_tensor().flatten_all()?.to_vec1()?);
-            biases.push(b.as_tensor().to_vec1()?);
+        if net.sizes() != self.net.sizes() {
+            return Err(ModelError::Context("network of another shape".into()));
         }
+        let layers = net.n_layers();
+        let mut weights: Vec<Vec<f32>> = (0..layers).map(|i| net.weight(i).to_vec()).collect();
+        let mut biases: Vec<Vec<f32>> = (0..layers).map(|i| net.bias(i).to_vec()).collect();
         let width0 = biases[0].len();
         // First layer: inputs were (x − μ) / σ, then the embedding rows.
         let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
@@ -402,7 +382,7 @@ impl NeuralModel {
 
     /// The context of training task `task` without adaptation (its learned embedding, `θ*`).
     pub fn task_context(&self, task: usize) -> Result<Context, ModelError> {
-        let emb = self.embeddings()?.get(task).cloned();
+        let emb = self.embeddings().get(task).cloned();
         if self.has_embeddings() && emb.is_none() {
             return Err(ModelError::Config(format!("no embedding for task {task}")));
         }
@@ -421,9 +401,13 @@ impl NeuralModel {
             path: path.display().to_string(),
             message: m,
         };
-        let mut tensors: Vec<(String, Tensor)> = self.net.named_tensors("net");
+        let mut named = self.net.named_tensors("net");
         if let Some(e) = &self.embeddings {
-            tensors.push(("embeddings".into(), e.as_tensor().clone()));
+            named.push((
+                "embeddings".into(),
+                vec![self.n_tasks, self.config.embedding_dim],
+                e.clone(),
+            ));
         }
         let meta = ModelMeta {
             format: FORMAT,
@@ -435,8 +419,7 @@ impl NeuralModel {
         };
         let json = serde_json::to_string(&meta).map_err(|e| file_err(e.to_string()))?;
         let info = HashMap::from([(META_KEY.to_string(), json)]);
-        let bytes = safetensors::tensor::serialize(tensors, Some(info))
-            .map_err(|e| file_err(e.to_string()))?;
+        let bytes = tensors::serialize(&named, Some(info)).map_err(|e| file_err(e.to_string()))?;
         crate::data::write_atomic(path, &bytes).map_err(|e| file_err(e.to_string()))
     }
 
@@ -448,10 +431,8 @@ impl NeuralModel {
             message: m,
         };
         let bytes = std::fs::read(path).map_err(|e| file_err(e.to_string()))?;
-        let (_, st_meta) = safetensors::SafeTensors::read_metadata(&bytes)
-            .map_err(|e| file_err(format!("not a safetensors file: {e}")))?;
+        let st_meta = tensors::metadata(&bytes).map_err(|e| file_err(e.to_string()))?;
         let json = st_meta
-            .metadata()
             .as_ref()
             .and_then(|m| m.get(META_KEY))
             .ok_or_else(|| file_err("no mac-rl model metadata (not a model file?)".into()))?;
@@ -463,23 +444,19 @@ impl NeuralModel {
                 meta.format
             )));
         }
-        let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
-            .map_err(|e| file_err(format!("corrupt tensors: {e}")))?;
+        let mut map =
+            tensors::deserialize(&bytes).map_err(|e| file_err(format!("corrupt tensors: {e}")))?;
         let mut model = Self::new(meta.state_dim, meta.action_dim, meta.n_tasks, meta.config)?;
         model.normalizer = meta.normalizer;
-        model.net.load_named(&tensors, "net").map_err(file_err)?;
-        if let Some(e) = &model.embeddings {
-            let t = tensors
-                .get("embeddings")
-                .ok_or_else(|| file_err("tensor `embeddings` is missing".into()))?;
-            if t.dims() != e.dims() {
-                return Err(file_err(format!(
-                    "embeddings have shape {:?}, expected {:?}",
-                    t.dims(),
-                    e.dims()
-                )));
-            }
-            e.set(&t.to_dtype(DType::F32)?)?;
+        model
+            .net
+            .load_named(&mut map, "net")
+            .map_err(|e| file_err(e.to_string()))?;
+        if model.embeddings.is_some() {
+            let shape = [model.n_tasks, model.config.embedding_dim];
+            let e = tensors::take(&mut map, "embeddings", &shape)
+                .map_err(|e| file_err(e.to_string()))?;
+            model.embeddings = Some(e);
         }
         Ok(model)
     }
@@ -549,14 +526,15 @@ mod tests {
     }
 
     #[test]
-    fn frozen_net_matches_candle_forward() {
+    fn frozen_net_matches_the_training_forward() {
         for emb in [0, 4] {
             let m = small(emb);
             let d = data();
-            let p = m.prepare(&d).unwrap();
+            let p = m.prepare(&d);
             let e = m.task_embedding(1).unwrap();
-            let pred_n: Vec<Vec<f32>> =
-                m.forward(&p.inputs, e.as_ref()).unwrap().to_vec2().unwrap();
+            let mut tape = Tape::new();
+            let flat = tape.forward(m.net(), &p.inputs, p.rows, e).to_vec();
+            let pred_n: Vec<&[f32]> = flat.chunks(2).collect();
             let (dmu, dsig) = m.delta_stats();
             let ctx = m.task_context(if emb > 0 { 1 } else { 0 }).unwrap();
             let mut out = vec![0.0; d.len() * 2];

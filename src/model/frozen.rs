@@ -13,10 +13,10 @@
 
 use std::cell::RefCell;
 
-use gemm::Parallelism;
 use rayon::prelude::*;
 
 use crate::nn::Activation;
+use crate::nn::gemm::{Threads, matmul};
 
 /// One dense layer stored row-major as `(in, out)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,35 +188,7 @@ impl FrozenNet {
 /// `dst (m×n) += lhs (m×k) · rhs (k×n)`, all row-major and contiguous, single-threaded (the
 /// callers spread row blocks over rayon themselves). Shared with the SAC policy's forward pass.
 pub(crate) fn matmul_acc(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
-    assert!(dst.len() >= m * n && lhs.len() >= m * k && rhs.len() >= k * n);
-    if m == 0 {
-        return;
-    }
-    // SAFETY: the three buffers are distinct slices at least as long as the strides below
-    // address (checked above); row-major means row stride = columns, column stride = 1.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            true,
-            lhs.as_ptr(),
-            1,
-            k as isize,
-            rhs.as_ptr(),
-            1,
-            n as isize,
-            1.0f32,
-            1.0f32,
-            false,
-            false,
-            false,
-            Parallelism::None,
-        );
-    }
+    matmul(m, n, k, dst, 1.0, lhs, false, rhs, false, Threads::One);
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@ mod normalizer;
 mod oracle;
 
 pub use adapt::{AdaptConfig, EmbeddingSelection, Window};
-pub use dynamics::{ModelConfig, NeuralModel};
+pub use dynamics::{ModelConfig, NeuralModel, Prepared};
 pub use frozen::FrozenNet;
 pub(crate) use frozen::matmul_acc;
 pub use normalizer::Normalizer;
@@ -25,9 +25,9 @@ use std::sync::Arc;
 /// Errors of model construction, training, adaptation and prediction.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    /// A tensor operation failed.
-    #[error("tensor error: {0}")]
-    Tensor(#[from] candle_core::Error),
+    /// A network operation or parameter file failed.
+    #[error(transparent)]
+    Nn(#[from] crate::nn::NnError),
     /// Buffers of the wrong size were given.
     #[error("{what}: expected {expected} values, got {got}")]
     Shape {
