@@ -24,6 +24,7 @@ run: setup
 
 test: setup setup-slurm
 	$(CARGO) test --workspace
+	$(CARGO) test -p mac-rl --features candle --test trainer_parity
 
 bench: setup
 	$(CARGO) bench --workspace

@@ -23,9 +23,8 @@
 //! `returns.csv`. The optional TOML file has a `[sac]` table (`SacConfig`) and a `[train]`
 //! table (`TrainConfig`); fields left out keep the environment's preset.
 //!
-//! `--threads N` sets `RAYON_NUM_THREADS` and `CANDLE_NUM_THREADS` (candle reads both). On a
-//! busy machine one thread is often several times faster than two, because candle's workers
-//! spin while they wait; results do not depend on the thread count.
+//! `--threads N` sets `RAYON_NUM_THREADS` (the trainer's matrix products and element-wise
+//! passes use rayon's pool); results do not depend on the thread count.
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -94,7 +93,7 @@ struct Args {
     /// TOML file with `[sac]` and `[train]` tables.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Sets RAYON_NUM_THREADS and CANDLE_NUM_THREADS.
+    /// Sets RAYON_NUM_THREADS.
     #[arg(long)]
     threads: Option<usize>,
 }
@@ -147,10 +146,7 @@ fn main() -> anyhow::Result<()> {
     if let Some(n) = args.threads {
         // SAFETY: nothing else runs yet: no thread has been started and none reads the
         // environment concurrently.
-        unsafe {
-            std::env::set_var("RAYON_NUM_THREADS", n.to_string());
-            std::env::set_var("CANDLE_NUM_THREADS", n.to_string());
-        }
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
     }
     for name in &args.env {
         let dir = args.out.join(name);

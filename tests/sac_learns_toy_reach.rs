@@ -31,14 +31,10 @@ const THRESHOLD: f64 = -40.0;
 
 #[test]
 fn sac_reaches_the_goal_and_random_does_not() {
-    // Tiny networks gain nothing from threads, and candle's spinning workers are several times
-    // slower on a busy machine; results are identical for any thread count.
-    // SAFETY: this binary's only test sets the variables before candle or rayon start a thread
-    // or read the environment, and the harness's main thread does not touch it meanwhile.
-    unsafe {
-        std::env::set_var("RAYON_NUM_THREADS", "1");
-        std::env::set_var("CANDLE_NUM_THREADS", "1");
-    }
+    // Tiny networks gain nothing from threads; results are identical for any thread count.
+    // SAFETY: this binary's only test sets the variable before rayon starts a thread or reads
+    // the environment, and the harness's main thread does not touch it meanwhile.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
     let task = Arc::new(ToyReach::default());
     let mut env = toy_env(task, &TaskParams::nominal()).expect("env");
 

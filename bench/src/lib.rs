@@ -315,7 +315,7 @@ pub struct Provenance {
     pub git_dirty: Option<bool>,
     /// The compiler that built the program.
     pub rustc: Option<String>,
-    /// Crate versions (`mac-rl`, `candle-core`, `mujoco-rs`, `rapier3d`…) as resolved in
+    /// Crate versions (`mac-rl`, `gemm`, `mujoco-rs`, `rapier3d`…) as resolved in
     /// `Cargo.lock`.
     pub crates: Vec<(String, String)>,
     /// The command line.

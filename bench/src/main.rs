@@ -16,9 +16,6 @@
 //! (`cargo run --release -p mac-bench -- …` from the repository.) Every stage is cached under
 //! `<out>/cache`: rerunning the same command reuses finished stages and resumes an interrupted
 //! one (Ctrl-C is safe: all files are written atomically).
-//!
-//! The program sets `CANDLE_NUM_THREADS=1` unless it is already set (see
-//! `single_threaded_elementwise`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -245,7 +242,7 @@ fn git(args: &[&str]) -> Option<String> {
 
 /// Versions of the crates that matter, as resolved in `Cargo.lock`.
 fn crate_versions() -> Vec<(String, String)> {
-    const WANTED: [&str; 10] = [
+    const WANTED: [&str; 9] = [
         "mac-rl",
         "mac-bench",
         "mac-mujoco",
@@ -253,8 +250,7 @@ fn crate_versions() -> Vec<(String, String)> {
         "mujoco-rs",
         "rapier3d",
         "rapier3d-urdf",
-        "candle-core",
-        "candle-nn",
+        "gemm",
         "plotters",
     ];
     let Ok(text) = std::fs::read_to_string(root().join("Cargo.lock")) else {
@@ -284,20 +280,7 @@ fn crate_versions() -> Vec<(String, String)> {
     out
 }
 
-/// Turns off candle's CPU "barrier pool" for element-wise operations unless the user chose a
-/// size: its worker threads spin while they wait, and when the cores are shared (the planner's
-/// rayon threads, other processes) an SAC update took 10× longer with it than without (measured
-/// on the 2-core target machine). Matrix products keep using every core through rayon.
-fn single_threaded_elementwise() {
-    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
-        // SAFETY: called first thing in `main`, before any other thread exists, so nothing can
-        // read the environment concurrently.
-        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
-    }
-}
-
 fn main() -> Result<()> {
-    single_threaded_elementwise();
     let cli = Cli::parse();
     match cli.command {
         None => cmd_run(&cli.run),
