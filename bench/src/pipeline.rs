@@ -499,26 +499,31 @@ impl<'a> Pipeline<'_, 'a> {
         } else {
             None
         };
-        // REPTILE (the two models, one after the other) and the SAC reference do not depend on
-        // each other and each runs on one thread, so they share the machine's cores.
+        // The two REPTILE models and the SAC reference do not depend on each other: all three
+        // train side by side on rayon's pool (results do not depend on the thread count).
         type Models = BTreeMap<&'static str, (Option<NeuralModel>, String)>;
+        type Trained = Option<(&'static str, (Option<NeuralModel>, String))>;
         let train_models = || -> RunnerResult<Models> {
             let mut models = BTreeMap::new();
             let Some((data, data_key)) = &data else {
                 return Ok(models);
             };
-            for kind in [ModelKind::Mlp, ModelKind::Enn] {
+            let train = |kind: ModelKind| -> RunnerResult<Trained> {
                 let needed = methods
                     .iter()
                     .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
-                if needed && scope.visits(kind.stage(), &methods) {
-                    let (mut model, key) =
-                        self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
-                    if let Some(model) = &mut model {
-                        *model.adapt_config_mut() = cfg.adapt.clone();
-                    }
-                    models.insert(kind.name(), (model, key));
+                if !(needed && scope.visits(kind.stage(), &methods)) {
+                    return Ok(None);
                 }
+                let (mut model, key) = self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
+                if let Some(model) = &mut model {
+                    *model.adapt_config_mut() = cfg.adapt.clone();
+                }
+                Ok(Some((kind.name(), (model, key))))
+            };
+            let (mlp, enn) = rayon::join(|| train(ModelKind::Mlp), || train(ModelKind::Enn));
+            for (kind, trained) in [mlp?, enn?].into_iter().flatten() {
+                models.insert(kind, trained);
             }
             Ok(models)
         };
