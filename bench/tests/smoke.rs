@@ -72,10 +72,15 @@ fn go(cfg: &RunConfig, out: &Path, observer: &dyn Observer) -> Result<RunSummary
 
 /// Asks to stop once a stage whose label contains `label` has started and `interrupted` has
 /// been asked `after` more times.
+/// Interrupts the run after `after` polls once a stage whose label contains `label` has
+/// started. Stages run side by side on rayon's threads; [`StopIn::own_thread`] counts only the
+/// polls of the thread that opened the stage (a REPTILE stage polls from the one thread it
+/// runs on), so the interruption falls on the same iteration whatever runs beside it.
 struct StopIn {
     label: &'static str,
     after: usize,
-    state: Mutex<(bool, usize)>,
+    own_thread: bool,
+    state: Mutex<(Option<std::thread::ThreadId>, usize)>,
 }
 
 impl StopIn {
@@ -83,7 +88,15 @@ impl StopIn {
         Self {
             label,
             after,
-            state: Mutex::new((false, 0)),
+            own_thread: false,
+            state: Mutex::new((None, 0)),
+        }
+    }
+
+    fn own_thread(label: &'static str, after: usize) -> Self {
+        Self {
+            own_thread: true,
+            ..Self::new(label, after)
         }
     }
 }
@@ -95,17 +108,22 @@ impl StageProgress for NoBar {
 
 impl Observer for StopIn {
     fn stage(&self, label: &str, _total: u64) -> Box<dyn StageProgress + '_> {
-        if label.contains(self.label) {
-            self.state.lock().unwrap().0 = true;
+        let mut s = self.state.lock().unwrap();
+        if label.contains(self.label) && s.0.is_none() {
+            s.0 = Some(std::thread::current().id());
         }
         Box::new(NoBar)
     }
     fn interrupted(&self) -> bool {
         let mut s = self.state.lock().unwrap();
-        if s.0 {
+        let counts = match s.0 {
+            Some(id) => !self.own_thread || id == std::thread::current().id(),
+            None => false,
+        };
+        if counts {
             s.1 += 1;
         }
-        s.0 && s.1 > self.after
+        s.0.is_some() && s.1 > self.after
     }
 }
 
@@ -202,7 +220,7 @@ fn pipeline_writes_the_table_and_resumes() {
 
     // Interrupted in the middle of REPTILE, then in the middle of the FMPC meta-test.
     let resumed = temp_dir("resumed");
-    let err = go(&cfg, &resumed, &StopIn::new("REPTILE MLP", 14)).unwrap_err();
+    let err = go(&cfg, &resumed, &StopIn::own_thread("REPTILE MLP", 14)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted), "{err}");
     let err = go(&cfg, &resumed, &StopIn::new("meta-test FMPC", 1)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted), "{err}");
@@ -233,7 +251,7 @@ fn pipeline_writes_the_table_and_resumes() {
 fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
     let cfg = config();
     let out = temp_dir("reptile");
-    let err = go(&cfg, &out, &StopIn::new("REPTILE MLP", 14)).unwrap_err();
+    let err = go(&cfg, &out, &StopIn::own_thread("REPTILE MLP", 14)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted));
     // The checkpoint of the last finished iteration is on disk.
     let dirs: Vec<PathBuf> = std::fs::read_dir(out.join("cache/toy"))
