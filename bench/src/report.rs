@@ -267,7 +267,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# Table I — total reward during meta-testing (ours vs. the paper)\n"
+        "# Table I — total reward during meta-testing (ours, then the paper's)\n"
     );
     let methods: Vec<Method> = Method::ALL
         .into_iter()
@@ -276,15 +276,30 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
                 .any(|r| r.methods.iter().any(|x| x.method == *m))
         })
         .collect();
+    // The paper has one MAC: both MAC columns of ours compare with it, shown once.
+    let paper_methods: Vec<Method> = methods
+        .iter()
+        .copied()
+        .filter(|m| *m != Method::MacPaper || !methods.contains(&Method::Mac))
+        .collect();
     let _ = write!(s, "| Environment | tasks | env steps |");
     for m in &methods {
-        let _ = write!(s, " {m} (ours) |");
+        let _ = write!(s, " {m} |");
     }
-    for m in &methods {
-        let _ = write!(s, " {m} (paper) |");
+    for m in &paper_methods {
+        let name = if *m == Method::MacPaper {
+            Method::Mac
+        } else {
+            *m
+        };
+        let _ = write!(s, " paper {name} |");
     }
     let _ = writeln!(s);
-    let _ = writeln!(s, "|{}", "---|".repeat(3 + 2 * methods.len()));
+    let _ = writeln!(
+        s,
+        "|{}",
+        "---|".repeat(3 + methods.len() + paper_methods.len())
+    );
     for r in rows {
         let steps = match r.paper_env_steps {
             Some(p) if p != r.env_steps => format!("{} (paper {p})", r.env_steps),
@@ -299,7 +314,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
                 None => s.push_str(" – |"),
             }
         }
-        for m in &methods {
+        for m in &paper_methods {
             let p = r
                 .methods
                 .iter()
