@@ -115,7 +115,8 @@ fn main() -> Result<()> {
     }
     if !physics.is_floating() && physics.looks_legged() {
         println!(
-            "note: the robot looks legged but its base is fixed to the world at height {:.2} m;              if it walks, run with --floating (and --height if it should not start on the floor)",
+            "note: the robot looks legged but its base is fixed to the world at height {:.2} m; \
+             if it walks, run with --floating (and --height if it should not start on the floor)",
             args.height.unwrap_or(0.0)
         );
     }

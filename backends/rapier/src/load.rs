@@ -206,8 +206,11 @@ pub(crate) struct Model {
     pub qpos0: Vec<f64>,
     /// Mimic joints, updated before every substep.
     pub mimics: Vec<MimicSlot>,
-    /// What to try if the robot diverges in its first steps.
+    /// What to try if the robot diverges.
     pub start_hint: String,
+    /// Whether the start itself is suspect (a legged robot on a fixed base, links inside the
+    /// floor, self-collisions on): then every divergence gets the hint, not only early ones.
+    pub start_suspect: bool,
     /// Whether the robot looks legged (see [`looks_legged`]).
     pub legged: bool,
     /// Unique id of this build, so snapshots of another build are refused.
@@ -929,7 +932,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         false
     };
     let legged = looks_legged(robot);
-    let start_hint = start_hint(
+    let (start_hint, start_suspect) = start_hint(
         opts,
         legged,
         lifted,
@@ -999,6 +1002,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         qpos0: Vec::new(),
         mimics,
         start_hint,
+        start_suspect,
         legged,
         build_id: BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
     };
@@ -1134,9 +1138,14 @@ pub(crate) fn lowest_point(
         .reduce(f64::min)
 }
 
-/// What to try when the robot diverges in its first steps, given how it starts (`inside`: how
-/// deep its lowest moving point starts below the floor).
-fn start_hint(opts: &RapierOptions, legged: bool, lifted: bool, inside: Option<f64>) -> String {
+/// What to try when the robot diverges, given how it starts (`inside`: how deep its lowest
+/// moving point starts below the floor), and whether the start itself is suspect.
+fn start_hint(
+    opts: &RapierOptions,
+    legged: bool,
+    lifted: bool,
+    inside: Option<f64>,
+) -> (String, bool) {
     let mut tips = Vec::new();
     let floating = opts.base == Base::Floating;
     if !floating && legged {
@@ -1169,8 +1178,9 @@ fn start_hint(opts: &RapierOptions, legged: bool, lifted: bool, inside: Option<f
                 .to_string(),
         );
     }
+    let suspect = !tips.is_empty();
     tips.push("a smaller timestep or more solver_iterations".to_string());
-    format!("it diverged in its first steps; try: {}", tips.join("; "))
+    (format!("try: {}", tips.join("; ")), suspect)
 }
 
 /// Generalised positions of `world` in the model's layout.

@@ -15,7 +15,8 @@ use crate::scale::scale_limb;
 
 const BACKEND: &str = "rapier";
 
-/// Divergence before this simulated time (s) gets the start hints.
+/// Divergence before this simulated time (s) gets the start hints (later ones too when the
+/// start is suspect).
 const EARLY: f64 = 0.5;
 
 /// What a snapshot holds: the whole dynamic world of one build.
@@ -420,10 +421,17 @@ impl Physics for RapierPhysics {
             w.time += self.options.timestep;
             self.check_state().map_err(|e| match e {
                 // Early divergence is nearly always the start pose or the setup: say what to try.
-                PhysicsError::Diverged { time, reason } if time <= EARLY => {
+                PhysicsError::Diverged { time, reason }
+                    if time <= EARLY || self.model.start_suspect =>
+                {
+                    let when = if time <= EARLY {
+                        "it diverged in its first steps; "
+                    } else {
+                        ""
+                    };
                     PhysicsError::Diverged {
                         time,
-                        reason: format!("{reason}; {}", self.model.start_hint),
+                        reason: format!("{reason}; {when}{}", self.model.start_hint),
                     }
                 }
                 e => e,

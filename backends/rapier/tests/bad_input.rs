@@ -176,6 +176,20 @@ fn what_stays_unsupported_is_refused_with_what_to_do() {
     let looped = base.replace("</joint>", "<mimic joint=\"j\"/></joint>");
     let msg = error_of("mimic_loop.urdf", &looped, RapierOptions::default());
     expect(&msg, &["mimic", "loop"]);
+    // Kinematic loops and forests.
+    let looped = base.replace(
+        "</robot>",
+        "<joint name=\"k\" type=\"fixed\"><parent link=\"base\"/><child link=\"arm\"/></joint></robot>",
+    );
+    expect(
+        &error_of("kinematic_loop.urdf", &looped, RapierOptions::default()),
+        &["link `arm`", "kinematic loops are not supported"],
+    );
+    let forest = base.replace("</robot>", "<link name=\"loose\"/></robot>");
+    expect(
+        &error_of("forest.urdf", &forest, RapierOptions::default()),
+        &["one root link", "loose"],
+    );
     // Garbage numbers that no C parser would read either.
     let text = base.replace("<mass value=\"2\"/>", "<mass value=\"heavy\"/>");
     expect(
