@@ -21,7 +21,7 @@ use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
 use mac_rl::nn::Threads;
-use mac_rl::nn::gemm::measure;
+use mac_rl::nn::gemm::print_roofline;
 use mac_rl::physics::{Physics, PhysicsResult};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
 use mac_rl::policy::FnPolicy;
@@ -110,20 +110,11 @@ fn benches(c: &mut Criterion) {
     }));
     let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
 
-    println!("== roofline: f32 GEMM through mac_rl::nn::gemm (best of 3) ==");
-    let roof = measure(4096, 4096, 4096, Threads::Auto, 0.5);
-    println!("4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)");
-    for (m, n, k, t) in [
+    let roof = print_roofline(&[
         (256, 512, 512, Threads::One),
         (256, 512, 34, Threads::One),
         (8192, 512, 512, Threads::Auto),
-    ] {
-        println!(
-            "{m:>5}×{n:>4}×{k:>4}, {:<13}       {:>7.1} GFLOP/s",
-            format!("{t:?}"),
-            measure(m, n, k, t, 0.2)
-        );
-    }
+    ]);
     println!("== summary (mean of 3 after one warm-up) ==");
     for n in [1024usize, 8192] {
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();

@@ -20,7 +20,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel, Window};
-use mac_rl::nn::gemm::measure;
+use mac_rl::nn::gemm::print_roofline;
 use mac_rl::nn::{Activation, Threads, uniform};
 use mac_rl::policy::sac::{Minibatch, NetConfig, SacNets, UpdateSettings};
 use rand::rngs::StdRng;
@@ -172,23 +172,14 @@ fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, roof: f64, tor
 }
 
 fn benches(c: &mut Criterion) {
-    println!("== roofline: f32 GEMM through mac_rl::nn::gemm (best of 3) ==");
-    let roof = measure(4096, 4096, 4096, Threads::Auto, 0.5);
-    println!("4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)");
-    for (m, n, k, t) in [
+    let roof = print_roofline(&[
         (32, 512, 512, Threads::Auto),
         (32, 512, 512, Threads::One),
         (512, 512, 32, Threads::Auto),
         (256, 256, 256, Threads::Auto),
         (1024, 512, 512, Threads::Auto),
         (8192, 512, 512, Threads::Auto),
-    ] {
-        println!(
-            "{m:>5}×{n:>4}×{k:>4}, {:<13}       {:>7.1} GFLOP/s",
-            format!("{t:?}"),
-            measure(m, n, k, t, 0.2)
-        );
-    }
+    ]);
 
     println!("== summary ==");
     let sets: Vec<Dataset> = (0..TASKS).map(|i| data(2000, 10 + i as u64)).collect();

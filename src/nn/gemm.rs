@@ -118,6 +118,22 @@ pub fn measure(m: usize, n: usize, k: usize, threads: Threads, min_secs: f64) ->
     best
 }
 
+/// Measures and prints the roofline benchmarks report against: a 4096³ product on all threads
+/// (returned, GFLOP/s), then each of `shapes` `(m, n, k, threads)` for comparison.
+pub fn print_roofline(shapes: &[(usize, usize, usize, Threads)]) -> f64 {
+    println!("== roofline: f32 GEMM through mac_rl::nn::gemm (best of 3) ==");
+    let roof = measure(4096, 4096, 4096, Threads::Auto, 0.5);
+    println!("4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)");
+    for &(m, n, k, t) in shapes {
+        println!(
+            "{m:>5}×{n:>4}×{k:>4}, {:<13}       {:>7.1} GFLOP/s",
+            format!("{t:?}"),
+            measure(m, n, k, t, 0.2)
+        );
+    }
+    roof
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
