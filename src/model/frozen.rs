@@ -177,7 +177,7 @@ impl FrozenNet {
                 );
                 if li != last {
                     let act = self.activation;
-                    target.iter_mut().for_each(|v| *v = act.scalar(*v));
+                    act.apply_in_place(target);
                     std::mem::swap(&mut src, &mut dst);
                 }
             }

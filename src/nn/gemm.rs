@@ -5,6 +5,7 @@
 use std::time::Instant;
 
 use gemm::Parallelism;
+use rayon::prelude::*;
 
 /// Products below this many multiply-adds run on the calling thread: waking rayon's workers
 /// costs more than it saves there (measured: a 32 × 512 × 512 product gains from two threads,
@@ -16,7 +17,8 @@ const PARALLEL_MIN_MACS: usize = 1 << 20;
 pub enum Threads {
     /// On the calling thread only (the caller spreads work over the cores itself).
     One,
-    /// On rayon's pool when the product is large enough to gain from it.
+    /// On rayon's pool when the product is large enough to gain from it: the columns of `C` are
+    /// split into one block per thread, each a single-threaded `gemm` call.
     Auto,
 }
 
@@ -24,7 +26,7 @@ pub enum Threads {
 ///
 /// `a` is stored row-major as `m×k`, or as `k×m` when `a_t` (then `op(a) = aᵀ`); likewise `b` is
 /// `k×n`, or `n×k` when `b_t`. `keep == 0` overwrites `c` without reading it. The result does not
-/// depend on the thread count: `gemm` splits the output, never the sum over `k`.
+/// depend on the thread count: threads split the output columns, never the sum over `k`.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul(
     m: usize,
@@ -59,35 +61,63 @@ pub fn matmul(
     } else {
         (1, n as isize)
     };
-    let parallelism = match threads {
-        Threads::Auto if m * n * k >= PARALLEL_MIN_MACS => Parallelism::Rayon(0),
-        _ => Parallelism::None,
+    // Column block [j0, j0 + w) of C from the same block of op(B), on the calling thread.
+    // Addresses travel as usize so the closure is Send; each block writes disjoint columns.
+    let (cp, ap, bp) = (
+        c.as_mut_ptr() as usize,
+        a.as_ptr() as usize,
+        b.as_ptr() as usize,
+    );
+    let block = move |j0: usize, w: usize| {
+        let (c, a, b) = (cp as *mut f32, ap as *const f32, bp as *const f32);
+        // SAFETY: the three buffers are distinct slices (one is `&mut`), each at least as long
+        // as the strides address (checked by the assertion): row r, column j of a row-major
+        // `rows×cols` matrix is at `r·cols + j`, and a transposed operand swaps the two
+        // strides. Blocks cover disjoint column ranges of C, so concurrent blocks never write
+        // the same element, and A and B are only read.
+        unsafe {
+            gemm::gemm(
+                m,
+                w,
+                k,
+                c.wrapping_add(j0),
+                1,
+                n as isize,
+                keep != 0.0,
+                a,
+                a_cs,
+                a_rs,
+                b.wrapping_offset(j0 as isize * b_cs),
+                b_cs,
+                b_rs,
+                keep,
+                1.0f32,
+                false,
+                false,
+                false,
+                Parallelism::None,
+            );
+        }
     };
-    // SAFETY: the three buffers are distinct slices (one is `&mut`), each at least as long as
-    // the strides above address (checked by the assertion): row r, column j of a row-major
-    // `rows×cols` matrix is at `r·cols + j`, and a transposed operand swaps the two strides.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            n as isize,
-            keep != 0.0,
-            a.as_ptr(),
-            a_cs,
-            a_rs,
-            b.as_ptr(),
-            b_cs,
-            b_rs,
-            keep,
-            1.0f32,
-            false,
-            false,
-            false,
-            parallelism,
-        );
+    let threads = match threads {
+        Threads::Auto if m * n * k >= PARALLEL_MIN_MACS => {
+            rayon::current_num_threads().min(n / 16).max(1)
+        }
+        _ => 1,
+    };
+    if threads == 1 {
+        block(0, n);
+    } else {
+        // Split the columns, in multiples of 16 (one AVX-512 register), one block per thread:
+        // one rayon dispatch per product instead of gemm's finer jobs, each of which re-packs
+        // its operand on every thread.
+        let per = n.div_ceil(threads).next_multiple_of(16);
+        (0..threads).into_par_iter().for_each(|t| {
+            let j0 = t * per;
+            if j0 < n {
+                block(j0, per.min(n - j0));
+            }
+        });
     }
 }
 

@@ -169,7 +169,7 @@ impl Mlp {
             );
             if i + 1 < self.n_layers() {
                 let act = self.activation;
-                dst.iter_mut().for_each(|v| *v = act.scalar(*v));
+                act.apply_in_place(&mut dst);
             }
             std::mem::swap(&mut src, &mut dst);
         }

@@ -103,6 +103,55 @@ impl Activation {
         }
     }
 
+    /// `y = f(z)` element-wise. The match is outside the loop so that each arm is a plain loop
+    /// the compiler vectorises (per element it was a tenth of a REPTILE step, measured).
+    pub fn apply(self, z: &[f32], y: &mut [f32]) {
+        fn each(z: &[f32], y: &mut [f32], f: impl Fn(f32) -> f32) {
+            for (y, &z) in y.iter_mut().zip(z) {
+                *y = f(z);
+            }
+        }
+        match self {
+            Activation::Relu => each(z, y, |x| Activation::Relu.scalar(x)),
+            Activation::Silu => each(z, y, |x| Activation::Silu.scalar(x)),
+            Activation::LeakyRelu => each(z, y, |x| Activation::LeakyRelu.scalar(x)),
+            Activation::Tanh => each(z, y, |x| Activation::Tanh.scalar(x)),
+        }
+    }
+
+    /// `v = f(v)` in place, the match outside the loop as in [`Activation::apply`].
+    pub fn apply_in_place(self, v: &mut [f32]) {
+        fn each(v: &mut [f32], f: impl Fn(f32) -> f32) {
+            for x in v.iter_mut() {
+                *x = f(*x);
+            }
+        }
+        match self {
+            Activation::Relu => each(v, |x| Activation::Relu.scalar(x)),
+            Activation::Silu => each(v, |x| Activation::Silu.scalar(x)),
+            Activation::LeakyRelu => each(v, |x| Activation::LeakyRelu.scalar(x)),
+            Activation::Tanh => each(v, |x| Activation::Tanh.scalar(x)),
+        }
+    }
+
+    /// `g = gy ⊙ f'(z)` element-wise (with `y = f(z)`), the match outside the loop as in
+    /// [`Activation::apply`].
+    pub fn backprop(self, gy: &[f32], z: &[f32], y: &[f32], g: &mut [f32]) {
+        fn each(gy: &[f32], z: &[f32], y: &[f32], g: &mut [f32], d: impl Fn(f32, f32) -> f32) {
+            for (((g, &gy), &z), &y) in g.iter_mut().zip(gy).zip(z).zip(y) {
+                *g = gy * d(z, y);
+            }
+        }
+        match self {
+            Activation::Relu => each(gy, z, y, g, |z, y| Activation::Relu.derivative(z, y)),
+            Activation::Silu => each(gy, z, y, g, |z, y| Activation::Silu.derivative(z, y)),
+            Activation::LeakyRelu => {
+                each(gy, z, y, g, |z, y| Activation::LeakyRelu.derivative(z, y))
+            }
+            Activation::Tanh => each(gy, z, y, g, |z, y| Activation::Tanh.derivative(z, y)),
+        }
+    }
+
     /// The derivative at pre-activation `z`, given also the output `y = f(z)` (tanh's
     /// derivative is cheapest from `y`, silu's needs `z`).
     #[inline(always)]

@@ -157,10 +157,7 @@ impl Tape {
                 self.threads,
             );
             if l + 1 < layers {
-                let y = &mut rest[0][..rows * dout];
-                for (y, &z) in y.iter_mut().zip(z.iter()) {
-                    *y = act.scalar(z);
-                }
+                act.apply(z, &mut rest[0][..rows * dout]);
             }
         }
         self.out_len = rows * sizes[layers];
@@ -267,14 +264,7 @@ impl Tape {
                 let gy = &mut self.gy[..rows * din];
                 matmul(rows, din, dout, gy, 0.0, gz, false, w, true, self.threads);
                 let (z, y) = (&self.z[l - 1][..rows * din], &self.y[l - 1][..rows * din]);
-                for (((g, gy), z), y) in self.gz[..rows * din]
-                    .iter_mut()
-                    .zip(gy.iter())
-                    .zip(z)
-                    .zip(y)
-                {
-                    *g = gy * act.derivative(*z, *y);
-                }
+                act.backprop(gy, z, y, &mut self.gz[..rows * din]);
             }
         }
     }

@@ -131,7 +131,7 @@ impl SacPolicy {
             matmul_acc(n, l.outputs, l.inputs, &mut dst, &src, &l.w);
             if li + 1 < self.layers.len() {
                 let act = self.activation;
-                dst.iter_mut().for_each(|v| *v = act.scalar(*v));
+                act.apply_in_place(&mut dst);
             }
             std::mem::swap(&mut src, &mut dst);
         }
