@@ -24,7 +24,6 @@ run: setup
 
 test: setup setup-slurm
 	$(CARGO) test --workspace
-	$(CARGO) test -p mac-rl --features candle --test trainer_parity
 
 bench: setup
 	$(CARGO) bench --workspace

@@ -6,30 +6,15 @@
 
 use std::path::Path;
 
+mod common;
+use common::{FMPC_SECONDS, toy_config};
+
 use mac_bench::{
-    CodeFingerprints, ConfigLoader, Provenance, Run, RunConfig, RunSummary, Silent, StageStatus,
-    ToyFactory, run,
+    CodeFingerprints, Provenance, Run, RunConfig, RunSummary, Silent, StageStatus, ToyFactory, run,
 };
 
-/// The toy preset, shrunk to seconds: FMPC only (it reads data and the ENN).
 fn config() -> RunConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets/toy.toml");
-    let mut l = ConfigLoader::from_file(&path).unwrap();
-    for set in [
-        "data.rollouts=2",
-        "data.rollout_len=30",
-        "model.hidden=[8, 8]",
-        "reptile.iterations=5",
-        "reptile.inner_steps=2",
-        "fmpc.population=16",
-        "fmpc.horizon=2",
-        "test.steps_per_task=5",
-        "test.seeds=1",
-        r#"test.methods=["fmpc"]"#,
-    ] {
-        l.set(set).unwrap();
-    }
-    l.build().unwrap()
+    toy_config(&FMPC_SECONDS)
 }
 
 fn go(out: &Path, code: CodeFingerprints) -> RunSummary {

@@ -8,17 +8,15 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{assert_same_results, stage_dir};
+use common::{assert_same_results, stage_dir, toy_config};
 use mac_bench::{
-    ConfigLoader, Method, Provenance, Run, RunConfig, Shard, Silent, StageKind, ToyFactory,
-    missing_work, report_folder, run, run_shard,
+    Method, Provenance, Run, RunConfig, Shard, Silent, StageKind, ToyFactory, missing_work,
+    report_folder, run, run_shard,
 };
 
 /// The toy preset, shrunk to a few seconds.
 fn config() -> RunConfig {
-    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets/toy.toml");
-    let mut l = ConfigLoader::from_file(&preset).unwrap();
-    for s in [
+    toy_config(&[
         "data.rollouts=2",
         "data.rollout_len=40",
         "model.hidden=[16, 16]",
@@ -36,10 +34,7 @@ fn config() -> RunConfig {
         "test.steps_per_task=15",
         "test.seeds=2",
         r#"test.methods=["rmpc", "fmpc", "mac"]"#,
-    ] {
-        l.set(s).unwrap();
-    }
-    l.build().unwrap()
+    ])
 }
 
 fn folder(name: &str) -> PathBuf {

@@ -5,6 +5,31 @@
 
 use std::path::{Path, PathBuf};
 
+/// Settings that shrink the toy preset to a second or two, FMPC only (it reads the data and the
+/// ENN, so every stage but the reference runs).
+pub const FMPC_SECONDS: [&str; 10] = [
+    "data.rollouts=2",
+    "data.rollout_len=30",
+    "model.hidden=[8, 8]",
+    "reptile.iterations=5",
+    "reptile.inner_steps=2",
+    "fmpc.population=16",
+    "fmpc.horizon=2",
+    "test.steps_per_task=5",
+    "test.seeds=1",
+    r#"test.methods=["fmpc"]"#,
+];
+
+/// The toy preset with `sets` applied (`field=value`, as `--set` takes them).
+pub fn toy_config(sets: &[&str]) -> mac_bench::RunConfig {
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets/toy.toml");
+    let mut l = mac_bench::ConfigLoader::from_file(&preset).unwrap();
+    for s in sets {
+        l.set(s).unwrap();
+    }
+    l.build().unwrap()
+}
+
 /// The cache folder of stage `prefix` (`metatest-mac`) of `family` in run folder `run`.
 pub fn stage_dir(run: &Path, family: &str, prefix: &str) -> PathBuf {
     std::fs::read_dir(run.join("cache").join(family))

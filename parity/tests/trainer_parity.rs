@@ -1,8 +1,7 @@
-//! The fused trainer against candle (feature `candle`): on the same initial weights, batches and
+//! The fused trainer against candle: on the same initial weights, batches and
 //! noise, 100 steps of REPTILE's inner loop (ENN, SGD with momentum), of online adaptation
 //! (Adam on weights and embedding) and of SAC's update give the same losses within 1e-4
 //! relative.
-#![cfg(feature = "candle")]
 
 use candle_core::{D, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
@@ -65,6 +64,42 @@ fn problem(act: Activation, rows: usize, seed: u64) -> Problem {
     }
 }
 
+/// The candle twin of a problem's ENN: its network, its embedding, and all its variables.
+fn candle_enn(p: &Problem) -> (CandleMlp, Var, Vec<Var>) {
+    let cnet = CandleMlp::from_mlp(&p.net, &Device::Cpu).expect("candle net");
+    let ch = Var::from_tensor(&Tensor::from_slice(&p.h, p.h.len(), &Device::Cpu).expect("h"))
+        .expect("var");
+    let mut vars = cnet.vars();
+    vars.push(ch.clone());
+    (cnet, ch, vars)
+}
+
+/// candle's MSE of the ENN on one batch.
+fn candle_loss(cnet: &CandleMlp, ch: &Var, p: &Problem, x: &[f32], y: &[f32]) -> Tensor {
+    let pred = cnet
+        .forward(&with_embedding(&tensor(x, p.rows, p.din), ch.as_tensor()))
+        .expect("forward");
+    candle_nn::loss::mse(&pred, &tensor(y, p.rows, p.dout)).expect("mse")
+}
+
+/// The fused forward and backward of the ENN on one batch, gradients into `grads`; the loss.
+#[allow(clippy::too_many_arguments)]
+fn fused_loss(
+    tape: &mut Tape,
+    net: &Mlp,
+    h: &[f32],
+    p: &Problem,
+    x: &[f32],
+    y: &[f32],
+    dout: &mut [f32],
+    grads: Grads<'_>,
+) -> f32 {
+    let out = tape.forward(net, x, p.rows, h);
+    let loss = mse_grad(out, y, dout);
+    tape.backward(net, x, h, dout, grads);
+    loss
+}
+
 #[test]
 fn reptile_inner_loop_matches_candle() {
     for act in [
@@ -75,12 +110,7 @@ fn reptile_inner_loop_matches_candle() {
     ] {
         let p = problem(act, 32, 1);
         let (lr, mu) = (0.003f32, 0.9f32);
-        // candle
-        let cnet = CandleMlp::from_mlp(&p.net, &Device::Cpu).expect("candle net");
-        let ch = Var::from_tensor(&Tensor::from_slice(&p.h, p.h.len(), &Device::Cpu).expect("h"))
-            .expect("var");
-        let mut vars = cnet.vars();
-        vars.push(ch.clone());
+        let (cnet, ch, vars) = candle_enn(&p);
         let mut copt = CandleSgd::new(vars, f64::from(lr), f64::from(mu));
         // fused
         let mut net = p.net.clone();
@@ -94,22 +124,17 @@ fn reptile_inner_loop_matches_candle() {
             let b = step % 4;
             let x = &p.x[b * p.rows * p.din..(b + 1) * p.rows * p.din];
             let y = &p.y[b * p.rows * p.dout..(b + 1) * p.rows * p.dout];
-            let pred = cnet
-                .forward(&with_embedding(&tensor(x, p.rows, p.din), ch.as_tensor()))
-                .expect("forward");
-            let loss = candle_nn::loss::mse(&pred, &tensor(y, p.rows, p.dout)).expect("mse");
+            let loss = candle_loss(&cnet, &ch, &p, x, y);
             let reference = scalar(&loss);
             copt.backward_step(&loss).expect("step");
 
-            let out = tape.forward(&net, x, p.rows, &h);
-            let fused = mse_grad(out, y, &mut dout);
             let grads = Grads {
                 params: Some(opt.velocity_mut()),
                 tail: Some(opt_h.velocity_mut()),
                 input: None,
                 keep: mu,
             };
-            tape.backward(&net, x, &h, &dout, grads);
+            let fused = fused_loss(&mut tape, &net, &h, &p, x, y, &mut dout, grads);
             opt.apply(net.params_mut());
             opt_h.apply(&mut h);
             close(&format!("{act:?} inner loss"), step, fused, reference);
@@ -121,11 +146,7 @@ fn reptile_inner_loop_matches_candle() {
 fn adaptation_adam_matches_candle() {
     let p = problem(Activation::LeakyRelu, 16, 2);
     let lr = 1e-3;
-    let cnet = CandleMlp::from_mlp(&p.net, &Device::Cpu).expect("candle net");
-    let ch = Var::from_tensor(&Tensor::from_slice(&p.h, p.h.len(), &Device::Cpu).expect("h"))
-        .expect("var");
-    let mut vars = cnet.vars();
-    vars.push(ch.clone());
+    let (cnet, ch, vars) = candle_enn(&p);
     let params = ParamsAdamW {
         lr,
         weight_decay: 0.0,
@@ -142,22 +163,17 @@ fn adaptation_adam_matches_candle() {
     let x = &p.x[..p.rows * p.din];
     let y = &p.y[..p.rows * p.dout];
     for step in 0..STEPS {
-        let pred = cnet
-            .forward(&with_embedding(&tensor(x, p.rows, p.din), ch.as_tensor()))
-            .expect("forward");
-        let loss = candle_nn::loss::mse(&pred, &tensor(y, p.rows, p.dout)).expect("mse");
+        let loss = candle_loss(&cnet, &ch, &p, x, y);
         let reference = scalar(&loss);
         copt.backward_step(&loss).expect("step");
 
-        let out = tape.forward(&net, x, p.rows, &h);
-        let fused = mse_grad(out, y, &mut dout);
         let grads = Grads {
             params: Some(&mut grad),
             tail: Some(&mut grad_h),
             input: None,
             keep: 0.0,
         };
-        tape.backward(&net, x, &h, &dout, grads);
+        let fused = fused_loss(&mut tape, &net, &h, &p, x, y, &mut dout, grads);
         adam.step(net.params_mut(), &grad);
         adam_h.step(&mut h, &grad_h);
         close("adaptation loss", step, fused, reference);
