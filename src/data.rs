@@ -1,11 +1,14 @@
-//! Transitions, per-task datasets and random-action data collection.
+//! Transitions, per-task datasets, and data collection: random actions ([`collect_random`]) or
+//! a policy's actions with exploration noise ([`collect_policy`]).
 
 use rand::Rng;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::env::{EnvError, Environment};
+use crate::policy::Policy;
 
 /// One observed transition `(s, a, s')`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,18 +135,32 @@ pub fn collect_random<E: Environment + ?Sized>(
     cfg: &CollectConfig,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Dataset, EnvError> {
-    let mut rng = StdRng::seed_from_u64(cfg.seed);
     let space = env.action_space().clone();
-    let mut data = Dataset::new(env.observation_dim(), space.dim());
-    let mut action = vec![0.0; space.dim()];
+    rollouts(env, cfg, &mut progress, |_, action, rng| {
+        for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
+            *a = rng.random_range(*lo..=*hi);
+        }
+    })
+}
+
+/// The rollout loop both collectors share: `cfg.rollouts` seeded episodes of at most
+/// `cfg.rollout_len` steps, `choose(obs, action, rng)` filling each action.
+fn rollouts<E: Environment + ?Sized>(
+    env: &mut E,
+    cfg: &CollectConfig,
+    progress: &mut impl FnMut(usize, usize),
+    mut choose: impl FnMut(&[f64], &mut [f64], &mut StdRng),
+) -> Result<Dataset, EnvError> {
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let ad = env.action_space().dim();
+    let mut data = Dataset::new(env.observation_dim(), ad);
+    let mut action = vec![0.0; ad];
     for r in 0..cfg.rollouts {
         let mut obs = env.reset(Some(
             cfg.seed.wrapping_mul(1_000_003).wrapping_add(r as u64),
         ))?;
         for _ in 0..cfg.rollout_len {
-            for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
-                *a = rng.random_range(*lo..=*hi);
-            }
+            choose(&obs, &mut action, &mut rng);
             let step = env.step(&action)?;
             data.push(&obs, &action, &step.obs);
             if step.done() {
@@ -154,6 +171,44 @@ pub fn collect_random<E: Environment + ?Sized>(
         progress(r + 1, cfg.rollouts);
     }
     Ok(data)
+}
+
+/// Collects transitions with a policy's actions plus Gaussian exploration noise.
+///
+/// Each action is `clip(π(s) + noise · (high − low) / 2 · ε)`, `ε ~ N(0, 1)` per component, so
+/// `noise` is a share of the half-range. Why: random actions never make a robot run, so a model
+/// trained on them alone has never seen the states and speeds of a gait; rollouts of a good
+/// controller, perturbed, fill that gap (on-policy data in the sense of Nagabandi et al. 2018).
+/// Fails with [`EnvError::ActionLength`] or [`EnvError::ObservationLength`] when the policy's
+/// dimensions are not the environment's.
+/// `progress` is called after each rollout with `(done, total)`.
+pub fn collect_policy<E: Environment + ?Sized>(
+    env: &mut E,
+    policy: &dyn Policy,
+    noise: f64,
+    cfg: &CollectConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Dataset, EnvError> {
+    let space = env.action_space().clone();
+    if policy.action_dim() != space.dim() {
+        return Err(EnvError::ActionLength {
+            expected: space.dim(),
+            got: policy.action_dim(),
+        });
+    }
+    if policy.observation_dim() != env.observation_dim() {
+        return Err(EnvError::ObservationLength {
+            expected: env.observation_dim(),
+            got: policy.observation_dim(),
+        });
+    }
+    rollouts(env, cfg, &mut progress, |obs, action, rng| {
+        action.copy_from_slice(&policy.act(obs));
+        for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
+            let eps: f64 = StandardNormal.sample(rng);
+            *a = (*a + noise * 0.5 * (hi - lo) * eps).clamp(*lo, *hi);
+        }
+    })
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed, so an
@@ -189,5 +244,57 @@ mod tests {
         assert_eq!(a, vec![-0.5, 0.5]);
         assert_eq!(n, vec![5.0, 6.0, 1.0, 2.0]);
         assert_eq!(d.get(1).next_state, vec![5.0, 6.0]);
+    }
+
+    /// Policy rollouts reach the states the policy drives to (the toy reference runs at
+    /// velocity (1.5, 1.5)), which random actions do not; noise 0 reproduces the policy's
+    /// actions; a seed gives the same data twice; a policy of the wrong size is an error.
+    #[test]
+    fn policy_rollouts_cover_the_policy_states() {
+        use crate::testing::{ToyRun, toy_env, toy_reference_policy};
+        use std::sync::Arc;
+        let params = crate::physics::TaskParams::nominal();
+        let mut env = toy_env(Arc::new(ToyRun), &params).expect("env");
+        let cfg = CollectConfig {
+            rollouts: 3,
+            rollout_len: 60,
+            seed: 4,
+        };
+        let policy = toy_reference_policy();
+        let fast = |d: &Dataset| {
+            (0..d.len())
+                .filter(|&i| d.get(i).next_state.iter().all(|v| *v > 1.2))
+                .count() as f64
+                / d.len() as f64
+        };
+        let random = collect_random(&mut env, &cfg, |_, _| {}).expect("random");
+        let noisy = collect_policy(&mut env, &policy, 0.3, &cfg, |_, _| {}).expect("policy");
+        assert_eq!(noisy.len(), 180);
+        assert!(
+            fast(&noisy) > 0.5 && fast(&random) < 0.05,
+            "share of steps faster than 1.2 in both axes: policy {}, random {}",
+            fast(&noisy),
+            fast(&random)
+        );
+        let again = collect_policy(&mut env, &policy, 0.3, &cfg, |_, _| {}).expect("policy");
+        assert_eq!(noisy, again);
+        let exact = collect_policy(&mut env, &policy, 0.0, &cfg, |_, _| {}).expect("policy");
+        for i in 0..exact.len() {
+            let t = exact.get(i);
+            let state: Vec<f64> = t.state.iter().map(|&v| f64::from(v)).collect();
+            let want = crate::policy::Policy::act(&policy, &state);
+            // Stored in f32: the policy read the f64 state.
+            for (a, w) in t.action.iter().zip(want) {
+                assert!((f64::from(*a) - w).abs() < 1e-5, "step {i}: {a} vs {w}");
+            }
+        }
+        let wide = crate::policy::FnPolicy::new(3, 2, |_: &[f64]| vec![0.0, 0.0]);
+        assert!(matches!(
+            collect_policy(&mut env, &wide, 0.3, &cfg, |_, _| {}),
+            Err(EnvError::ObservationLength {
+                expected: 2,
+                got: 3
+            })
+        ));
     }
 }

@@ -53,7 +53,7 @@ pub mod testing;
 /// The names most programs need.
 pub mod prelude {
     pub use crate::agent::{Agent, StepRecord};
-    pub use crate::data::{CollectConfig, Dataset, Transition, collect_random};
+    pub use crate::data::{CollectConfig, Dataset, Transition, collect_policy, collect_random};
     pub use crate::env::{ControlEnv, EnvError, Environment, Step};
     pub use crate::meta::{ReptileConfig, reptile_train};
     pub use crate::model::{

@@ -145,6 +145,34 @@ impl Default for ReferenceConfig {
     }
 }
 
+/// Training data from a policy's rollouts with exploration noise, added to every training task's
+/// random-action data ([`mac_rl::data::collect_policy`]). Off by default: the paper's models see
+/// random actions only, which never make the cheetah run (README, "Why the baselines flip the
+/// cheetah").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyDataConfig {
+    /// A folder saved by SAC (as `reference.load`, relative to the working directory) whose
+    /// policy drives the rollouts. Needed when `rollouts > 0`. Its files are part of the data
+    /// stage's key, so replacing the policy recomputes the data.
+    pub policy: Option<PathBuf>,
+    /// Rollouts per training task, each `data.rollout_len` steps long. Default 0 (off).
+    pub rollouts: usize,
+    /// Standard deviation of the Gaussian noise added to each action component, as a share of
+    /// the action half-range. Default 0.3.
+    pub noise: f64,
+}
+
+impl Default for PolicyDataConfig {
+    fn default() -> Self {
+        Self {
+            policy: None,
+            rollouts: 0,
+            noise: 0.3,
+        }
+    }
+}
+
 /// The meta-test protocol.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -245,6 +273,8 @@ pub struct FamilyConfig {
     /// Random-action data per meta-training task. The seed of task `i` is derived from
     /// `data.seed` and `i`.
     pub data: CollectConfig,
+    /// Policy rollouts added to the random-action data (off by default).
+    pub policy_data: PolicyDataConfig,
     /// The ENN (FMPC, MAC); the RMPC model is the same with `embedding_dim = 0`. Leave
     /// `model.adapt` unset: meta-test adaptation is `[adapt]`.
     pub model: ModelConfig,
@@ -448,6 +478,17 @@ impl FamilyConfig {
                 "must be in (0, 1]",
             )?;
         }
+        let pd = &self.policy_data;
+        check(
+            pd.rollouts == 0 || pd.policy.is_some(),
+            "policy_data.policy",
+            "must name a SAC folder when policy_data.rollouts > 0",
+        )?;
+        check(
+            pd.noise.is_finite() && pd.noise >= 0.0,
+            "policy_data.noise",
+            "must be finite and at least 0",
+        )?;
         let rf = &self.reference;
         check(
             rf.kind != ReferenceKind::Sac || rf.load.is_some() || rf.steps > 0,

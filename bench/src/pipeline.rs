@@ -16,14 +16,14 @@ use super::metatest::{EpisodeSpec, run_episode};
 use super::report::{self, FamilyOutcome, TaskRecord};
 use super::shard::{Scope, Shard, StageKind};
 use super::store::{
-    Layout, derive_seed, ensure_dir, load_dataset, read_json, save_dataset, stage_key, write_json,
-    write_text,
+    Layout, derive_seed, ensure_dir, load_dataset, policy_fingerprint, read_json, save_dataset,
+    stage_key, write_json, write_text,
 };
 use super::{
     EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, Observer, Provenance,
     ReferenceKind, RunConfig, RunnerError, RunnerResult,
 };
-use mac_rl::data::{CollectConfig, Dataset, collect_random};
+use mac_rl::data::{CollectConfig, Dataset, collect_policy, collect_random};
 use mac_rl::meta::reptile_train;
 use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
@@ -610,6 +610,12 @@ impl<'a> Pipeline<'_, 'a> {
     ) -> RunnerResult<(LazyData, String)> {
         let started = Instant::now();
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
+        let pd = &cfg.policy_data;
+        // The policy's files count only when rollouts use it; the key is unchanged when off.
+        let policy_data = match (&pd.policy, pd.rollouts) {
+            (Some(path), n) if n > 0 => Some((pd, policy_fingerprint(path)?)),
+            _ => None,
+        };
         let key = stage_key(&(
             "data",
             self.run.factory.backend(),
@@ -623,6 +629,7 @@ impl<'a> Pipeline<'_, 'a> {
                 &self.run.provenance.code.version,
                 &self.run.provenance.code.data,
             ),
+            &policy_data,
         ))?;
         let dir = self.layout.stage(name, "data", &key);
         let done_path = dir.join("done.json");
@@ -642,7 +649,19 @@ impl<'a> Pipeline<'_, 'a> {
             return Ok((lazy, key));
         }
         ensure_dir(&dir)?;
-        let per_task = cfg.data.rollouts as u64;
+        let policy = match &policy_data {
+            Some((pd, _)) => {
+                let path = pd.policy.as_deref().unwrap_or(Path::new(""));
+                let p = SacPolicy::load(path).map_err(|e| RunnerError::File {
+                    path: path.to_path_buf(),
+                    message: format!("policy_data.policy: {e}"),
+                })?;
+                Some((p, pd.rollouts, pd.noise))
+            }
+            None => None,
+        };
+        let extra = policy.as_ref().map_or(0, |(_, n, _)| *n);
+        let per_task = (cfg.data.rollouts + extra) as u64;
         let bar = self
             .observer()
             .stage(&format!("{name} · data"), per_task * train.len() as u64);
@@ -667,14 +686,28 @@ impl<'a> Pipeline<'_, 'a> {
                 seed: derive_seed(cfg.data.seed, &[i as u64]),
                 ..cfg.data.clone()
             };
-            let d = collect_random(built.env.as_mut(), &collect, |r, _| {
-                bar.set(i as u64 * per_task + r as u64);
-            })
-            .map_err(|source| RunnerError::Env {
+            let env_err = |source| RunnerError::Env {
                 family: name.to_string(),
                 task: t.name.clone(),
                 source: Box::new(source),
-            })?;
+            };
+            let mut d = collect_random(built.env.as_mut(), &collect, |r, _| {
+                bar.set(i as u64 * per_task + r as u64);
+            })
+            .map_err(env_err)?;
+            if let Some((policy, rollouts, noise)) = &policy {
+                let collect = CollectConfig {
+                    rollouts: *rollouts,
+                    seed: derive_seed(cfg.data.seed, &[i as u64, 1]),
+                    ..cfg.data.clone()
+                };
+                let done = cfg.data.rollouts as u64;
+                let p = collect_policy(built.env.as_mut(), policy, *noise, &collect, |r, _| {
+                    bar.set(i as u64 * per_task + done + r as u64);
+                })
+                .map_err(env_err)?;
+                d.extend(&p);
+            }
             save_dataset(&path, &d)?;
             let secs = t0.elapsed().as_secs_f64();
             work += secs;
@@ -879,7 +912,7 @@ impl<'a> Pipeline<'_, 'a> {
         let started = Instant::now();
         let rc = &cfg.reference;
         // Evaluation settings do not change the policy, so they are not part of the key.
-        let key = stage_key(&(
+        let parts = (
             "reference",
             self.run.factory.backend(),
             name,
@@ -890,7 +923,13 @@ impl<'a> Pipeline<'_, 'a> {
                 &self.run.provenance.code.version,
                 &self.run.provenance.code.reference,
             ),
-        ))?;
+        );
+        // A loaded policy's files are part of the key (a replaced file recomputes the
+        // meta-tests); a trained one keeps the key it always had, so its cache stays valid.
+        let key = match (rc.kind, &rc.load) {
+            (ReferenceKind::Sac, Some(path)) => stage_key(&(parts, policy_fingerprint(path)?))?,
+            _ => stage_key(&parts)?,
+        };
         let fail = |message: String| RunnerError::Reference {
             family: name.to_string(),
             message,

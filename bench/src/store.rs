@@ -24,6 +24,33 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
+/// Fingerprint of a saved SAC folder (its metadata and weights; replay buffers are left out):
+/// part of the key of every stage that loads a policy file, so replacing the file recomputes.
+pub fn policy_fingerprint(dir: &Path) -> RunnerResult<String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| file_err(dir, e))?;
+    let mut files: Vec<PathBuf> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.is_file()
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| !n.starts_with("sac-replay"))
+        })
+        .collect();
+    files.sort();
+    let mut bytes = Vec::new();
+    for f in &files {
+        bytes.extend(
+            f.file_name()
+                .map(|n| n.as_encoded_bytes())
+                .unwrap_or_default(),
+        );
+        bytes.extend(std::fs::read(f).map_err(|e| file_err(f, e))?);
+    }
+    Ok(format!("{:016x}", fnv1a(&bytes)))
+}
+
 /// A stage key: the hash of the canonical JSON of everything the stage depends on, as 16 hex
 /// digits.
 pub fn stage_key<T: Serialize>(parts: &T) -> RunnerResult<String> {

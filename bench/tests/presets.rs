@@ -19,7 +19,7 @@ fn preset(name: &str) -> mac_bench::RunConfig {
 
 #[test]
 fn presets_resolve_for_every_family() {
-    for name in ["quick", "paper", "toy"] {
+    for name in ["quick", "cpu", "paper", "toy"] {
         let cfg = preset(name);
         for f in &cfg.families {
             let fc = cfg.resolve(f).unwrap();

@@ -22,6 +22,14 @@ pub enum EnvError {
         /// Given length.
         got: usize,
     },
+    /// A policy or model reads observations of another length than the environment gives.
+    #[error("the policy reads {got} observations, the environment gives {expected}")]
+    ObservationLength {
+        /// The environment's observation length.
+        expected: usize,
+        /// The policy's.
+        got: usize,
+    },
     /// The action contains NaN or an infinity.
     #[error("action component {index} is not finite ({value})")]
     NonFiniteAction {
