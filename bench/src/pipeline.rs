@@ -613,7 +613,7 @@ impl<'a> Pipeline<'_, 'a> {
         let pd = &cfg.policy_data;
         // The policy's files count only when rollouts use it; the key is unchanged when off.
         let policy_data = match (&pd.policy, pd.rollouts) {
-            (Some(path), n) if n > 0 => Some((pd, policy_fingerprint(path)?)),
+            (Some(path), n) if n > 0 => Some((path.as_path(), pd, policy_fingerprint(path)?)),
             _ => None,
         };
         let key = stage_key(&(
@@ -629,7 +629,7 @@ impl<'a> Pipeline<'_, 'a> {
                 &self.run.provenance.code.version,
                 &self.run.provenance.code.data,
             ),
-            &policy_data,
+            policy_data.as_ref().map(|(_, pd, fp)| (pd, fp)),
         ))?;
         let dir = self.layout.stage(name, "data", &key);
         let done_path = dir.join("done.json");
@@ -650,8 +650,7 @@ impl<'a> Pipeline<'_, 'a> {
         }
         ensure_dir(&dir)?;
         let policy = match &policy_data {
-            Some((pd, _)) => {
-                let path = pd.policy.as_deref().unwrap_or(Path::new(""));
+            Some((path, pd, _)) => {
                 let p = SacPolicy::load(path).map_err(|e| RunnerError::File {
                     path: path.to_path_buf(),
                     message: format!("policy_data.policy: {e}"),
