@@ -259,8 +259,8 @@ pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, Mod
             adam_h,
         } = &mut *work;
         let mut h = h0.clone().unwrap_or_default();
-        let loss_before = model.loss_with(tape, &prepared, &h);
         if !train_weights && !train_h {
+            let loss_before = model.loss_with(tape, &prepared, &h);
             return Ok(Context {
                 net: Some(Arc::new(model.freeze(h0.as_deref())?)),
                 embedding: h0,
@@ -284,10 +284,14 @@ pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, Mod
         grad_h.resize(h.len(), 0.0);
         let adam_w = fresh_adam(adam_w, n, cfg.lr);
         let adam_h = fresh_adam(adam_h, h.len(), cfg.lr);
-        let mut loss_after = loss_before;
+        // The first forward pass (φ = θ*) gives the loss before adaptation.
+        let (mut loss_before, mut loss_after) = (f32::NAN, f32::NAN);
         for step in 0..=cfg.steps {
             let pred = tape.forward(phi, &prepared.inputs, prepared.rows, &h);
             loss_after = mse_grad(pred, &prepared.targets, dout);
+            if step == 0 {
+                loss_before = loss_after;
+            }
             if step == cfg.steps {
                 break;
             }

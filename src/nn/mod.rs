@@ -33,6 +33,7 @@ pub mod candle;
 pub mod gemm;
 mod mlp;
 mod optim;
+mod simd;
 mod tape;
 pub mod tensors;
 
@@ -107,9 +108,11 @@ impl Activation {
     /// the compiler vectorises (per element it was a tenth of a REPTILE step, measured).
     pub fn apply(self, z: &[f32], y: &mut [f32]) {
         fn each(z: &[f32], y: &mut [f32], f: impl Fn(f32) -> f32) {
-            for (y, &z) in y.iter_mut().zip(z) {
-                *y = f(z);
-            }
+            simd::widest(|| {
+                for (y, &z) in y.iter_mut().zip(z) {
+                    *y = f(z);
+                }
+            })
         }
         match self {
             Activation::Relu => each(z, y, |x| Activation::Relu.scalar(x)),
@@ -122,9 +125,11 @@ impl Activation {
     /// `v = f(v)` in place, the match outside the loop as in [`Activation::apply`].
     pub fn apply_in_place(self, v: &mut [f32]) {
         fn each(v: &mut [f32], f: impl Fn(f32) -> f32) {
-            for x in v.iter_mut() {
-                *x = f(*x);
-            }
+            simd::widest(|| {
+                for x in v.iter_mut() {
+                    *x = f(*x);
+                }
+            })
         }
         match self {
             Activation::Relu => each(v, |x| Activation::Relu.scalar(x)),
@@ -138,9 +143,11 @@ impl Activation {
     /// [`Activation::apply`].
     pub fn backprop(self, gy: &[f32], z: &[f32], y: &[f32], g: &mut [f32]) {
         fn each(gy: &[f32], z: &[f32], y: &[f32], g: &mut [f32], d: impl Fn(f32, f32) -> f32) {
-            for (((g, &gy), &z), &y) in g.iter_mut().zip(gy).zip(z).zip(y) {
-                *g = gy * d(z, y);
-            }
+            simd::widest(|| {
+                for (((g, &gy), &z), &y) in g.iter_mut().zip(gy).zip(z).zip(y) {
+                    *g = gy * d(z, y);
+                }
+            })
         }
         match self {
             Activation::Relu => each(gy, z, y, g, |z, y| Activation::Relu.derivative(z, y)),

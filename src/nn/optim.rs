@@ -2,6 +2,8 @@
 
 use rayon::prelude::*;
 
+use super::simd::widest;
+
 /// Buffers at least this long are updated by rayon's pool in chunks of this size (element-wise
 /// work, so the result does not depend on the thread count).
 const PAR_CHUNK: usize = 1 << 15;
@@ -54,9 +56,11 @@ impl SgdMomentum {
         );
         let lr = self.lr;
         for_chunks2(params, &self.velocity, |p, v| {
-            for (p, v) in p.iter_mut().zip(v) {
-                *p -= lr * v;
-            }
+            widest(|| {
+                for (p, v) in p.iter_mut().zip(v) {
+                    *p -= lr * v;
+                }
+            })
         });
     }
 
@@ -68,15 +72,18 @@ impl SgdMomentum {
             "SgdMomentum: gradient size"
         );
         let mu = self.momentum;
-        for (v, g) in self.velocity.iter_mut().zip(grad) {
-            *v = mu * *v + g;
-        }
+        widest(|| {
+            for (v, g) in self.velocity.iter_mut().zip(grad) {
+                *v = mu * *v + g;
+            }
+        });
         self.apply(params);
     }
 }
 
 /// The moments and step count of an [`Adam`] optimiser: plain data, saved with a checkpoint so
-/// a resumed run continues exactly.
+/// a resumed run continues exactly. While `step` is 0 the moments count as zero whatever they
+/// hold.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct AdamState {
     /// Steps taken (the bias correction's `t`).
@@ -130,11 +137,11 @@ impl Adam {
         self.state.m.is_empty()
     }
 
-    /// Zero moments and step count (a fresh start).
+    /// A fresh start: step count 0. The moments are not cleared (the next step overwrites
+    /// them without reading, see [`AdamState`]), which saves two passes over them per
+    /// adaptation.
     pub fn reset(&mut self) {
         self.state.step = 0;
-        self.state.m.fill(0.0);
-        self.state.v.fill(0.0);
     }
 
     /// Replaces the state (from a checkpoint), checking its size.
@@ -163,12 +170,22 @@ impl Adam {
         let scale_m = (1.0 / (1.0 - self.beta1.powi(t))) as f32;
         let scale_v = (1.0 / (1.0 - self.beta2.powi(t))) as f32;
         let (lr, eps) = (self.lr as f32, self.eps as f32);
+        // The first step writes the moments without reading them (they count as zero): the
+        // same values as `0·β + g·c`, one pass less over each.
+        let first = t == 1;
         let update = |p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]| {
-            for (((p, m), v), g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-                *m = *m * b1 + g * c1;
-                *v = *v * b2 + (g * g) * c2;
-                *p -= (*m * scale_m) / ((*v * scale_v).sqrt() + eps) * lr;
-            }
+            widest(|| {
+                for (((p, m), v), g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
+                    if first {
+                        *m = g * c1;
+                        *v = (g * g) * c2;
+                    } else {
+                        *m = *m * b1 + g * c1;
+                        *v = *v * b2 + (g * g) * c2;
+                    }
+                    *p -= (*m * scale_m) / ((*v * scale_v).sqrt() + eps) * lr;
+                }
+            })
         };
         let AdamState { m, v, .. } = &mut self.state;
         if n < 2 * PAR_CHUNK {
@@ -233,6 +250,14 @@ mod tests {
         other.step(&mut q, &[1.0, 1.0]);
         assert_eq!(p, q);
         assert!(other.set_state(AdamState::default()).is_err());
+        // After a reset the old moments no longer count: the same step as a fresh optimiser.
+        other.reset();
+        let mut fresh = Adam::new(2, 0.01);
+        let (mut a, mut b) = ([0.3f32, -0.2], [0.3f32, -0.2]);
+        other.step(&mut a, &[0.7, -1.1]);
+        fresh.step(&mut b, &[0.7, -1.1]);
+        assert_eq!(a, b);
+        assert_eq!(other.state, fresh.state);
     }
 
     #[test]
