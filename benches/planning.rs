@@ -9,8 +9,10 @@
 //! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s. A summary is
 //! printed first: the machine's own f32 GEMM roofline (a 4096³ product and the ENN's layer
 //! shapes through the same `gemm` calls as the planner), then model rows per second, GFLOP/s
-//! and the share of that roofline for every case, beside PyTorch 2.15's figure on this machine
-//! kind where one was measured (`shared/REFERENCE.md`).
+//! and the share of the roofline for every case, beside PyTorch 2.15's figure on this machine
+//! kind where one was measured (`shared/REFERENCE.md`). Each share is taken against a 4096³
+//! roofline measured again right after its figure and printed beside it: on a shared machine
+//! that speed moves by tens of percent between minutes (93-144 GFLOP/s seen in one day).
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -21,7 +23,7 @@ use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
 use mac_rl::nn::Threads;
-use mac_rl::nn::gemm::print_roofline;
+use mac_rl::nn::gemm::{print_roofline, roofline_now};
 use mac_rl::physics::{Physics, PhysicsResult};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
 use mac_rl::policy::FnPolicy;
@@ -82,7 +84,7 @@ fn data(n: usize, seed: u64) -> Dataset {
     d
 }
 
-fn summary(label: &str, flops: f64, rows: f64, roof: f64, torch: &str, mut f: impl FnMut()) {
+fn summary(label: &str, flops: f64, rows: f64, torch: &str, mut f: impl FnMut()) {
     f();
     let reps = 3;
     let t = Instant::now();
@@ -90,8 +92,11 @@ fn summary(label: &str, flops: f64, rows: f64, roof: f64, torch: &str, mut f: im
         f();
     }
     let dt = t.elapsed().as_secs_f64() / reps as f64;
+    // This shared machine's GEMM speed moves by tens of percent between minutes: the share is
+    // taken against a roofline measured right after the figure.
+    let roof = roofline_now();
     println!(
-        "{label:<26} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  {:>4.0}% of roofline  PyTorch: {torch}",
+        "{label:<26} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  {:>4.0}% of {roof:>5.1}  PyTorch: {torch}",
         dt * 1e3,
         rows / dt,
         flops / dt / 1e9,
@@ -110,12 +115,14 @@ fn benches(c: &mut Criterion) {
     }));
     let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
 
-    let roof = print_roofline(&[
+    print_roofline(&[
         (256, 512, 512, Threads::One),
         (256, 512, 34, Threads::One),
         (8192, 512, 512, Threads::Auto),
     ]);
-    println!("== summary (mean of 3 after one warm-up) ==");
+    println!(
+        "== summary (mean of 3 after one warm-up; share of the 4096³ roofline measured right after each line) =="
+    );
     for n in [1024usize, 8192] {
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
         let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
@@ -124,7 +131,6 @@ fn benches(c: &mut Criterion) {
             &format!("forward fused  n={n}"),
             fpr * n as f64,
             n as f64,
-            roof,
             "—",
             || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
         );
@@ -148,7 +154,6 @@ fn benches(c: &mut Criterion) {
             &format!("MPC step n={n} H={h}"),
             fpr * (n * h) as f64,
             (n * h) as f64,
-            roof,
             torch,
             || {
                 black_box(mpc.plan(&obs, &m, &ctx).expect("plan"));
@@ -167,7 +172,6 @@ fn benches(c: &mut Criterion) {
             &format!("MAC step n={n} H={h}"),
             fpr * rows,
             rows,
-            roof,
             torch,
             || {
                 black_box(mac.plan(&obs, &m, &ctx).expect("plan"));

@@ -10,8 +10,9 @@
 //!   (twin critics, actor, temperature, Polyak targets) on HalfCheetah sizes.
 //!
 //! The summary printed first gives each figure, its GFLOP/s and its share of the measured
-//! roofline (a 4096³ product and the layer shapes, through the same `gemm` calls), beside the
-//! PyTorch 2.15 figures measured on this machine kind (`shared/REFERENCE.md`).
+//! roofline (a 4096³ product through the same `gemm` calls, measured again right after each
+//! figure and printed beside it, since a shared machine's speed drifts between minutes), beside
+//! the PyTorch 2.15 figures measured on this machine kind (`shared/REFERENCE.md`).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -20,7 +21,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel, Window};
-use mac_rl::nn::gemm::print_roofline;
+use mac_rl::nn::gemm::{print_roofline, roofline_now};
 use mac_rl::nn::{Activation, Threads, uniform};
 use mac_rl::policy::sac::{Minibatch, NetConfig, SacNets, UpdateSettings};
 use rand::rngs::StdRng;
@@ -160,10 +161,13 @@ fn time(min_secs: f64, mut f: impl FnMut()) -> f64 {
     t.elapsed().as_secs_f64() / f64::from(reps)
 }
 
-fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, roof: f64, torch: &str) {
+fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, torch: &str) {
     let gf = flops / secs / 1e9;
+    // The share is taken against a roofline measured right after the figure: this shared
+    // machine's GEMM speed moves by tens of percent between minutes.
+    let roof = roofline_now();
     println!(
-        "{label:<40} {:>8.3} ms {:>9.0} {unit:<10} {:>6.1} GFLOP/s {:>4.0}% of roofline   PyTorch: {torch}",
+        "{label:<40} {:>8.3} ms {:>9.0} {unit:<10} {:>6.1} GFLOP/s {:>4.0}% of {roof:>5.1}   PyTorch: {torch}",
         secs * 1e3,
         per / secs,
         gf,
@@ -172,7 +176,7 @@ fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, roof: f64, tor
 }
 
 fn benches(c: &mut Criterion) {
-    let roof = print_roofline(&[
+    print_roofline(&[
         (32, 512, 512, Threads::Auto),
         (32, 512, 512, Threads::One),
         (512, 512, 32, Threads::Auto),
@@ -181,7 +185,7 @@ fn benches(c: &mut Criterion) {
         (8192, 512, 512, Threads::Auto),
     ]);
 
-    println!("== summary ==");
+    println!("== summary (share of the 4096³ roofline measured right after each line) ==");
     let sets: Vec<Dataset> = (0..TASKS).map(|i| data(2000, 10 + i as u64)).collect();
     let sizes = [S + A + EMB, 512, 512, 512, S];
     for (mb, torch) in [(1usize, "1.58 ms (2 threads), 2.11 ms (1)"), (2, "—")] {
@@ -203,7 +207,6 @@ fn benches(c: &mut Criterion) {
             "steps/s",
             1.0,
             train_flops(&sizes, 32),
-            roof,
             torch,
         );
     }
@@ -222,7 +225,6 @@ fn benches(c: &mut Criterion) {
             "steps/s",
             1.0,
             flops,
-            roof,
             torch,
         );
     }
@@ -239,7 +241,6 @@ fn benches(c: &mut Criterion) {
             "updates/s",
             1.0,
             sac_flops(hidden, n),
-            roof,
             torch,
         );
     }

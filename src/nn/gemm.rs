@@ -258,6 +258,12 @@ pub fn measure(m: usize, n: usize, k: usize, threads: Threads, min_secs: f64) ->
     best
 }
 
+/// The roofline now: a 4096³ product on all threads, best of three (a few seconds). Benchmarks
+/// take it right after each figure, since a shared machine's speed drifts between minutes.
+pub fn roofline_now() -> f64 {
+    measure(4096, 4096, 4096, Threads::Auto, 0.0)
+}
+
 /// Measures and prints the roofline benchmarks report against: a 4096³ product on all threads
 /// (returned, GFLOP/s), then each of `shapes` `(m, n, k, threads)` for comparison.
 pub fn print_roofline(shapes: &[(usize, usize, usize, Threads)]) -> f64 {
