@@ -61,6 +61,11 @@ pub struct AdaptConfig {
     pub adapt_embedding: bool,
     /// Training task whose embedding is used while the window is empty. Default 0.
     pub default_task: usize,
+    /// Re-fit the normaliser (input and delta means and deviations) to the window at every
+    /// control step before adapting, as the authors' released code does (its fine-tuning
+    /// recomputes the statistics from the data it is given). An experiment switch for issue
+    /// 11's hypothesis; the paper does not describe it. Default false.
+    pub refit_normalizer: bool,
 }
 
 impl Default for AdaptConfig {
@@ -73,6 +78,7 @@ impl Default for AdaptConfig {
             adapt_weights: true,
             adapt_embedding: true,
             default_task: 0,
+            refit_normalizer: false,
         }
     }
 }
@@ -237,9 +243,21 @@ pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, Mod
         super::DynamicsModel::state_dim(model),
         super::DynamicsModel::action_dim(model),
     );
-    let prepared = model.prepare(&window.to_dataset(sd, ad));
+    let data = window.to_dataset(sd, ad);
+    if cfg.refit_normalizer {
+        // A copy with the window's statistics (a few MB per control step: an experiment).
+        let mut local = model.clone();
+        local.refit_normalizer(&data);
+        return adapt_prepared(&local, &local.prepare(&data));
+    }
+    adapt_prepared(model, &model.prepare(&data))
+}
+
+/// [`adapt`] once the window is checked, non-empty and normalised.
+fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Context, ModelError> {
+    let cfg = &model.config().adapt;
     let (likely, h0) = if model.has_embeddings() {
-        let losses = model.embedding_losses(&prepared);
+        let losses = model.embedding_losses(prepared);
         let (i, h) = select(&losses, &model.embeddings(), cfg.selection);
         (Some(i), Some(h))
     } else {
@@ -260,7 +278,7 @@ pub(super) fn adapt(model: &NeuralModel, window: &Window) -> Result<Context, Mod
         } = &mut *work;
         let mut h = h0.clone().unwrap_or_default();
         if !train_weights && !train_h {
-            let loss_before = model.loss_with(tape, &prepared, &h);
+            let loss_before = model.loss_with(tape, prepared, &h);
             return Ok(Context {
                 net: Some(Arc::new(model.freeze(h0.as_deref())?)),
                 embedding: h0,

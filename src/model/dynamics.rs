@@ -206,6 +206,17 @@ impl NeuralModel {
         }
     }
 
+    /// Replaces the normaliser's statistics by those of `data` alone (same floor and ignored
+    /// inputs): the released code's per-step re-fit, see [`super::AdaptConfig::refit_normalizer`].
+    pub fn refit_normalizer(&mut self, data: &Dataset) {
+        let (sd, ad) = (self.state_dim, self.action_dim);
+        let old = &self.normalizer;
+        let mut fresh = Normalizer::new(sd, ad).with_ignored(old.ignored.clone());
+        fresh.min_std = old.min_std;
+        fresh.update(&data.states, &data.actions, &data.next_states);
+        self.normalizer = fresh;
+    }
+
     /// The network (input `[s, a, h]` normalised, output the normalised delta).
     pub fn net(&self) -> &Mlp {
         &self.net
@@ -580,6 +591,37 @@ mod tests {
             NeuralModel::new(2, 1, 3, bad),
             Err(ModelError::Config(_))
         ));
+    }
+
+    #[test]
+    fn refit_normalizer_standardises_the_given_data_alone() {
+        let mut m = small(2);
+        let mut window = Dataset::new(2, 1);
+        for i in 0..8 {
+            let x = 5.0 + i as f64;
+            window.push(&[x, -x], &[0.5], &[x + 0.3 * i as f64, -x]);
+        }
+        let before = m.prepare(&window);
+        m.refit_normalizer(&window);
+        let after = m.prepare(&window);
+        let mean_std = |v: &[f32], dim: usize, c: usize| {
+            let col: Vec<f64> = v
+                .iter()
+                .skip(c)
+                .step_by(dim)
+                .map(|&x| f64::from(x))
+                .collect();
+            let mu = col.iter().sum::<f64>() / col.len() as f64;
+            let var = col.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (col.len() - 1) as f64;
+            (mu, var.sqrt())
+        };
+        // The window sits far outside the training data: standardised against the old
+        // statistics its first input has mean ≈ 6, against its own ≈ 0 with unit deviation.
+        assert!(mean_std(&before.inputs, 3, 0).0 > 3.0);
+        let (mu, sd) = mean_std(&after.inputs, 3, 0);
+        assert!(mu.abs() < 1e-5 && (sd - 1.0).abs() < 1e-4, "{mu} {sd}");
+        let (mu, sd) = mean_std(&after.targets, 2, 0);
+        assert!(mu.abs() < 1e-5 && (sd - 1.0).abs() < 1e-4, "{mu} {sd}");
     }
 
     #[test]
