@@ -251,18 +251,20 @@ fn benches(c: &mut Criterion) {
     let mut it = 0usize;
     g.bench_function("reptile_inner_3x512_b32", |b| {
         b.iter_custom(|iters| {
+            // Meta-iterations of K inner steps, the time divided by K: one inner step, as the
+            // summary measures it (meta-iterations of one step each would mostly time the
+            // outer update).
             let t = Instant::now();
             for _ in 0..iters {
-                // One inner step per iteration: meta-iterations of one step each.
                 let cfg = ReptileConfig {
                     iterations: it + 1,
-                    inner_steps: 1,
+                    inner_steps: K,
                     ..ReptileConfig::default()
                 };
                 reptile_train(&mut m, &sets, &cfg, it, |_, _| true).expect("train");
                 it += 1;
             }
-            t.elapsed()
+            t.elapsed() / K as u32
         })
     });
     for steps in [5usize, 70] {
