@@ -1,11 +1,12 @@
 //! Every matrix product of the project goes through here: `C = keep·C + op(A)·op(B)` on
-//! row-major `f32` buffers, by the `gemm` crate (AVX-512 kernels where the CPU has them, picked
-//! at run time; AVX2/FMA otherwise). A GPU device would replace this module.
+//! row-major `f32` buffers, by the f32 kernels of the `gemm` crate family (`gemm-f32`; AVX-512
+//! where the CPU has it, picked at run time; AVX2/FMA otherwise). A GPU device would replace
+//! this module.
 
 use std::cell::RefCell;
 use std::time::Instant;
 
-use gemm::Parallelism;
+use gemm_common::Parallelism;
 use rayon::prelude::*;
 
 /// Products below this many multiply-adds run on the calling thread: waking rayon's workers
@@ -189,7 +190,7 @@ fn product(
         // parts of dst, so concurrent blocks never write the same element, and A and B are
         // only read.
         unsafe {
-            gemm::gemm(
+            gemm_f32::gemm::f32::get_gemm_fn()(
                 h,
                 w,
                 k,
