@@ -1,7 +1,8 @@
 //! Every matrix product of the project goes through here: `C = keep·C + op(A)·op(B)` on
 //! row-major `f32` buffers, by the f32 kernels of the `gemm` crate family (`gemm-f32`; AVX-512
-//! where the CPU has it, picked at run time; AVX2/FMA otherwise). A GPU device would replace
-//! this module.
+//! where the CPU has it, picked at run time; AVX2/FMA otherwise), except weight gradients
+//! `Xᵀ·dZ` summed over few rows, which a register-tiled kernel of ours runs 4× faster than gemm
+//! (see [`matmul`]; same bits as gemm on AVX-512). A GPU device would replace this module.
 
 use std::cell::RefCell;
 use std::time::Instant;
@@ -83,7 +84,18 @@ pub fn matmul(
         cs: b_cs,
         rs: b_rs,
     };
-    if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
+    let dw = DwKernel::detect().filter(|d| {
+        let (mr, nr) = d.tile();
+        let rows_ok = (3..=SMALL_K).contains(&k) || (k <= LONG_K && m >= LONG_K_MIN_M);
+        a_t && !b_t && rows_ok && m >= mr && n >= nr
+    });
+    if let Some(kernel) = dw {
+        // A weight gradient `Xᵀ·dZ` summed over a few rows: gemm runs it at 5-16 GF/s (its
+        // tiles are set up for long sums), a kernel that keeps a tile of outputs in registers
+        // while it sums runs it at 31-77 GF/s on one thread (measured, 512 × 512 × 16-32).
+        // SAFETY: `detect` found the kernel; the lengths are asserted above.
+        unsafe { at_b(kernel, m, n, k, c.as_mut_ptr(), keep, a.ptr, b.ptr, threads) };
+    } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
         // A few rows times a transposed matrix (the backward pass's `dZ·Wᵀ`): gemm runs this
         // shape at less than half the speed of its transpose `B·op(A)ᵀ` (measured 16 × 512 × 512:
         // 697 µs against 325 µs on one thread), so compute `Cᵀ` into scratch and transpose it
@@ -139,6 +151,301 @@ pub fn matmul(
             Split::Columns,
         );
     }
+}
+
+/// Products `keep·C + Aᵀ·B` summing over 3 to this many rows use [`at_b`]. (Over 2 rows gemm
+/// rounds differently, and leaving those tiny products to it keeps the AVX-512 kernel's results
+/// identical to gemm's to the bit: a drop-in, the quick table unchanged.)
+const SMALL_K: usize = 64;
+
+/// Sums of up to this many rows use [`at_b`] too when `C` has at least [`LONG_K_MIN_M`] rows
+/// (SAC's hidden layers at batch 128-256): measured on one thread, 512 × 512 × 128: 46 GF/s
+/// against gemm's 24; 256³: 40 against 31-34; 128³: 44 against 36; but 23 × 256 × 256 (an
+/// input layer): 23 against 25.
+const LONG_K: usize = 256;
+
+/// See [`LONG_K`].
+const LONG_K_MIN_M: usize = 64;
+
+/// The register-tiled kernels for `keep·C + Aᵀ·B` over few rows, by instruction set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum DwKernel {
+    /// 8 rows × 32 columns of `C` in 16 zmm registers.
+    Avx512,
+    /// 6 rows × 16 columns of `C` in 12 ymm registers (the rest of the 16 hold the operands).
+    Avx2,
+}
+
+impl DwKernel {
+    /// The fastest kernel this CPU runs.
+    fn detect() -> Option<Self> {
+        [Self::Avx512, Self::Avx2]
+            .into_iter()
+            .find(|k| k.runs_here())
+    }
+
+    /// Whether this CPU has the kernel's instructions (`is_x86_feature_detected!` caches its
+    /// answer, so this is a few loads).
+    fn runs_here(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            match self {
+                Self::Avx512 => has!("avx512f"),
+                Self::Avx2 => has!("avx2") && has!("fma"),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// Rows × columns of `C` one tile holds.
+    fn tile(self) -> (usize, usize) {
+        match self {
+            Self::Avx512 => (8, 32),
+            Self::Avx2 => (6, 16),
+        }
+    }
+}
+
+/// `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n` (row-major, at the addresses
+/// `a`, `b`) by `kernel`, on up to `threads` threads, each owning a block of whole tile columns.
+///
+/// # Safety
+/// `kernel` runs here ([`DwKernel::runs_here`]); `c`, `a`, `b` hold `m·n`, `k·m`, `k·n`
+/// elements and nothing else accesses `c` meanwhile.
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b(
+    kernel: DwKernel,
+    m: usize,
+    n: usize,
+    k: usize,
+    c: *mut f32,
+    keep: f32,
+    a: usize,
+    b: usize,
+    threads: usize,
+) {
+    let nr = kernel.tile().1;
+    let threads = threads.min(n / nr).max(1);
+    let per = n.div_ceil(threads).next_multiple_of(nr);
+    let dst = c as usize;
+    let cols = move |c0: usize| {
+        let w = per.min(n - c0);
+        let (c, a, b) = (dst as *mut f32, a as *const f32, b as *const f32);
+        // SAFETY: `at_b`'s contract; the blocks of columns are disjoint.
+        unsafe {
+            match kernel {
+                DwKernel::Avx512 => at_b_avx512(m, n, k, c, keep, a, b, c0, w),
+                DwKernel::Avx2 => at_b_avx2(m, n, k, c, keep, a, b, c0, w),
+            }
+        }
+    };
+    if threads == 1 {
+        cols(0);
+    } else {
+        (0..threads).into_par_iter().for_each(|t| {
+            if t * per < n {
+                cols(t * per)
+            }
+        });
+    }
+}
+
+/// Rows `[r0, r0 + h)` × columns `[j0, j0 + w)` of `C = keep·C + Aᵀ·B` (the shapes of
+/// [`at_b`]) by one single-threaded gemm call: the parts a register tile does not cover.
+///
+/// # Safety
+/// As for [`at_b_avx512`].
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b_rest(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: *mut f32,
+    keep: f32,
+    a: *const f32,
+    b: *const f32,
+    (r0, h, j0, w): (usize, usize, usize, usize),
+) {
+    if h == 0 || w == 0 {
+        return;
+    }
+    // SAFETY: the caller's contract; element (r, j) of C is at r·n + j, of Aᵀ at j·m + r, of B
+    // at r·n + j.
+    unsafe {
+        gemm_f32::gemm::f32::get_gemm_fn()(
+            h,
+            w,
+            k,
+            c.add(r0 * n + j0),
+            1,
+            n as isize,
+            keep != 0.0,
+            a.add(r0),
+            m as isize,
+            1,
+            b.add(j0),
+            1,
+            n as isize,
+            keep,
+            1.0,
+            false,
+            false,
+            false,
+            Parallelism::None,
+        );
+    }
+}
+
+/// Columns `[c0, c0 + w)` of `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n`,
+/// row-major: tiles of 8 rows × 32 columns summed in registers over the k rows, then added to
+/// `keep·C`; the rows and columns the tiles leave go through gemm.
+///
+/// # Safety
+/// The CPU has AVX-512F; `c`, `a`, `b` hold `m·n`, `k·m`, `k·n` elements; no other thread
+/// writes columns `[c0, c0 + w)` of `c`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b_avx512(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: *mut f32,
+    keep: f32,
+    a: *const f32,
+    b: *const f32,
+    c0: usize,
+    w: usize,
+) {
+    use std::arch::x86_64::*;
+    let (rows, cols) = (m / 8 * 8, w / 32 * 32);
+    // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
+    unsafe {
+        let kv = _mm512_set1_ps(keep);
+        for p0 in (0..rows).step_by(8) {
+            for j in (c0..c0 + cols).step_by(32) {
+                let mut lo = [_mm512_setzero_ps(); 8];
+                let mut hi = [_mm512_setzero_ps(); 8];
+                for i in 0..k {
+                    let g0 = _mm512_loadu_ps(b.add(i * n + j));
+                    let g1 = _mm512_loadu_ps(b.add(i * n + j + 16));
+                    let x = a.add(i * m + p0);
+                    for q in 0..8 {
+                        let xv = _mm512_set1_ps(*x.add(q));
+                        lo[q] = _mm512_fmadd_ps(xv, g0, lo[q]);
+                        hi[q] = _mm512_fmadd_ps(xv, g1, hi[q]);
+                    }
+                }
+                for q in 0..8 {
+                    let out = c.add((p0 + q) * n + j);
+                    if keep == 0.0 {
+                        _mm512_storeu_ps(out, lo[q]);
+                        _mm512_storeu_ps(out.add(16), hi[q]);
+                    } else {
+                        let old0 = _mm512_mul_ps(kv, _mm512_loadu_ps(out));
+                        let old1 = _mm512_mul_ps(kv, _mm512_loadu_ps(out.add(16)));
+                        _mm512_storeu_ps(out, _mm512_add_ps(old0, lo[q]));
+                        _mm512_storeu_ps(out.add(16), _mm512_add_ps(old1, hi[q]));
+                    }
+                }
+            }
+        }
+        at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
+        at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
+    }
+}
+
+/// [`at_b_avx512`] for CPUs with AVX2 and FMA only (the AMD machines): tiles of 6 rows × 16
+/// columns.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA; otherwise as for [`at_b_avx512`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b_avx2(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: *mut f32,
+    keep: f32,
+    a: *const f32,
+    b: *const f32,
+    c0: usize,
+    w: usize,
+) {
+    use std::arch::x86_64::*;
+    let (rows, cols) = (m / 6 * 6, w / 16 * 16);
+    // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
+    unsafe {
+        let kv = _mm256_set1_ps(keep);
+        for p0 in (0..rows).step_by(6) {
+            for j in (c0..c0 + cols).step_by(16) {
+                let mut lo = [_mm256_setzero_ps(); 6];
+                let mut hi = [_mm256_setzero_ps(); 6];
+                for i in 0..k {
+                    let g0 = _mm256_loadu_ps(b.add(i * n + j));
+                    let g1 = _mm256_loadu_ps(b.add(i * n + j + 8));
+                    let x = a.add(i * m + p0);
+                    for q in 0..6 {
+                        let xv = _mm256_broadcast_ss(&*x.add(q));
+                        lo[q] = _mm256_fmadd_ps(xv, g0, lo[q]);
+                        hi[q] = _mm256_fmadd_ps(xv, g1, hi[q]);
+                    }
+                }
+                for q in 0..6 {
+                    let out = c.add((p0 + q) * n + j);
+                    if keep == 0.0 {
+                        _mm256_storeu_ps(out, lo[q]);
+                        _mm256_storeu_ps(out.add(8), hi[q]);
+                    } else {
+                        let old0 = _mm256_mul_ps(kv, _mm256_loadu_ps(out));
+                        let old1 = _mm256_mul_ps(kv, _mm256_loadu_ps(out.add(8)));
+                        _mm256_storeu_ps(out, _mm256_add_ps(old0, lo[q]));
+                        _mm256_storeu_ps(out.add(8), _mm256_add_ps(old1, hi[q]));
+                    }
+                }
+            }
+        }
+        at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
+        at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b_avx512(
+    _: usize,
+    _: usize,
+    _: usize,
+    _: *mut f32,
+    _: f32,
+    _: *const f32,
+    _: *const f32,
+    _: usize,
+    _: usize,
+) {
+    unreachable!("DwKernel::detect finds no kernel off x86-64")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+#[allow(clippy::too_many_arguments)]
+unsafe fn at_b_avx2(
+    _: usize,
+    _: usize,
+    _: usize,
+    _: *mut f32,
+    _: f32,
+    _: *const f32,
+    _: *const f32,
+    _: usize,
+    _: usize,
+) {
+    unreachable!("DwKernel::detect finds no kernel off x86-64")
 }
 
 /// Products with at most this many rows may be computed as their transpose (see [`matmul`]).
@@ -303,7 +610,13 @@ mod tests {
     fn transposes_and_accumulation_match_the_definition() {
         // The second and third shapes take the few-rows-times-transpose path (threaded in the
         // third, with a width that is no multiple of 16).
-        for (m, n, k) in [(5, 7, 3), (3, 40, 6), (16, 520, 130)] {
+        for (m, n, k) in [
+            (5, 7, 3),
+            (3, 40, 6),
+            (16, 520, 130),
+            (37, 90, 16),
+            (64, 520, 33),
+        ] {
             let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.31).sin()).collect();
             let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.17).cos()).collect();
             for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
@@ -332,6 +645,100 @@ mod tests {
                     one, auto,
                     "{m}×{n}×{k} {a_t} {b_t}: thread count changed the result"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_avx512_weight_gradient_kernel_gives_gemms_bits() {
+        if !DwKernel::Avx512.runs_here() {
+            return;
+        }
+        for (m, n) in [(8, 32), (29, 200), (256, 64)] {
+            for k in 3..=LONG_K {
+                for keep in [0.0f32, 0.9] {
+                    let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
+                    let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+                    let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
+                    let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
+                    let mut ours = old.clone();
+                    // SAFETY: the kernel runs here; the buffers have the lengths.
+                    unsafe {
+                        at_b(
+                            DwKernel::Avx512,
+                            m,
+                            n,
+                            k,
+                            ours.as_mut_ptr(),
+                            keep,
+                            pa,
+                            pb,
+                            1,
+                        )
+                    };
+                    let mut theirs = old;
+                    let at = Operand {
+                        ptr: pa,
+                        cs: m as isize,
+                        rs: 1,
+                    };
+                    let bb = Operand {
+                        ptr: pb,
+                        cs: 1,
+                        rs: n as isize,
+                    };
+                    let dst = theirs.as_mut_ptr() as usize;
+                    product(m, n, k, dst, keep, at, bb, 1, Split::Columns);
+                    assert!(ours == theirs, "{m}×{n}×{k}, keep {keep}: not gemm's bits");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn weight_gradient_kernels_match_the_definition() {
+        // Every kernel this CPU runs, not only the one `matmul` picks: an AVX-512 machine also
+        // checks the AVX2 kernel the AMD machines use. Shapes with leftover rows and columns
+        // for both tile sizes, and one made only of leftovers for the AVX-512 kernel.
+        let kernels: Vec<_> = [DwKernel::Avx512, DwKernel::Avx2]
+            .into_iter()
+            .filter(|k| k.runs_here())
+            .collect();
+        #[cfg(target_arch = "x86_64")]
+        assert!(
+            !kernels.is_empty() || !std::arch::is_x86_feature_detected!("avx2"),
+            "an AVX2 CPU runs at least the AVX2 kernel"
+        );
+        for kernel in kernels {
+            for (m, n, k) in [
+                (6, 16, 1),
+                (37, 90, 16),
+                (512, 70, 33),
+                (13, 200, 64),
+                (7, 31, 5),
+            ] {
+                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
+                let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+                let want = naive(m, n, k, &a, true, &b, false);
+                let tol = 1e-5 * k as f32;
+                let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
+                let mut c: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32).collect();
+                // SAFETY: the kernel runs here; the buffers have the lengths.
+                unsafe { at_b(kernel, m, n, k, c.as_mut_ptr(), 0.5, pa, pb, 1) };
+                for (i, (x, w)) in c.iter().zip(&want).enumerate() {
+                    let w = 0.5 * (i % 7) as f32 + w;
+                    assert!((x - w).abs() < tol, "{kernel:?} {m}×{n}×{k}: {x} vs {w}");
+                }
+                let mut one = vec![f32::NAN; m * n];
+                // SAFETY: the kernel runs here; the buffers have the lengths.
+                unsafe { at_b(kernel, m, n, k, one.as_mut_ptr(), 0.0, pa, pb, 1) };
+                for (x, w) in one.iter().zip(&want) {
+                    assert!((x - w).abs() < tol, "{kernel:?} overwrite: {x} vs {w}");
+                }
+                let mut two = vec![f32::NAN; m * n];
+                // SAFETY: the kernel runs here; the buffers have the lengths.
+                unsafe { at_b(kernel, m, n, k, two.as_mut_ptr(), 0.0, pa, pb, 2) };
+                assert_eq!(one, two, "{kernel:?} {m}×{n}×{k}: two threads changed it");
             }
         }
     }
