@@ -86,8 +86,7 @@ pub fn matmul(
     };
     let dw = DwKernel::detect().filter(|d| {
         let (mr, nr) = d.tile();
-        let rows_ok = (3..=SMALL_K).contains(&k) || (k <= LONG_K && m >= LONG_K_MIN_M);
-        a_t && !b_t && rows_ok && m >= mr && n >= nr
+        a_t && !b_t && (3..=SMALL_K).contains(&k) && m >= mr && n >= nr
     });
     if let Some(kernel) = dw {
         // A weight gradient `Xᵀ·dZ` summed over a few rows: gemm runs it at 5-16 GF/s (its
@@ -157,15 +156,6 @@ pub fn matmul(
 /// rounds differently, and leaving those tiny products to it keeps the AVX-512 kernel's results
 /// identical to gemm's to the bit: a drop-in, the quick table unchanged.)
 const SMALL_K: usize = 64;
-
-/// Sums of up to this many rows use [`at_b`] too when `C` has at least [`LONG_K_MIN_M`] rows
-/// (SAC's hidden layers at batch 128-256): measured on one thread, 512 × 512 × 128: 46 GF/s
-/// against gemm's 24; 256³: 40 against 31-34; 128³: 44 against 36; but 23 × 256 × 256 (an
-/// input layer): 23 against 25.
-const LONG_K: usize = 256;
-
-/// See [`LONG_K`].
-const LONG_K_MIN_M: usize = 64;
 
 /// The register-tiled kernels for `keep·C + Aᵀ·B` over few rows, by instruction set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -654,8 +644,8 @@ mod tests {
         if !DwKernel::Avx512.runs_here() {
             return;
         }
-        for (m, n) in [(8, 32), (29, 200), (256, 64)] {
-            for k in 3..=LONG_K {
+        for (m, n) in [(8, 32), (29, 200), (512, 64)] {
+            for k in 3..=SMALL_K {
                 for keep in [0.0f32, 0.9] {
                     let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
                     let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
