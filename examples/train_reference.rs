@@ -25,6 +25,16 @@
 //!
 //! `--threads N` sets `RAYON_NUM_THREADS` (the trainer's matrix products and element-wise
 //! passes use rayon's pool); results do not depend on the thread count.
+//!
+//! `--shaping gym` (Ant only) trains under Gym's Ant constants instead of the authors' (survive
+//! reward 1.0 instead of 0.05, control cost 0.5·‖a‖² instead of 0.005·‖a‖²) and also ends an
+//! episode when the torso turns upside down; the learner goes to `DIR/ENV-gym/`. Why: under the
+//! authors' constants full torque costs almost nothing and staying alive earns little, and a
+//! 300k-step run spent its episodes jumping out of the healthy range (every termination was
+//! z > 1 m) or lying on its back until the time limit (62 % of the last 50k transitions). MAC
+//! needs a reference that walks, not the authors' reward (the paper allows any controller), so
+//! this is a training choice; the run ends with a deterministic evaluation under the task's own
+//! reward, the one the benchmark scores.
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -32,12 +42,13 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use clap::Parser;
+use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use mac_mujoco::robots;
-use mac_rl::env::Environment;
+use mac_rl::env::{BoxSpace, EnvError, Environment, Step};
 use mac_rl::physics::TaskParams;
-use mac_rl::policy::{History, Sac, SacConfig, TrainConfig, TrainEvent};
+use mac_rl::policy::{History, Sac, SacConfig, TrainConfig, TrainEvent, evaluate};
+use mac_rl::task::ant::{CTRL_COST, SURVIVE_REWARD};
 use mac_rl::task::paper::Benchmark;
 use mac_rl::testing::{ToyReach, toy_env};
 use plotters::prelude::*;
@@ -96,6 +107,56 @@ struct Args {
     /// Sets RAYON_NUM_THREADS.
     #[arg(long)]
     threads: Option<usize>,
+    /// Reward the reference learns under: the task's own, or Gym's Ant constants (Ant only).
+    #[arg(long, value_enum, default_value_t = Shaping::Task)]
+    shaping: Shaping,
+}
+
+/// The reward and termination SAC trains under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Shaping {
+    /// The task's own (the authors' constants).
+    Task,
+    /// Gym's Ant constants, and an episode end when the torso is upside down.
+    Gym,
+}
+
+/// Gym's Ant-v4 survive reward and control-cost weight.
+const GYM_SURVIVE: f64 = 1.0;
+const GYM_CTRL_COST: f64 = 0.5;
+
+/// An Ant environment whose rewards use Gym's constants and whose episodes also end when the
+/// torso turns upside down (see the crate doc); everything else is the inner environment's.
+struct GymAnt<E> {
+    inner: E,
+}
+
+impl<E: Environment> Environment for GymAnt<E> {
+    fn observation_dim(&self) -> usize {
+        self.inner.observation_dim()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.inner.action_space()
+    }
+    fn control_dt(&self) -> f64 {
+        self.inner.control_dt()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f64>, EnvError> {
+        self.inner.reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        let mut st = self.inner.step(action)?;
+        let sq: f64 = action.iter().map(|a| a * a).sum();
+        st.reward += (GYM_SURVIVE - SURVIVE_REWARD) - (GYM_CTRL_COST - CTRL_COST) * sq;
+        // qpos[3..7] is the torso's quaternion (w, x, y, z); the world z of its body z axis is
+        // 1 − 2(x² + y²), negative when the back faces the ground.
+        let (qx, qy) = (st.obs[4], st.obs[5]);
+        if !st.terminated && 1.0 - 2.0 * (qx * qx + qy * qy) < 0.0 {
+            st.terminated = true;
+            st.truncated = false;
+        }
+        Ok(st)
+    }
 }
 
 /// The paper's SAC settings for a MuJoCo robot; `masked` are the absolute-position components.
@@ -175,19 +236,40 @@ fn main() -> anyhow::Result<()> {
             "{name}: reference task `{}` of {} on robot {}",
             bench.family.reference.name, bench.name, bench.robot
         );
-        train_reference(name, &mut env, &preset, &dir)?;
+        if args.shaping == Shaping::Task {
+            train_reference(name, &mut env, &preset, &dir)?;
+            continue;
+        }
+        if bench.robot != "ant" {
+            bail!(
+                "--shaping gym is for the Ant only, not {name} (robot {})",
+                bench.robot
+            );
+        }
+        let dir = args.out.join(format!("{name}-gym"));
+        let mut shaped = GymAnt { inner: env };
+        let sac = train_reference(name, &mut shaped, &preset, &dir)?;
+        let max_steps = preset.train.eval_max_steps;
+        let returns = evaluate(&sac.policy()?, &mut shaped.inner, 10, 1_000_000, max_steps)?;
+        let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+        let each: Vec<String> = returns.iter().map(|r| format!("{r:.1}")).collect();
+        println!(
+            "{name}: deterministic return under the task's own reward, 10 episodes: {mean:.1} \
+             ({})",
+            each.join(", ")
+        );
     }
     Ok(())
 }
 
-/// Trains (or resumes) SAC on `env`, draws the progress bar, then writes the curve and prints
-/// the timing.
+/// Trains (or resumes) SAC on `env`, draws the progress bar, then writes the curve, prints the
+/// timing and returns the learner.
 fn train_reference<E: Environment>(
     name: &str,
     env: &mut E,
     preset: &Preset,
     dir: &Path,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Sac> {
     let mut tc = preset.train.clone();
     tc.checkpoint_dir = Some(dir.to_path_buf());
     let mut sac = Sac::resume_or_new(
@@ -286,7 +368,7 @@ fn train_reference<E: Environment>(
     plot_curve(&svg, name, h)?;
     write_csv(&dir.join("returns.csv"), h)?;
     println!("{name}: policy and learning curve in {}", dir.display());
-    Ok(())
+    Ok(sac)
 }
 
 /// Prints above the bar, or plainly when the bar is hidden (output is not a terminal), where
