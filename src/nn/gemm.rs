@@ -84,10 +84,13 @@ pub fn matmul(
         cs: b_cs,
         rs: b_rs,
     };
-    let dw = DwKernel::detect().filter(|d| {
-        let (mr, nr) = d.tile();
-        a_t && !b_t && (3..=SMALL_K).contains(&k) && m >= mr && n >= nr
-    });
+    let dw = (a_t && !b_t && (3..=SMALL_K).contains(&k))
+        .then(DwKernel::detect)
+        .flatten()
+        .filter(|d| {
+            let (mr, nr) = d.tile();
+            m >= mr && n >= nr
+        });
     if let Some(kernel) = dw {
         // A weight gradient `Xᵀ·dZ` summed over a few rows: gemm runs it at 5-16 GF/s (its
         // tiles are set up for long sums), a kernel that keeps a tile of outputs in registers
@@ -226,11 +229,17 @@ unsafe fn at_b(
         let w = per.min(n - c0);
         let (c, a, b) = (dst as *mut f32, a as *const f32, b as *const f32);
         // SAFETY: `at_b`'s contract; the blocks of columns are disjoint.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             match kernel {
                 DwKernel::Avx512 => at_b_avx512(m, n, k, c, keep, a, b, c0, w),
                 DwKernel::Avx2 => at_b_avx2(m, n, k, c, keep, a, b, c0, w),
             }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = (kernel, m, k, c, keep, a, b, c0, w);
+            unreachable!("DwKernel::detect finds no kernel off x86-64")
         }
     };
     if threads == 1 {
@@ -290,153 +299,91 @@ unsafe fn at_b_rest(
     }
 }
 
-/// Columns `[c0, c0 + w)` of `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n`,
-/// row-major: tiles of 8 rows × 32 columns summed in registers over the k rows, then added to
-/// `keep·C`; the rows and columns the tiles leave go through gemm.
-///
-/// # Safety
-/// The CPU has AVX-512F; `c`, `a`, `b` hold `m·n`, `k·m`, `k·n` elements; no other thread
-/// writes columns `[c0, c0 + w)` of `c`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn at_b_avx512(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: *mut f32,
-    keep: f32,
-    a: *const f32,
-    b: *const f32,
-    c0: usize,
-    w: usize,
-) {
-    use std::arch::x86_64::*;
-    let (rows, cols) = (m / 8 * 8, w / 32 * 32);
-    // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
-    unsafe {
-        let kv = _mm512_set1_ps(keep);
-        for p0 in (0..rows).step_by(8) {
-            for j in (c0..c0 + cols).step_by(32) {
-                let mut lo = [_mm512_setzero_ps(); 8];
-                let mut hi = [_mm512_setzero_ps(); 8];
-                for i in 0..k {
-                    let g0 = _mm512_loadu_ps(b.add(i * n + j));
-                    let g1 = _mm512_loadu_ps(b.add(i * n + j + 16));
-                    let x = a.add(i * m + p0);
-                    for q in 0..8 {
-                        let xv = _mm512_set1_ps(*x.add(q));
-                        lo[q] = _mm512_fmadd_ps(xv, g0, lo[q]);
-                        hi[q] = _mm512_fmadd_ps(xv, g1, hi[q]);
+/// Defines a kernel `$name(m, n, k, c, keep, a, b, c0, w)` for columns `[c0, c0 + w)` of
+/// `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n`, row-major: tiles of `$mr`
+/// rows × 2 registers of `$lanes` columns summed in registers over the k rows, then added to
+/// `keep·C`; the rows and columns the tiles leave go through gemm. One body for every
+/// instruction set, so that they cannot drift apart; the intrinsics are passed in.
+macro_rules! at_b_kernel {
+    ($(#[$doc:meta])* $name:ident, $feature:literal, $mr:literal, $lanes:literal,
+     $zero:ident, $set1:ident, $load:ident, $store:ident, $fmadd:ident, $mul:ident, $add:ident) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name(
+            m: usize,
+            n: usize,
+            k: usize,
+            c: *mut f32,
+            keep: f32,
+            a: *const f32,
+            b: *const f32,
+            c0: usize,
+            w: usize,
+        ) {
+            use std::arch::x86_64::*;
+            const NR: usize = 2 * $lanes;
+            let (rows, cols) = (m / $mr * $mr, w / NR * NR);
+            // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
+            unsafe {
+                let kv = $set1(keep);
+                for p0 in (0..rows).step_by($mr) {
+                    for j in (c0..c0 + cols).step_by(NR) {
+                        let mut lo = [$zero(); $mr];
+                        let mut hi = [$zero(); $mr];
+                        for i in 0..k {
+                            let g0 = $load(b.add(i * n + j));
+                            let g1 = $load(b.add(i * n + j + $lanes));
+                            let x = a.add(i * m + p0);
+                            for q in 0..$mr {
+                                let xv = $set1(*x.add(q));
+                                lo[q] = $fmadd(xv, g0, lo[q]);
+                                hi[q] = $fmadd(xv, g1, hi[q]);
+                            }
+                        }
+                        for q in 0..$mr {
+                            let out = c.add((p0 + q) * n + j);
+                            if keep == 0.0 {
+                                $store(out, lo[q]);
+                                $store(out.add($lanes), hi[q]);
+                            } else {
+                                let old0 = $mul(kv, $load(out));
+                                let old1 = $mul(kv, $load(out.add($lanes)));
+                                $store(out, $add(old0, lo[q]));
+                                $store(out.add($lanes), $add(old1, hi[q]));
+                            }
+                        }
                     }
                 }
-                for q in 0..8 {
-                    let out = c.add((p0 + q) * n + j);
-                    if keep == 0.0 {
-                        _mm512_storeu_ps(out, lo[q]);
-                        _mm512_storeu_ps(out.add(16), hi[q]);
-                    } else {
-                        let old0 = _mm512_mul_ps(kv, _mm512_loadu_ps(out));
-                        let old1 = _mm512_mul_ps(kv, _mm512_loadu_ps(out.add(16)));
-                        _mm512_storeu_ps(out, _mm512_add_ps(old0, lo[q]));
-                        _mm512_storeu_ps(out.add(16), _mm512_add_ps(old1, hi[q]));
-                    }
-                }
+                at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
+                at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
             }
         }
-        at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
-        at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
-    }
+    };
 }
 
-/// [`at_b_avx512`] for CPUs with AVX2 and FMA only (the AMD machines): tiles of 6 rows × 16
-/// columns.
-///
-/// # Safety
-/// The CPU has AVX2 and FMA; otherwise as for [`at_b_avx512`].
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn at_b_avx2(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: *mut f32,
-    keep: f32,
-    a: *const f32,
-    b: *const f32,
-    c0: usize,
-    w: usize,
-) {
-    use std::arch::x86_64::*;
-    let (rows, cols) = (m / 6 * 6, w / 16 * 16);
-    // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
-    unsafe {
-        let kv = _mm256_set1_ps(keep);
-        for p0 in (0..rows).step_by(6) {
-            for j in (c0..c0 + cols).step_by(16) {
-                let mut lo = [_mm256_setzero_ps(); 6];
-                let mut hi = [_mm256_setzero_ps(); 6];
-                for i in 0..k {
-                    let g0 = _mm256_loadu_ps(b.add(i * n + j));
-                    let g1 = _mm256_loadu_ps(b.add(i * n + j + 8));
-                    let x = a.add(i * m + p0);
-                    for q in 0..6 {
-                        let xv = _mm256_broadcast_ss(&*x.add(q));
-                        lo[q] = _mm256_fmadd_ps(xv, g0, lo[q]);
-                        hi[q] = _mm256_fmadd_ps(xv, g1, hi[q]);
-                    }
-                }
-                for q in 0..6 {
-                    let out = c.add((p0 + q) * n + j);
-                    if keep == 0.0 {
-                        _mm256_storeu_ps(out, lo[q]);
-                        _mm256_storeu_ps(out.add(8), hi[q]);
-                    } else {
-                        let old0 = _mm256_mul_ps(kv, _mm256_loadu_ps(out));
-                        let old1 = _mm256_mul_ps(kv, _mm256_loadu_ps(out.add(8)));
-                        _mm256_storeu_ps(out, _mm256_add_ps(old0, lo[q]));
-                        _mm256_storeu_ps(out.add(8), _mm256_add_ps(old1, hi[q]));
-                    }
-                }
-            }
-        }
-        at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
-        at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
-    }
-}
+at_b_kernel!(
+    /// [`at_b_kernel`] with 8 rows × 32 columns of `C` in 16 zmm registers.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `c`, `a`, `b` hold `m·n`, `k·m`, `k·n` elements; no other thread
+    /// writes columns `[c0, c0 + w)` of `c`.
+    at_b_avx512, "avx512f", 8, 16,
+    _mm512_setzero_ps, _mm512_set1_ps, _mm512_loadu_ps, _mm512_storeu_ps,
+    _mm512_fmadd_ps, _mm512_mul_ps, _mm512_add_ps
+);
 
-#[cfg(not(target_arch = "x86_64"))]
-#[allow(clippy::too_many_arguments)]
-unsafe fn at_b_avx512(
-    _: usize,
-    _: usize,
-    _: usize,
-    _: *mut f32,
-    _: f32,
-    _: *const f32,
-    _: *const f32,
-    _: usize,
-    _: usize,
-) {
-    unreachable!("DwKernel::detect finds no kernel off x86-64")
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-#[allow(clippy::too_many_arguments)]
-unsafe fn at_b_avx2(
-    _: usize,
-    _: usize,
-    _: usize,
-    _: *mut f32,
-    _: f32,
-    _: *const f32,
-    _: *const f32,
-    _: usize,
-    _: usize,
-) {
-    unreachable!("DwKernel::detect finds no kernel off x86-64")
-}
+at_b_kernel!(
+    /// [`at_b_kernel`] for CPUs with AVX2 and FMA only (the AMD machines): 6 rows × 16 columns
+    /// of `C` in 12 ymm registers.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA; otherwise as for [`at_b_avx512`].
+    at_b_avx2, "avx2,fma", 6, 8,
+    _mm256_setzero_ps, _mm256_set1_ps, _mm256_loadu_ps, _mm256_storeu_ps,
+    _mm256_fmadd_ps, _mm256_mul_ps, _mm256_add_ps
+);
 
 /// Products with at most this many rows may be computed as their transpose (see [`matmul`]).
 const SMALL_M: usize = 64;
