@@ -1,8 +1,10 @@
 //! Every matrix product of the project goes through here: `C = keep·C + op(A)·op(B)` on
 //! row-major `f32` buffers, by the f32 kernels of the `gemm` crate family (`gemm-f32`; AVX-512
-//! where the CPU has it, picked at run time; AVX2/FMA otherwise), except weight gradients
-//! `Xᵀ·dZ` summed over few rows, which a register-tiled kernel of ours runs 4× faster than gemm
-//! (see [`matmul`]; same bits as gemm on AVX-512). A GPU device would replace this module.
+//! where the CPU has it, picked at run time; AVX2/FMA otherwise), except the products of few
+//! rows that training is made of (weight gradients `Xᵀ·dZ` over a minibatch, forward passes
+//! `X·W` and input gradients `dZ·Wᵀ` of a minibatch), which a register-tiled kernel of ours runs
+//! 1.3-4× faster than gemm (see [`matmul`]; same bits as gemm on AVX-512, tested). A GPU device
+//! would replace this module.
 
 use std::cell::RefCell;
 use std::time::Instant;
@@ -84,64 +86,97 @@ pub fn matmul(
         cs: b_cs,
         rs: b_rs,
     };
-    let dw = (a_t && !b_t && (3..=SMALL_K).contains(&k))
-        .then(DwKernel::detect)
-        .flatten()
-        .filter(|d| {
-            let (mr, nr) = d.tile();
-            m >= mr && n >= nr
-        });
-    if let Some(kernel) = dw {
-        // A weight gradient `Xᵀ·dZ` summed over a few rows: gemm runs it at 5-16 GF/s (its
-        // tiles are set up for long sums), a kernel that keeps a tile of outputs in registers
-        // while it sums runs it at 31-77 GF/s on one thread (measured, 512 × 512 × 16-32).
-        // SAFETY: `detect` found the kernel; the lengths are asserted above.
-        unsafe { at_b(kernel, m, n, k, c.as_mut_ptr(), keep, a.ptr, b.ptr, threads) };
+    // Which product our register-tiled kernel takes (see `Tiled`), and in which layout.
+    let tiled = if a_t && !b_t {
+        (3..=SMALL_K).contains(&k).then_some(Route::Direct)
+    } else if !a_t && !b_t {
+        (m <= SMALL_FWD_M && (3..=LONG_FWD_K).contains(&k)).then_some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
-        // A few rows times a transposed matrix (the backward pass's `dZ·Wᵀ`): gemm runs this
-        // shape at less than half the speed of its transpose `B·op(A)ᵀ` (measured 16 × 512 × 512:
-        // 697 µs against 325 µs on one thread), so compute `Cᵀ` into scratch and transpose it
-        // back (m·n elements, a few µs).
-        SCRATCH.with(|cell| {
-            let mut t = cell.borrow_mut();
-            if t.len() < m * n {
-                t.resize(m * n, 0.0);
-            }
-            let lhs = Operand {
-                ptr: b.ptr,
-                cs: b.rs,
-                rs: b.cs,
-            };
-            let rhs = Operand {
-                ptr: a.ptr,
-                cs: a.rs,
-                rs: a.cs,
-            };
-            product(
-                n,
-                m,
-                k,
-                t.as_mut_ptr() as usize,
-                0.0,
-                lhs,
-                rhs,
-                threads,
-                Split::Rows,
-            );
-            let t = &t[..m * n];
-            for (i, row) in c[..m * n].chunks_exact_mut(n).enumerate() {
-                let col = t[i..].iter().step_by(m);
-                if keep == 0.0 {
-                    row.iter_mut().zip(col).for_each(|(c, t)| *c = *t);
-                } else {
-                    row.iter_mut()
-                        .zip(col)
-                        .for_each(|(c, t)| *c = keep * *c + t);
-                }
-            }
-        });
+        Some(if (3..=LONG_FWD_K).contains(&k) {
+            Route::Transposed
+        } else {
+            Route::TransposedGemm
+        })
     } else {
-        product(
+        None
+    };
+    let kernel = tiled.and_then(|r| {
+        let kernel = Tiled::detect()?;
+        // The transposed routes compute Cᵀ (n × m); the direct ones C (m × n).
+        let (rows, cols) = if r == Route::Direct { (m, n) } else { (n, m) };
+        let (mr, nr) = kernel.tile(cols);
+        (rows >= mr && cols >= nr).then_some(kernel)
+    });
+    match (tiled, kernel) {
+        (Some(Route::Direct), Some(kernel)) => {
+            // A weight gradient `Xᵀ·dZ` summed over few rows, or a forward pass `X·W` of few
+            // rows: gemm runs them at 5-16 and 17-40 GF/s, a kernel that keeps a tile of outputs
+            // in registers while it sums at 31-77 and 37-89 GF/s on one thread (measured,
+            // 512 × 512 × 16-32 and 16-256 × 256-512 × 256-512).
+            // SAFETY: `detect` found the kernel; the lengths are asserted above.
+            unsafe {
+                let c = c.as_mut_ptr();
+                tiled_product(kernel, m, n, k, c, keep, (a.ptr, a_t), b.ptr, threads)
+            };
+        }
+        (Some(route), _) if route != Route::Direct => {
+            // A few rows times a transposed matrix (the backward pass's `dZ·Wᵀ`): gemm runs this
+            // shape at less than half the speed of its transpose `B·op(A)ᵀ` (measured 16 × 512 ×
+            // 512: 697 µs against 325 µs on one thread), and our kernel runs that transpose
+            // faster still once `A` is transposed (m·k elements), so compute `Cᵀ` into scratch
+            // and transpose it back (m·n elements, a few µs).
+            SCRATCH.with(|cell| {
+                let (t, at) = &mut *cell.borrow_mut();
+                if t.len() < m * n {
+                    t.resize(m * n, 0.0);
+                }
+                match kernel {
+                    Some(kernel) if route == Route::Transposed => {
+                        if at.len() < m * k {
+                            at.resize(m * k, 0.0);
+                        }
+                        // SAFETY: `matmul`'s assertion: `a` holds m·k elements.
+                        let a = unsafe { std::slice::from_raw_parts(a.ptr as *const f32, m * k) };
+                        for (r, row) in a.chunks_exact(k).enumerate() {
+                            for (i, &v) in row.iter().enumerate() {
+                                at[i * m + r] = v;
+                            }
+                        }
+                        let (t, at) = (t.as_mut_ptr(), at.as_ptr() as usize);
+                        // SAFETY: `detect` found the kernel; `b` holds n·k, `at` k·m, `t` n·m.
+                        unsafe {
+                            tiled_product(kernel, n, m, k, t, 0.0, (b.ptr, false), at, threads)
+                        };
+                    }
+                    _ => {
+                        let lhs = Operand {
+                            ptr: b.ptr,
+                            cs: b.rs,
+                            rs: b.cs,
+                        };
+                        let rhs = Operand {
+                            ptr: a.ptr,
+                            cs: a.rs,
+                            rs: a.cs,
+                        };
+                        let dst = t.as_mut_ptr() as usize;
+                        product(n, m, k, dst, 0.0, lhs, rhs, threads, Split::Rows);
+                    }
+                }
+                let t = &t[..m * n];
+                for (i, row) in c[..m * n].chunks_exact_mut(n).enumerate() {
+                    let col = t[i..].iter().step_by(m);
+                    if keep == 0.0 {
+                        row.iter_mut().zip(col).for_each(|(c, t)| *c = *t);
+                    } else {
+                        row.iter_mut()
+                            .zip(col)
+                            .for_each(|(c, t)| *c = keep * *c + t);
+                    }
+                }
+            });
+        }
+        _ => product(
             m,
             n,
             k,
@@ -151,25 +186,49 @@ pub fn matmul(
             b,
             threads,
             Split::Columns,
-        );
+        ),
     }
 }
 
-/// Products `keep·C + Aᵀ·B` summing over 3 to this many rows use [`at_b`]. (Over 2 rows gemm
-/// rounds differently, and leaving those tiny products to it keeps the AVX-512 kernel's results
-/// identical to gemm's to the bit: a drop-in, the quick table unchanged.)
+/// Products `keep·C + Aᵀ·B` summing over 3 to this many rows use [`tiled_product`]. (Over 2
+/// rows gemm rounds differently, and leaving those tiny products to it keeps the AVX-512
+/// kernel's results identical to gemm's to the bit: a drop-in, the quick table unchanged.)
 const SMALL_K: usize = 64;
 
-/// The register-tiled kernels for `keep·C + Aᵀ·B` over few rows, by instruction set.
+/// Products `keep·C + A·B` (neither transposed: a layer's forward pass `X·W`) with at most this
+/// many rows use [`tiled_product`] too (beyond, gemm's packed tiles catch up).
+const SMALL_FWD_M: usize = 256;
+
+/// ... when their sums have at most this many terms: gemm sums up to 512 terms in one block
+/// (its `kernel_params` never picks a smaller block), so up to there both give the same bits.
+const LONG_FWD_K: usize = 512;
+
+/// Products with at most this many rows may be computed as their transpose (see [`matmul`]).
+const SMALL_M: usize = 64;
+
+/// How [`matmul`] computes a product it does not leave to gemm as it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum DwKernel {
-    /// 8 rows × 32 columns of `C` in 16 zmm registers.
+enum Route {
+    /// `C` by [`tiled_product`].
+    Direct,
+    /// `Cᵀ = B·Aᵀ` by [`tiled_product`] after transposing `A`, then transposed back.
+    Transposed,
+    /// `Cᵀ` by gemm, then transposed back.
+    TransposedGemm,
+}
+
+/// The register-tiled kernels for `keep·C + op(A)·B` (`op(A)` is `A` or `Aᵀ`), by instruction
+/// set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Tiled {
+    /// 8 rows × 32 columns of `C` in 16 zmm registers, or 16 × 16 for narrow `C`.
     Avx512,
-    /// 6 rows × 16 columns of `C` in 12 ymm registers (the rest of the 16 hold the operands).
+    /// 6 rows × 16 columns of `C` in 12 ymm registers (the rest of the 16 hold the operands),
+    /// or 12 × 8 for narrow `C`.
     Avx2,
 }
 
-impl DwKernel {
+impl Tiled {
     /// The fastest kernel this CPU runs.
     fn detect() -> Option<Self> {
         [Self::Avx512, Self::Avx2]
@@ -194,52 +253,76 @@ impl DwKernel {
         }
     }
 
-    /// Rows × columns of `C` one tile holds.
-    fn tile(self) -> (usize, usize) {
+    /// Floats in one vector register.
+    fn lanes(self) -> usize {
         match self {
-            Self::Avx512 => (8, 32),
-            Self::Avx2 => (6, 16),
+            Self::Avx512 => 16,
+            Self::Avx2 => 8,
+        }
+    }
+
+    /// Rows × columns of `C` one tile holds, for a `C` of `cols` columns: two registers wide,
+    /// or one register wide and twice as tall when `C` is narrower than two registers (the
+    /// transposed backward product of a 16-row window), so that as many sums stay in flight.
+    fn tile(self, cols: usize) -> (usize, usize) {
+        let (lanes, mr) = match self {
+            Self::Avx512 => (16, 8),
+            Self::Avx2 => (8, 6),
+        };
+        if cols < 2 * lanes {
+            (2 * mr, lanes)
+        } else {
+            (mr, 2 * lanes)
         }
     }
 }
 
-/// `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n` (row-major, at the addresses
-/// `a`, `b`) by `kernel`, on up to `threads` threads, each owning a block of whole tile columns.
+/// `C (m×n) = keep·C + op(A)·B` with `B` stored `k×n` and `A` stored `k×m` when `a_t` (then
+/// `op(A) = Aᵀ`), else `m×k` (row-major, at the addresses `a`, `b`) by `kernel`, on up to
+/// `threads` threads, each owning a block of whole tile columns.
 ///
 /// # Safety
-/// `kernel` runs here ([`DwKernel::runs_here`]); `c`, `a`, `b` hold `m·n`, `k·m`, `k·n`
+/// `kernel` runs here ([`Tiled::runs_here`]); `c`, `a`, `b` hold `m·n`, `k·m`, `k·n`
 /// elements and nothing else accesses `c` meanwhile.
 #[allow(clippy::too_many_arguments)]
-unsafe fn at_b(
-    kernel: DwKernel,
+unsafe fn tiled_product(
+    kernel: Tiled,
     m: usize,
     n: usize,
     k: usize,
     c: *mut f32,
     keep: f32,
-    a: usize,
+    (a, a_t): (usize, bool),
     b: usize,
     threads: usize,
 ) {
-    let nr = kernel.tile().1;
+    let nr = kernel.tile(n).1;
+    let narrow = nr == kernel.lanes();
     let threads = threads.min(n / nr).max(1);
     let per = n.div_ceil(threads).next_multiple_of(nr);
     let dst = c as usize;
     let cols = move |c0: usize| {
         let w = per.min(n - c0);
         let (c, a, b) = (dst as *mut f32, a as *const f32, b as *const f32);
-        // SAFETY: `at_b`'s contract; the blocks of columns are disjoint.
+        // SAFETY: `tiled_product`'s contract; the blocks of columns are disjoint.
         #[cfg(target_arch = "x86_64")]
         unsafe {
-            match kernel {
-                DwKernel::Avx512 => at_b_avx512(m, n, k, c, keep, a, b, c0, w),
-                DwKernel::Avx2 => at_b_avx2(m, n, k, c, keep, a, b, c0, w),
-            }
+            let run = match (kernel, a_t, narrow) {
+                (Tiled::Avx512, true, false) => tiled_avx512::<true, 8, 2>,
+                (Tiled::Avx512, false, false) => tiled_avx512::<false, 8, 2>,
+                (Tiled::Avx512, true, true) => tiled_avx512::<true, 16, 1>,
+                (Tiled::Avx512, false, true) => tiled_avx512::<false, 16, 1>,
+                (Tiled::Avx2, true, false) => tiled_avx2::<true, 6, 2>,
+                (Tiled::Avx2, false, false) => tiled_avx2::<false, 6, 2>,
+                (Tiled::Avx2, true, true) => tiled_avx2::<true, 12, 1>,
+                (Tiled::Avx2, false, true) => tiled_avx2::<false, 12, 1>,
+            };
+            run(m, n, k, c, keep, a, b, c0, w)
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = (kernel, m, k, c, keep, a, b, c0, w);
-            unreachable!("DwKernel::detect finds no kernel off x86-64")
+            let _ = (kernel, m, k, c, keep, a, a_t, b, c0, w, narrow);
+            unreachable!("Tiled::detect finds no kernel off x86-64")
         }
     };
     if threads == 1 {
@@ -253,27 +336,33 @@ unsafe fn at_b(
     }
 }
 
-/// Rows `[r0, r0 + h)` × columns `[j0, j0 + w)` of `C = keep·C + Aᵀ·B` (the shapes of
-/// [`at_b`]) by one single-threaded gemm call: the parts a register tile does not cover.
+/// Rows `[r0, r0 + h)` × columns `[j0, j0 + w)` of `C = keep·C + op(A)·B` (the shapes of
+/// [`tiled_product`]) by one single-threaded gemm call: the parts a register tile does not
+/// cover.
 ///
 /// # Safety
-/// As for [`at_b_avx512`].
+/// As for [`tiled_avx512`].
 #[allow(clippy::too_many_arguments)]
-unsafe fn at_b_rest(
+unsafe fn tiled_rest(
     m: usize,
     n: usize,
     k: usize,
     c: *mut f32,
     keep: f32,
-    a: *const f32,
+    (a, a_t): (*const f32, bool),
     b: *const f32,
     (r0, h, j0, w): (usize, usize, usize, usize),
 ) {
     if h == 0 || w == 0 {
         return;
     }
-    // SAFETY: the caller's contract; element (r, j) of C is at r·n + j, of Aᵀ at j·m + r, of B
-    // at r·n + j.
+    // Element (r, i) of op(A) is at i·m + r when A is stored transposed, else at r·k + i.
+    let (a, a_cs, a_rs) = if a_t {
+        (a.wrapping_add(r0), m as isize, 1)
+    } else {
+        (a.wrapping_add(r0 * k), 1, k as isize)
+    };
+    // SAFETY: the caller's contract; element (r, j) of C is at r·n + j, of B at r·n + j.
     unsafe {
         gemm_f32::gemm::f32::get_gemm_fn()(
             h,
@@ -283,9 +372,9 @@ unsafe fn at_b_rest(
             1,
             n as isize,
             keep != 0.0,
-            a.add(r0),
-            m as isize,
-            1,
+            a,
+            a_cs,
+            a_rs,
             b.add(j0),
             1,
             n as isize,
@@ -299,19 +388,20 @@ unsafe fn at_b_rest(
     }
 }
 
-/// Defines a kernel `$name(m, n, k, c, keep, a, b, c0, w)` for columns `[c0, c0 + w)` of
-/// `C (m×n) = keep·C + Aᵀ·B` with `A` stored `k×m` and `B` `k×n`, row-major: tiles of `$mr`
-/// rows × 2 registers of `$lanes` columns summed in registers over the k rows, then added to
-/// `keep·C`; the rows and columns the tiles leave go through gemm. One body for every
+/// Defines a kernel `$name::<A_T, MR, NV>(m, n, k, c, keep, a, b, c0, w)` for columns
+/// `[c0, c0 + w)` of `C (m×n) = keep·C + op(A)·B` (the layouts of [`tiled_product`]; `A_T`
+/// says whether `A` is stored transposed): tiles of `MR` rows × `NV` registers of `$lanes`
+/// columns summed in registers over the k terms, one after the other as gemm sums them, then
+/// added to `keep·C`; the rows and columns the tiles leave go through gemm. One body for every
 /// instruction set, so that they cannot drift apart; the intrinsics are passed in.
-macro_rules! at_b_kernel {
-    ($(#[$doc:meta])* $name:ident, $feature:literal, $mr:literal, $lanes:literal,
+macro_rules! tiled_kernel {
+    ($(#[$doc:meta])* $name:ident, $feature:literal, $lanes:literal,
      $zero:ident, $set1:ident, $load:ident, $store:ident, $fmadd:ident, $mul:ident, $add:ident) => {
         $(#[$doc])*
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $name(
+        unsafe fn $name<const A_T: bool, const MR: usize, const NV: usize>(
             m: usize,
             n: usize,
             k: usize,
@@ -323,74 +413,77 @@ macro_rules! at_b_kernel {
             w: usize,
         ) {
             use std::arch::x86_64::*;
-            const NR: usize = 2 * $lanes;
-            let (rows, cols) = (m / $mr * $mr, w / NR * NR);
+            let nr = NV * $lanes;
+            let (rows, cols) = (m / MR * MR, w / nr * nr);
             // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
             unsafe {
                 let kv = $set1(keep);
-                for p0 in (0..rows).step_by($mr) {
-                    for j in (c0..c0 + cols).step_by(NR) {
-                        let mut lo = [$zero(); $mr];
-                        let mut hi = [$zero(); $mr];
+                // Columns outside, rows inside: a panel of B (k × nr) is read once from memory
+                // and then from cache for every tile of rows.
+                for j in (c0..c0 + cols).step_by(nr) {
+                    for p0 in (0..rows).step_by(MR) {
+                        let mut acc = [[$zero(); NV]; MR];
                         for i in 0..k {
-                            let g0 = $load(b.add(i * n + j));
-                            let g1 = $load(b.add(i * n + j + $lanes));
-                            let x = a.add(i * m + p0);
-                            for q in 0..$mr {
-                                let xv = $set1(*x.add(q));
-                                lo[q] = $fmadd(xv, g0, lo[q]);
-                                hi[q] = $fmadd(xv, g1, hi[q]);
+                            let mut g = [$zero(); NV];
+                            for (v, g) in g.iter_mut().enumerate() {
+                                *g = $load(b.add(i * n + j + v * $lanes));
+                            }
+                            let x = if A_T { a.add(i * m + p0) } else { a.add(p0 * k + i) };
+                            for (q, acc) in acc.iter_mut().enumerate() {
+                                let xv = $set1(*x.add(if A_T { q } else { q * k }));
+                                for (acc, g) in acc.iter_mut().zip(g) {
+                                    *acc = $fmadd(xv, g, *acc);
+                                }
                             }
                         }
-                        for q in 0..$mr {
-                            let out = c.add((p0 + q) * n + j);
-                            if keep == 0.0 {
-                                $store(out, lo[q]);
-                                $store(out.add($lanes), hi[q]);
-                            } else {
-                                let old0 = $mul(kv, $load(out));
-                                let old1 = $mul(kv, $load(out.add($lanes)));
-                                $store(out, $add(old0, lo[q]));
-                                $store(out.add($lanes), $add(old1, hi[q]));
+                        for (q, acc) in acc.iter().enumerate() {
+                            for (v, acc) in acc.iter().enumerate() {
+                                let out = c.add((p0 + q) * n + j + v * $lanes);
+                                if keep == 0.0 {
+                                    $store(out, *acc);
+                                } else {
+                                    let old = $mul(kv, $load(out));
+                                    $store(out, $add(old, *acc));
+                                }
                             }
                         }
                     }
                 }
-                at_b_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
-                at_b_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
+                let a = (a, A_T);
+                tiled_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
+                tiled_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
             }
         }
     };
 }
 
-at_b_kernel!(
-    /// [`at_b_kernel`] with 8 rows × 32 columns of `C` in 16 zmm registers.
+tiled_kernel!(
+    /// [`tiled_kernel`] in zmm registers (16 floats each).
     ///
     /// # Safety
     /// The CPU has AVX-512F; `c`, `a`, `b` hold `m·n`, `k·m`, `k·n` elements; no other thread
-    /// writes columns `[c0, c0 + w)` of `c`.
-    at_b_avx512, "avx512f", 8, 16,
+    /// writes columns `[c0, c0 + w)` of `c`; `MR · NV` is at most 16 (the accumulators fit in
+    /// registers beside the operands).
+    tiled_avx512, "avx512f", 16,
     _mm512_setzero_ps, _mm512_set1_ps, _mm512_loadu_ps, _mm512_storeu_ps,
     _mm512_fmadd_ps, _mm512_mul_ps, _mm512_add_ps
 );
 
-at_b_kernel!(
-    /// [`at_b_kernel`] for CPUs with AVX2 and FMA only (the AMD machines): 6 rows × 16 columns
-    /// of `C` in 12 ymm registers.
+tiled_kernel!(
+    /// [`tiled_kernel`] in ymm registers (8 floats each) for CPUs with AVX2 and FMA only (the
+    /// AMD machines).
     ///
     /// # Safety
-    /// The CPU has AVX2 and FMA; otherwise as for [`at_b_avx512`].
-    at_b_avx2, "avx2,fma", 6, 8,
+    /// The CPU has AVX2 and FMA; `MR · NV` is at most 12; otherwise as for [`tiled_avx512`].
+    tiled_avx2, "avx2,fma", 8,
     _mm256_setzero_ps, _mm256_set1_ps, _mm256_loadu_ps, _mm256_storeu_ps,
     _mm256_fmadd_ps, _mm256_mul_ps, _mm256_add_ps
 );
 
-/// Products with at most this many rows may be computed as their transpose (see [`matmul`]).
-const SMALL_M: usize = 64;
-
 thread_local! {
-    /// The transposed result of a few-row product, reused across calls.
-    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// The transposed result of a few-row product and the transposed `A` it was computed
+    /// from, reused across calls.
+    static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
 /// A row-major-or-not operand of [`product`]: its address (as `usize`, so closures holding it
@@ -546,13 +639,16 @@ mod tests {
     #[test]
     fn transposes_and_accumulation_match_the_definition() {
         // The second and third shapes take the few-rows-times-transpose path (threaded in the
-        // third, with a width that is no multiple of 16).
+        // third, with a width that is no multiple of 16), the last two too (a narrow tile with
+        // leftover columns; a sum too long for our kernel).
         for (m, n, k) in [
             (5, 7, 3),
             (3, 40, 6),
             (16, 520, 130),
             (37, 90, 16),
             (64, 520, 33),
+            (24, 200, 40),
+            (16, 520, 600),
         ] {
             let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.31).sin()).collect();
             let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.17).cos()).collect();
@@ -587,48 +683,100 @@ mod tests {
     }
 
     #[test]
-    fn the_avx512_weight_gradient_kernel_gives_gemms_bits() {
-        if !DwKernel::Avx512.runs_here() {
+    fn the_avx512_tiled_kernel_gives_gemms_bits() {
+        if !Tiled::Avx512.runs_here() {
             return;
         }
-        for (m, n) in [(8, 32), (29, 200), (512, 64)] {
-            for k in 3..=SMALL_K {
-                for keep in [0.0f32, 0.9] {
-                    let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
-                    let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
-                    let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
-                    let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
-                    let mut ours = old.clone();
-                    // SAFETY: the kernel runs here; the buffers have the lengths.
-                    unsafe {
-                        at_b(
-                            DwKernel::Avx512,
-                            m,
-                            n,
-                            k,
-                            ours.as_mut_ptr(),
-                            keep,
-                            pa,
-                            pb,
-                            1,
-                        )
-                    };
-                    let mut theirs = old;
-                    let at = Operand {
-                        ptr: pa,
-                        cs: m as isize,
-                        rs: 1,
-                    };
-                    let bb = Operand {
-                        ptr: pb,
-                        cs: 1,
-                        rs: n as isize,
-                    };
-                    let dst = theirs.as_mut_ptr() as usize;
-                    product(m, n, k, dst, keep, at, bb, 1, Split::Columns);
-                    assert!(ours == theirs, "{m}×{n}×{k}, keep {keep}: not gemm's bits");
-                }
+        // Weight gradients Aᵀ·B over every routed k; forward products A·B over short and long
+        // sums up to the longest routed one (gemm splits longer sums into blocks); narrow C.
+        let fwd_k = [
+            3, 4, 7, 16, 31, 33, 34, 64, 100, 255, 256, 257, 300, 511, LONG_FWD_K,
+        ];
+        let cases = [(true, 8, 32), (true, 29, 200), (true, 512, 64)]
+            .into_iter()
+            .flat_map(|(t, m, n)| (3..=SMALL_K).map(move |k| (t, m, n, k)))
+            .chain(
+                [
+                    (false, 8, 32),
+                    (false, 16, 512),
+                    (false, 29, 200),
+                    (false, 64, 96),
+                    (false, 512, 16),
+                    (false, 40, 24),
+                    (true, 40, 24),
+                ]
+                .into_iter()
+                .flat_map(|(t, m, n)| fwd_k.into_iter().map(move |k| (t, m, n, k))),
+            );
+        for (a_t, m, n, k) in cases {
+            for keep in [0.0f32, 0.9] {
+                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
+                let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+                let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
+                let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
+                let mut ours = old.clone();
+                let (c, kernel) = (ours.as_mut_ptr(), Tiled::Avx512);
+                // SAFETY: the kernel runs here; the buffers have the lengths.
+                unsafe { tiled_product(kernel, m, n, k, c, keep, (pa, a_t), pb, 1) };
+                let mut theirs = old;
+                let (cs, rs) = if a_t {
+                    (m as isize, 1)
+                } else {
+                    (1, k as isize)
+                };
+                let aa = Operand { ptr: pa, cs, rs };
+                let bb = Operand {
+                    ptr: pb,
+                    cs: 1,
+                    rs: n as isize,
+                };
+                let dst = theirs.as_mut_ptr() as usize;
+                product(m, n, k, dst, keep, aa, bb, 1, Split::Columns);
+                assert!(
+                    ours == theirs,
+                    "{m}×{n}×{k}, a_t {a_t}, keep {keep}: not gemm's bits"
+                );
             }
+        }
+        // The backward pass's `dZ·Wᵀ`, computed as `(W·dZᵀ)ᵀ` by the kernel, against the
+        // same transpose computed by gemm.
+        for (m, n, k) in [
+            (16, 512, 512),
+            (32, 520, 256),
+            (16, 200, 34),
+            (64, 300, 100),
+        ] {
+            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+            let mut ours = vec![0.0f32; m * n];
+            matmul(m, n, k, &mut ours, 0.0, &a, false, &b, true, Threads::One);
+            let mut t = vec![0.0f32; m * n];
+            let lhs = Operand {
+                ptr: b.as_ptr() as usize,
+                cs: 1,
+                rs: k as isize,
+            };
+            let rhs = Operand {
+                ptr: a.as_ptr() as usize,
+                cs: k as isize,
+                rs: 1,
+            };
+            product(
+                n,
+                m,
+                k,
+                t.as_mut_ptr() as usize,
+                0.0,
+                lhs,
+                rhs,
+                1,
+                Split::Rows,
+            );
+            let theirs: Vec<f32> = (0..m * n).map(|e| t[(e % n) * m + e / n]).collect();
+            assert!(
+                ours == theirs,
+                "{m}×{n}×{k} times a transpose: not gemm's bits"
+            );
         }
     }
 
@@ -637,7 +785,7 @@ mod tests {
         // Every kernel this CPU runs, not only the one `matmul` picks: an AVX-512 machine also
         // checks the AVX2 kernel the AMD machines use. Shapes with leftover rows and columns
         // for both tile sizes, and one made only of leftovers for the AVX-512 kernel.
-        let kernels: Vec<_> = [DwKernel::Avx512, DwKernel::Avx2]
+        let kernels: Vec<_> = [Tiled::Avx512, Tiled::Avx2]
             .into_iter()
             .filter(|k| k.runs_here())
             .collect();
@@ -646,37 +794,52 @@ mod tests {
             !kernels.is_empty() || !std::arch::is_x86_feature_detected!("avx2"),
             "an AVX2 CPU runs at least the AVX2 kernel"
         );
-        for kernel in kernels {
-            for (m, n, k) in [
-                (6, 16, 1),
-                (37, 90, 16),
-                (512, 70, 33),
-                (13, 200, 64),
-                (7, 31, 5),
-            ] {
-                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
-                let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
-                let want = naive(m, n, k, &a, true, &b, false);
-                let tol = 1e-5 * k as f32;
-                let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
-                let mut c: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32).collect();
-                // SAFETY: the kernel runs here; the buffers have the lengths.
-                unsafe { at_b(kernel, m, n, k, c.as_mut_ptr(), 0.5, pa, pb, 1) };
-                for (i, (x, w)) in c.iter().zip(&want).enumerate() {
-                    let w = 0.5 * (i % 7) as f32 + w;
-                    assert!((x - w).abs() < tol, "{kernel:?} {m}×{n}×{k}: {x} vs {w}");
-                }
-                let mut one = vec![f32::NAN; m * n];
-                // SAFETY: the kernel runs here; the buffers have the lengths.
-                unsafe { at_b(kernel, m, n, k, one.as_mut_ptr(), 0.0, pa, pb, 1) };
-                for (x, w) in one.iter().zip(&want) {
-                    assert!((x - w).abs() < tol, "{kernel:?} overwrite: {x} vs {w}");
-                }
-                let mut two = vec![f32::NAN; m * n];
-                // SAFETY: the kernel runs here; the buffers have the lengths.
-                unsafe { at_b(kernel, m, n, k, two.as_mut_ptr(), 0.0, pa, pb, 2) };
-                assert_eq!(one, two, "{kernel:?} {m}×{n}×{k}: two threads changed it");
+        let shapes = [
+            (6, 16, 1),
+            (37, 90, 16),
+            (512, 70, 33),
+            (13, 200, 64),
+            (7, 31, 5),
+            (17, 100, 300),
+            (40, 24, 300),
+            (512, 16, 512),
+        ];
+        for (kernel, a_t, (m, n, k)) in kernels
+            .iter()
+            .flat_map(|&kl| [true, false].map(|t| (kl, t)))
+            .flat_map(|(kl, t)| shapes.map(|s| (kl, t, s)))
+        {
+            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+            let want = naive(m, n, k, &a, a_t, &b, false);
+            let tol = 1e-5 * k as f32;
+            let (pa, pb) = ((a.as_ptr() as usize, a_t), b.as_ptr() as usize);
+            let mut c: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32).collect();
+            // SAFETY: the kernel runs here; the buffers have the lengths.
+            unsafe { tiled_product(kernel, m, n, k, c.as_mut_ptr(), 0.5, pa, pb, 1) };
+            for (i, (x, w)) in c.iter().zip(&want).enumerate() {
+                let w = 0.5 * (i % 7) as f32 + w;
+                assert!(
+                    (x - w).abs() < tol,
+                    "{kernel:?} {a_t} {m}×{n}×{k}: {x} vs {w}"
+                );
             }
+            let mut one = vec![f32::NAN; m * n];
+            // SAFETY: the kernel runs here; the buffers have the lengths.
+            unsafe { tiled_product(kernel, m, n, k, one.as_mut_ptr(), 0.0, pa, pb, 1) };
+            for (x, w) in one.iter().zip(&want) {
+                assert!(
+                    (x - w).abs() < tol,
+                    "{kernel:?} {a_t} overwrite: {x} vs {w}"
+                );
+            }
+            let mut two = vec![f32::NAN; m * n];
+            // SAFETY: the kernel runs here; the buffers have the lengths.
+            unsafe { tiled_product(kernel, m, n, k, two.as_mut_ptr(), 0.0, pa, pb, 2) };
+            assert_eq!(
+                one, two,
+                "{kernel:?} {a_t} {m}×{n}×{k}: two threads changed it"
+            );
         }
     }
 }
