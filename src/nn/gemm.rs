@@ -88,11 +88,11 @@ pub fn matmul(
     };
     // Which product our register-tiled kernel takes (see `Tiled`), and in which layout.
     let tiled = if a_t && !b_t {
-        (3..=SMALL_K).contains(&k).then_some(Route::Direct)
+        (3..=LONG_K).contains(&k).then_some(Route::Direct)
     } else if !a_t && !b_t {
-        (m <= SMALL_FWD_M && (3..=LONG_FWD_K).contains(&k)).then_some(Route::Direct)
+        (m <= SMALL_FWD_M && (3..=LONG_K).contains(&k)).then_some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
-        Some(if (3..=LONG_FWD_K).contains(&k) {
+        Some(if (3..=LONG_K).contains(&k) {
             Route::Transposed
         } else {
             Route::TransposedGemm
@@ -190,18 +190,16 @@ pub fn matmul(
     }
 }
 
-/// Products `keep·C + Aᵀ·B` summing over 3 to this many rows use [`tiled_product`]. (Over 2
-/// rows gemm rounds differently, and leaving those tiny products to it keeps the AVX-512
-/// kernel's results identical to gemm's to the bit: a drop-in, the quick table unchanged.)
-const SMALL_K: usize = 64;
+/// Products that [`tiled_product`] takes sum over 3 to this many terms: gemm sums up to 512
+/// terms in one block (its `kernel_params` never picks a smaller block), one after the other as
+/// ours, so up to there both give the same bits on AVX-512: a drop-in, the quick table
+/// unchanged. (Over 2 terms gemm rounds differently.)
+const LONG_K: usize = 512;
 
 /// Products `keep·C + A·B` (neither transposed: a layer's forward pass `X·W`) with at most this
-/// many rows use [`tiled_product`] too (beyond, gemm's packed tiles catch up).
+/// many rows use [`tiled_product`] (beyond, gemm's packed tiles catch up); weight gradients
+/// `keep·C + Aᵀ·B` use it at every size.
 const SMALL_FWD_M: usize = 256;
-
-/// ... when their sums have at most this many terms: gemm sums up to 512 terms in one block
-/// (its `kernel_params` never picks a smaller block), so up to there both give the same bits.
-const LONG_FWD_K: usize = 512;
 
 /// Products with at most this many rows may be computed as their transpose (see [`matmul`]).
 const SMALL_M: usize = 64;
@@ -357,35 +355,66 @@ unsafe fn tiled_rest(
         return;
     }
     // Element (r, i) of op(A) is at i·m + r when A is stored transposed, else at r·k + i.
-    let (a, a_cs, a_rs) = if a_t {
-        (a.wrapping_add(r0), m as isize, 1)
+    let (a_cs, a_rs) = if a_t {
+        (m as isize, 1)
     } else {
-        (a.wrapping_add(r0 * k), 1, k as isize)
+        (1, k as isize)
     };
-    // SAFETY: the caller's contract; element (r, j) of C is at r·n + j, of B at r·n + j.
-    unsafe {
-        gemm_f32::gemm::f32::get_gemm_fn()(
-            h,
-            w,
-            k,
-            c.add(r0 * n + j0),
-            1,
-            n as isize,
-            keep != 0.0,
-            a,
-            a_cs,
-            a_rs,
-            b.add(j0),
-            1,
-            n as isize,
-            keep,
-            1.0,
-            false,
-            false,
-            false,
-            Parallelism::None,
-        );
+    let row = |r: usize| a.wrapping_offset(r as isize * a_rs);
+    // Rows starting at A's row `r`, written to `dst` with row stride `dst_rs`.
+    let gemm = |h: usize, dst: *mut f32, dst_rs: usize, r: usize| {
+        // SAFETY: the caller's contract; element (r, j) of B is at r·n + j, and `dst` holds
+        // h rows of w columns at stride `dst_rs`.
+        unsafe {
+            gemm_f32::gemm::f32::get_gemm_fn()(
+                h,
+                w,
+                k,
+                dst,
+                1,
+                dst_rs as isize,
+                keep != 0.0,
+                row(r),
+                a_cs,
+                a_rs,
+                b.add(j0),
+                1,
+                n as isize,
+                keep,
+                1.0,
+                false,
+                false,
+                false,
+                Parallelism::None,
+            )
+        }
+    };
+    if h == 1 && r0 > 0 {
+        // gemm's one-row path rounds `keep·C + Σ` differently from its tiles, and from ours
+        // (measured: a 9-row product with keep 1 differed in its last row). Compute the row
+        // before too, in scratch, and keep only the second one.
+        REST.with(|cell| {
+            let mut t = cell.borrow_mut();
+            t.clear();
+            t.resize(2 * w, 0.0);
+            // SAFETY: the caller's contract: C holds rows r0 - 1 and r0, columns j0..j0 + w.
+            let old = |r: usize| unsafe { std::slice::from_raw_parts(c.add(r * n + j0), w) };
+            t[..w].copy_from_slice(old(r0 - 1));
+            t[w..].copy_from_slice(old(r0));
+            gemm(2, t.as_mut_ptr(), w, r0 - 1);
+            // SAFETY: as above; nothing else writes row r0's columns meanwhile.
+            unsafe { std::slice::from_raw_parts_mut(c.add(r0 * n + j0), w) }
+                .copy_from_slice(&t[w..]);
+        });
+    } else {
+        // SAFETY: the caller's contract.
+        gemm(h, unsafe { c.add(r0 * n + j0) }, n, r0);
     }
+}
+
+thread_local! {
+    /// Two rows of [`tiled_rest`]'s output, reused across calls.
+    static REST: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Defines a kernel `$name::<A_T, MR, NV>(m, n, k, c, keep, a, b, c0, w)` for columns
@@ -690,11 +719,11 @@ mod tests {
         // Weight gradients Aᵀ·B over every routed k; forward products A·B over short and long
         // sums up to the longest routed one (gemm splits longer sums into blocks); narrow C.
         let fwd_k = [
-            3, 4, 7, 16, 31, 33, 34, 64, 100, 255, 256, 257, 300, 511, LONG_FWD_K,
+            3, 4, 7, 16, 31, 33, 34, 64, 100, 255, 256, 257, 300, 511, LONG_K,
         ];
         let cases = [(true, 8, 32), (true, 29, 200), (true, 512, 64)]
             .into_iter()
-            .flat_map(|(t, m, n)| (3..=SMALL_K).map(move |k| (t, m, n, k)))
+            .flat_map(|(t, m, n)| (3..=64).chain(fwd_k).map(move |k| (t, m, n, k)))
             .chain(
                 [
                     (false, 8, 32),
@@ -704,12 +733,17 @@ mod tests {
                     (false, 512, 16),
                     (false, 40, 24),
                     (true, 40, 24),
+                    // One row left over by the tiles (gemm's one-row path rounds otherwise).
+                    (false, 9, 200),
+                    (false, 25, 200),
+                    (false, 65, 18),
+                    (true, 17, 48),
                 ]
                 .into_iter()
                 .flat_map(|(t, m, n)| fwd_k.into_iter().map(move |k| (t, m, n, k))),
             );
         for (a_t, m, n, k) in cases {
-            for keep in [0.0f32, 0.9] {
+            for keep in [0.0f32, 0.9, 1.0] {
                 let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
                 let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
                 let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
