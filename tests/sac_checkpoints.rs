@@ -166,6 +166,49 @@ fn resuming_with_another_environment_or_config_is_a_mismatch() {
 }
 
 #[test]
+fn a_resumed_run_takes_the_evaluation_its_checkpoint_came_before() {
+    // Episodes of the toy end every 100 steps; checkpoints every 250 steps come before the
+    // evaluation of their period (at the episode end of step 300).
+    let dir = scratch("sac-resume-eval");
+    let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).expect("env");
+    let space = env.action_space().clone();
+    let tc = TrainConfig {
+        total_steps: 600,
+        checkpoint_every: 250,
+        checkpoint_dir: Some(dir.clone()),
+        eval_every: 250,
+        eval_episodes: 1,
+        ..TrainConfig::default()
+    };
+    let mut sac = Sac::resume_or_new(&dir, 4, &space, small()).expect("new");
+    sac.train(&mut env, &tc, |e| match e {
+        TrainEvent::Step { step: 320, .. } => ControlFlow::Break(()),
+        _ => ControlFlow::Continue(()),
+    })
+    .expect("train");
+    let evals: Vec<usize> = sac.history().evals.iter().map(|e| e.step).collect();
+    assert_eq!(
+        evals,
+        [300],
+        "the evaluation came after the checkpoint of step 250"
+    );
+    drop(sac);
+
+    let mut sac = Sac::resume_or_new(&dir, 4, &space, small()).expect("resume");
+    assert_eq!(sac.step(), 250);
+    assert!(
+        sac.history().evals.is_empty(),
+        "the checkpoint came before it"
+    );
+    sac.train(&mut env, &tc, |_| ControlFlow::Continue(()))
+        .expect("resume training");
+    let evals: Vec<usize> = sac.history().evals.iter().map(|e| e.step).collect();
+    // The owed one at the first episode end after resuming (step 350), then the next period's.
+    assert_eq!(evals, [350, 550]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn training_resumes_from_the_last_checkpoint_after_an_interruption() {
     let dir = scratch("sac-resume");
     let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).expect("env");

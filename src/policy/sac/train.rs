@@ -64,6 +64,18 @@ impl Sac {
         }
         let mut last_saved = None;
         let mut next_eval = next_multiple(self.step, tc.eval_every);
+        // Evaluations wait for an episode's end, checkpoints do not, so a checkpoint can be
+        // taken after a period ended but before its evaluation: a run resumed from it owes that
+        // evaluation and takes it at its first episode end.
+        if let Some(due) = self
+            .step
+            .checked_div(tc.eval_every)
+            .map(|q| q * tc.eval_every)
+            && due > 0
+            && self.history.evals.last().is_none_or(|e| e.step < due)
+        {
+            next_eval = due;
+        }
         let mut obs = self.reset_env(env)?;
         let (mut ep_return, mut ep_len) = (0.0, 0usize);
         while self.step < tc.total_steps {
