@@ -5,10 +5,10 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mac_rl::env::Environment;
+use mac_rl::env::{BoxSpace, ControlEnv, Environment};
 use mac_rl::physics::TaskParams;
 use mac_rl::policy::{Policy, Sac, SacConfig, SacError, SacPolicy, TrainConfig, TrainEvent};
-use mac_rl::testing::{ToyReach, toy_env};
+use mac_rl::testing::{ToyPhysics, ToyReach, toy_env};
 
 fn small() -> SacConfig {
     SacConfig {
@@ -60,6 +60,13 @@ fn trained(dir: &Path, steps: usize) -> Sac {
     sac.train(&mut env, &tc, |_| ControlFlow::Continue(()))
         .expect("train");
     sac
+}
+
+/// A fresh checkpoint folder, the toy environment and its action space, for a resume test.
+fn resume_setup(name: &str) -> (PathBuf, ControlEnv<ToyPhysics>, BoxSpace) {
+    let env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).expect("env");
+    let space = env.action_space().clone();
+    (scratch(name), env, space)
 }
 
 #[test]
@@ -148,7 +155,7 @@ fn damaged_files_are_rejected_naming_the_file() {
 fn resuming_with_another_environment_or_config_is_a_mismatch() {
     let dir = scratch("sac-mismatch");
     let sac = trained(&dir, 250);
-    let space = mac_rl::env::BoxSpace {
+    let space = BoxSpace {
         low: vec![-1.0; 2],
         high: vec![1.0; 2],
     };
@@ -169,9 +176,7 @@ fn resuming_with_another_environment_or_config_is_a_mismatch() {
 fn a_resumed_run_takes_the_evaluation_its_checkpoint_came_before() {
     // Episodes of the toy end every 100 steps; checkpoints every 250 steps come before the
     // evaluation of their period (at the episode end of step 300).
-    let dir = scratch("sac-resume-eval");
-    let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).expect("env");
-    let space = env.action_space().clone();
+    let (dir, mut env, space) = resume_setup("sac-resume-eval");
     let tc = TrainConfig {
         total_steps: 600,
         checkpoint_every: 250,
@@ -210,9 +215,7 @@ fn a_resumed_run_takes_the_evaluation_its_checkpoint_came_before() {
 
 #[test]
 fn training_resumes_from_the_last_checkpoint_after_an_interruption() {
-    let dir = scratch("sac-resume");
-    let mut env = toy_env(Arc::new(ToyReach::default()), &TaskParams::nominal()).expect("env");
-    let space = env.action_space().clone();
+    let (dir, mut env, space) = resume_setup("sac-resume");
     let tc = TrainConfig {
         total_steps: 1000,
         checkpoint_every: 300,

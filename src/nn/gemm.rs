@@ -86,28 +86,24 @@ pub fn matmul(
         cs: b_cs,
         rs: b_rs,
     };
-    // Which product our register-tiled kernel takes (see `Tiled`), and in which layout.
-    let tiled = if a_t && !b_t {
-        (3..=LONG_K).contains(&k).then_some(Route::Direct)
-    } else if !a_t && !b_t {
-        (m <= SMALL_FWD_M && (3..=LONG_K).contains(&k)).then_some(Route::Direct)
+    // Which product our register-tiled kernel may take (see `Tiled`), and in which layout.
+    let route = if !b_t && (a_t || m <= SMALL_FWD_M) {
+        Some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
-        Some(if (3..=LONG_K).contains(&k) {
-            Route::Transposed
-        } else {
-            Route::TransposedGemm
-        })
+        Some(Route::Transposed)
     } else {
         None
     };
-    let kernel = tiled.and_then(|r| {
+    // The kernel, when this CPU has one, the sum is short enough to give gemm's bits, and the
+    // product holds at least one tile.
+    let kernel = route.filter(|_| (3..=LONG_K).contains(&k)).and_then(|r| {
         let kernel = Tiled::detect()?;
-        // The transposed routes compute Cᵀ (n × m); the direct ones C (m × n).
+        // The transposed route computes Cᵀ (n × m); the direct one C (m × n).
         let (rows, cols) = if r == Route::Direct { (m, n) } else { (n, m) };
         let (mr, nr) = kernel.tile(cols);
         (rows >= mr && cols >= nr).then_some(kernel)
     });
-    match (tiled, kernel) {
+    match (route, kernel) {
         (Some(Route::Direct), Some(kernel)) => {
             // A weight gradient `Xᵀ·dZ` summed over few rows, or a forward pass `X·W` of few
             // rows: gemm runs them at 5-16 and 17-40 GF/s, a kernel that keeps a tile of outputs
@@ -119,7 +115,7 @@ pub fn matmul(
                 tiled_product(kernel, m, n, k, c, keep, (a.ptr, a_t), b.ptr, threads)
             };
         }
-        (Some(route), _) if route != Route::Direct => {
+        (Some(Route::Transposed), kernel) => {
             // A few rows times a transposed matrix (the backward pass's `dZ·Wᵀ`): gemm runs this
             // shape at less than half the speed of its transpose `B·op(A)ᵀ` (measured 16 × 512 ×
             // 512: 697 µs against 325 µs on one thread), and our kernel runs that transpose
@@ -131,7 +127,7 @@ pub fn matmul(
                     t.resize(m * n, 0.0);
                 }
                 match kernel {
-                    Some(kernel) if route == Route::Transposed => {
+                    Some(kernel) => {
                         if at.len() < m * k {
                             at.resize(m * k, 0.0);
                         }
@@ -148,7 +144,7 @@ pub fn matmul(
                             tiled_product(kernel, n, m, k, t, 0.0, (b.ptr, false), at, threads)
                         };
                     }
-                    _ => {
+                    None => {
                         let lhs = Operand {
                             ptr: b.ptr,
                             cs: b.rs,
@@ -209,10 +205,9 @@ const SMALL_M: usize = 64;
 enum Route {
     /// `C` by [`tiled_product`].
     Direct,
-    /// `Cᵀ = B·Aᵀ` by [`tiled_product`] after transposing `A`, then transposed back.
+    /// `Cᵀ = B·Aᵀ`, then transposed back: by [`tiled_product`] after transposing `A` when it
+    /// takes the product, else by gemm.
     Transposed,
-    /// `Cᵀ` by gemm, then transposed back.
-    TransposedGemm,
 }
 
 /// The register-tiled kernels for `keep·C + op(A)·B` (`op(A)` is `A` or `Aᵀ`), by instruction
@@ -263,9 +258,10 @@ impl Tiled {
     /// or one register wide and twice as tall when `C` is narrower than two registers (the
     /// transposed backward product of a 16-row window), so that as many sums stay in flight.
     fn tile(self, cols: usize) -> (usize, usize) {
-        let (lanes, mr) = match self {
-            Self::Avx512 => (16, 8),
-            Self::Avx2 => (8, 6),
+        let lanes = self.lanes();
+        let mr = match self {
+            Self::Avx512 => 8,
+            Self::Avx2 => 6,
         };
         if cols < 2 * lanes {
             (2 * mr, lanes)
@@ -665,6 +661,16 @@ mod tests {
         c
     }
 
+    /// Deterministic operands `A` (m·k elements) and `B` (k·n) with `freq` the phase step of
+    /// `A` (the sines and cosines keep every product distinct and its sums rounded).
+    fn inputs(m: usize, k: usize, n: usize, freq: f32) -> (Vec<f32>, Vec<f32>) {
+        let a = (0..m * k).map(|i| (i as f32 * freq).sin()).collect();
+        let b = (0..k * n)
+            .map(|i| (i as f32 * (freq - 0.14)).cos())
+            .collect();
+        (a, b)
+    }
+
     #[test]
     fn transposes_and_accumulation_match_the_definition() {
         // The second and third shapes take the few-rows-times-transpose path (threaded in the
@@ -679,8 +685,7 @@ mod tests {
             (24, 200, 40),
             (16, 520, 600),
         ] {
-            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.31).sin()).collect();
-            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.17).cos()).collect();
+            let (a, b) = inputs(m, k, n, 0.31);
             for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
                 let want = naive(m, n, k, &a, a_t, &b, b_t);
                 let tol = 1e-5 * k as f32;
@@ -744,8 +749,7 @@ mod tests {
             );
         for (a_t, m, n, k) in cases {
             for keep in [0.0f32, 0.9, 1.0] {
-                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
-                let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+                let (a, b) = inputs(m, k, n, 0.29);
                 let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
                 let (pa, pb) = (a.as_ptr() as usize, b.as_ptr() as usize);
                 let mut ours = old.clone();
@@ -780,8 +784,7 @@ mod tests {
             (16, 200, 34),
             (64, 300, 100),
         ] {
-            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
-            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+            let (a, b) = inputs(m, k, n, 0.29);
             let mut ours = vec![0.0f32; m * n];
             matmul(m, n, k, &mut ours, 0.0, &a, false, &b, true, Threads::One);
             let mut t = vec![0.0f32; m * n];
@@ -843,8 +846,7 @@ mod tests {
             .flat_map(|&kl| [true, false].map(|t| (kl, t)))
             .flat_map(|(kl, t)| shapes.map(|s| (kl, t, s)))
         {
-            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.29).sin()).collect();
-            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.13).cos()).collect();
+            let (a, b) = inputs(m, k, n, 0.29);
             let want = naive(m, n, k, &a, a_t, &b, false);
             let tol = 1e-5 * k as f32;
             let (pa, pb) = ((a.as_ptr() as usize, a_t), b.as_ptr() as usize);
