@@ -2,18 +2,20 @@
 //! random-action data (the models' only training data) has the torso upside down, then runs one
 //! FMPC episode of the quick preset's ENN on a HalfCheetah-disabled test task and compares, at
 //! every step, what the adapted model predicts for the executed action with what happens, split
-//! by upright and flipped torso.
+//! by upright and flipped torso. Last, it asks whether the model can *rank* the candidates
+//! random shooting draws: from states of that episode, the predicted returns of a population
+//! against their returns under the true dynamics ([`PhysicsOracle`]).
 //!
-//! `cargo run --release -p mac-bench --example flip_probe -- <run folder's cache> [steps]`
-//! (the cache of a quick-preset HalfCheetah-disabled run).
+//! `cargo run --release -p mac-bench --example flip_probe -- <run folder's cache> [steps]
+//! [preset]` (the cache of a HalfCheetah-disabled run of that preset, default `quick`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, backends};
 use mac_rl::agent::Agent;
-use mac_rl::model::{DynamicsModel, NeuralModel};
-use mac_rl::planner::{RandomShooting, ShootingConfig};
+use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
+use mac_rl::planner::{RandomShooting, ShootingConfig, sequence_returns};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -59,10 +61,11 @@ fn stage(cache: &Path, prefix: &str) -> Result<PathBuf> {
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let Some(cache) = args.get(1).map(PathBuf::from) else {
-        bail!("usage: flip_probe <cache folder> [steps]");
+        bail!("usage: flip_probe <cache folder> [steps] [preset]");
     };
     let steps: usize = args.get(2).map_or(Ok(200), |s| s.parse())?;
-    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets/quick.toml");
+    let name = args.get(3).map_or("quick", String::as_str);
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../presets/{name}.toml"));
     let fc = ConfigLoader::from_file(&preset)?.build()?.resolve(FAMILY)?;
     let factory = backends::mujoco();
     let spec = factory.family(FAMILY)?;
@@ -212,5 +215,94 @@ fn main() -> Result<()> {
         pred_dx / n,
         real_dx / n
     );
+
+    // 5. Ranking: from every 10th state of the FMPC episode, the preset's population of uniform
+    // random sequences scored by the adapted model and by the true dynamics of the test task.
+    let bench = mac_rl::task::paper::benchmark(FAMILY).context("benchmark")?;
+    let oracle = PhysicsOracle::new(
+        || mac_mujoco::robots::load(bench.robot).expect("robot"),
+        task.clone(),
+        &mt.params,
+        rayon::current_num_threads(),
+    )?;
+    let (pop, disc, ad) = (fc.fmpc.population, fc.fmpc.discount, 6);
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut rows = Vec::new();
+    for (t, (s0, _, ctx)) in trace.iter().enumerate().step_by(10).take(steps / 10) {
+        let s: Vec<f32> = s0.iter().map(|&x| x as f32).collect();
+        let acts: Vec<f32> = (0..h * pop * ad)
+            .map(|_| rng.random_range(-1.0f32..1.0))
+            .collect();
+        let score = |m: &dyn DynamicsModel, c: &Context, h: usize| -> Result<Vec<f32>> {
+            let a = &acts[..h * pop * ad];
+            let st = sequence_returns(m, c, task.as_ref(), &s, a, h, disc)?;
+            Ok(st.iter().map(|r| r.score).collect())
+        };
+        // Shorter horizons: the first steps of the same sequences.
+        let mut short = [0.0; 2];
+        for (c, hh) in short.iter_mut().zip([1, 3]) {
+            *c = spearman(
+                &score(&model, ctx, hh)?,
+                &score(&oracle, &Context::default(), hh)?,
+            );
+        }
+        let (pred, truth) = (
+            score(&model, ctx, h)?,
+            score(&oracle, &Context::default(), h)?,
+        );
+        let pick = (0..pop)
+            .max_by(|&a, &b| pred[a].total_cmp(&pred[b]))
+            .unwrap_or(0);
+        let best = truth.iter().copied().fold(f32::MIN, f32::max);
+        let mean = truth.iter().sum::<f32>() / pop as f32;
+        let flipped = factory.posture(FAMILY, s0).is_some_and(|p| p.up_z < 0.0);
+        let rho = spearman(&pred, &truth);
+        rows.push((t, flipped, rho, truth[pick], best, mean, short[0], short[1]));
+    }
+    println!(
+        "ranking {pop} uniform sequences over H = {h} (discounted return; true = the test \
+         task's dynamics):"
+    );
+    for (label, want) in [("upright", false), ("upside down", true)] {
+        let sel: Vec<_> = rows.iter().filter(|r| r.1 == want).collect();
+        if sel.is_empty() {
+            continue;
+        }
+        let n = sel.len() as f64;
+        let avg = |f: fn(&&Ranked) -> f64| sel.iter().map(f).sum::<f64>() / n;
+        println!(
+            "  {label} ({n} states): rank correlation model vs truth over 1 / 3 / {h} steps \
+             {:.2} / {:.2} / {:.2}; true return of the model's pick {:.2}, of the truly best \
+             {:.2}, population mean {:.2}",
+            avg(|r| r.6),
+            avg(|r| r.7),
+            avg(|r| r.2),
+            avg(|r| f64::from(r.3)),
+            avg(|r| f64::from(r.4)),
+            avg(|r| f64::from(r.5)),
+        );
+    }
     Ok(())
+}
+
+/// One ranked state: step, upside down, rank correlation over the horizon, true returns of the
+/// model's pick, of the best and the population mean, rank correlations over 1 and 3 steps.
+type Ranked = (usize, bool, f64, f32, f32, f32, f64, f64);
+
+/// Spearman's rank correlation (ties broken by index: the scores are continuous).
+fn spearman(a: &[f32], b: &[f32]) -> f64 {
+    let ranks = |v: &[f32]| {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut r = vec![0.0f64; v.len()];
+        for (k, &i) in idx.iter().enumerate() {
+            r[i] = k as f64;
+        }
+        r
+    };
+    let (ra, rb) = (ranks(a), ranks(b));
+    let m = (a.len() as f64 - 1.0) / 2.0;
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - m) * (y - m)).sum();
+    let var: f64 = ra.iter().map(|x| (x - m).powi(2)).sum();
+    cov / var
 }

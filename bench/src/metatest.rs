@@ -7,6 +7,7 @@ use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResu
 use mac_rl::agent::{Agent, AgentError};
 use mac_rl::model::DynamicsModel;
 use mac_rl::planner::Planner;
+use mac_rl::task::Task;
 
 /// The record of one meta-test episode, saved as one JSON file so an interruption loses at most
 /// the episode that was running.
@@ -40,6 +41,12 @@ pub struct EpisodeResult {
     /// The training embedding the adaptation of every step started from (−1 for the MLP): the
     /// argmax, or the drawn one when `adapt.selection` samples.
     pub likely_task: Vec<i32>,
+    /// The reward of every control step as the adapted model predicted it when the step was
+    /// planned: the task's reward of the executed action and the model's next state (empty in
+    /// results written before it was recorded). Against `rewards`, it shows where the planner
+    /// exploits the model's errors.
+    #[serde(default)]
+    pub predicted_rewards: Vec<f64>,
     /// Wall time of the episode in seconds.
     pub seconds: f64,
 }
@@ -53,6 +60,44 @@ pub struct PostureCounts {
     pub rolling: usize,
     /// Steps with either.
     pub either: usize,
+}
+
+/// The rewards the adapted model predicted for some executed steps, against what they earned.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Promise {
+    /// Steps counted.
+    pub steps: usize,
+    /// Sum of the predicted rewards.
+    pub predicted: f64,
+    /// Sum of the obtained rewards.
+    pub obtained: f64,
+}
+
+impl Promise {
+    /// Adds the counts of `other`.
+    pub fn merge(&mut self, other: &Self) {
+        self.steps += other.steps;
+        self.predicted += other.predicted;
+        self.obtained += other.obtained;
+    }
+}
+
+/// [`Promise`]s of the upright steps and of the steps upside down or rolling (all steps count
+/// as upright without a posture probe).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Promises {
+    /// Steps neither upside down nor rolling.
+    pub upright: Promise,
+    /// Steps upside down or rolling.
+    pub flipped: Promise,
+}
+
+impl Promises {
+    /// Adds the counts of `other`.
+    pub fn merge(&mut self, other: &Self) {
+        self.upright.merge(&other.upright);
+        self.flipped.merge(&other.flipped);
+    }
 }
 
 impl EpisodeResult {
@@ -76,6 +121,33 @@ impl EpisodeResult {
         }
         Some(c)
     }
+
+    /// Predicted against obtained rewards, split by posture, if the episode recorded its
+    /// predictions.
+    pub fn promises(&self, cfg: &PostureConfig) -> Option<Promises> {
+        if self.predicted_rewards.len() != self.rewards.len() || self.rewards.is_empty() {
+            return None;
+        }
+        let mut out = Promises::default();
+        for (t, (&p, &r)) in self.predicted_rewards.iter().zip(&self.rewards).enumerate() {
+            let flipped = self
+                .up_z
+                .get(t)
+                .zip(self.tilt_rate.get(t))
+                .is_some_and(|(&u, &w)| {
+                    f64::from(u) < cfg.upside_down_below || f64::from(w) > cfg.rolling_rate
+                });
+            let c = if flipped {
+                &mut out.flipped
+            } else {
+                &mut out.upright
+            };
+            c.steps += 1;
+            c.predicted += p;
+            c.obtained += r;
+        }
+        Some(out)
+    }
 }
 
 /// What identifies an episode.
@@ -97,7 +169,7 @@ pub struct EpisodeSpec<'a> {
 }
 
 /// Runs one episode: reset with `spec.seed`, then `spec.steps` control steps of adapt → plan →
-/// act → remember. When the environment's episode ends early (the Ant falls, a time limit), it is
+/// act → remember; `task` scores the model's prediction of every executed step. When the environment's episode ends early (the Ant falls, a time limit), it is
 /// reset — continuing its seeded stream — and the run goes on with the same window (the task has
 /// not changed) until all steps are done. `on_step` sees the step index and reward.
 pub fn run_episode(
@@ -105,6 +177,7 @@ pub fn run_episode(
     built: BuiltEnv,
     factory: &dyn EnvFactory,
     model: &dyn DynamicsModel,
+    task: &dyn Task,
     planner: &mut dyn Planner,
     mut on_step: impl FnMut(usize, f64),
 ) -> RunnerResult<EpisodeResult> {
@@ -138,11 +211,20 @@ pub fn run_episode(
         up_z: Vec::new(),
         tilt_rate: Vec::new(),
         likely_task: Vec::with_capacity(spec.steps),
+        predicted_rewards: Vec::with_capacity(spec.steps),
         seconds: 0.0,
     };
+    let mut predicted = vec![0.0f32; model.state_dim()];
     for t in 0..spec.steps {
         let (action, ctx) = agent.act(&obs).map_err(fail)?;
         let step = env.step(&action).map_err(|e| fail(AgentError::Env(e)))?;
+        let as_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        model
+            .predict(&ctx, &as_f32(&obs), &as_f32(&action), &mut predicted)
+            .map_err(|e| fail(AgentError::Model(e)))?;
+        let next: Vec<f64> = predicted.iter().map(|&x| f64::from(x)).collect();
+        out.predicted_rewards
+            .push(task.reward(&obs, &action, &next));
         agent.observe(&obs, &action, &step.obs);
         out.rewards.push(step.reward);
         out.likely_task
@@ -167,4 +249,91 @@ pub fn run_episode(
     }
     out.seconds = start.elapsed().as_secs_f64();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::ToyFactory;
+    use mac_rl::model::PhysicsOracle;
+    use mac_rl::physics::{Perturbation, TaskParams};
+    use mac_rl::planner::{RandomShooting, ShootingConfig};
+    use mac_rl::testing::{ToyPhysics, ToyReach, toy_env};
+
+    /// 40 steps of random shooting on the toy reach task, planned with the exact dynamics of
+    /// `model_params` while the world runs the nominal task.
+    fn episode(model_params: &TaskParams) -> EpisodeResult {
+        let task: Arc<dyn Task> = Arc::new(ToyReach::default());
+        let oracle =
+            PhysicsOracle::new(ToyPhysics::default, task.clone(), model_params, 1).expect("oracle");
+        let env = toy_env(task.clone(), &TaskParams::nominal()).expect("env");
+        let built = BuiltEnv {
+            env: Box::new(env),
+            model_hash: 0,
+        };
+        let cfg = ShootingConfig {
+            population: 64,
+            horizon: 4,
+            seed: 5,
+            ..ShootingConfig::default()
+        };
+        let mut planner = RandomShooting::new(cfg, task.clone()).expect("planner");
+        let spec = EpisodeSpec {
+            family: "toy",
+            method: Method::Rmpc,
+            task: (0, "nominal"),
+            seed: 2,
+            planner_seed: 5,
+            steps: 40,
+            window: 4,
+        };
+        run_episode(
+            &spec,
+            built,
+            &ToyFactory,
+            &oracle,
+            task.as_ref(),
+            &mut planner,
+            |_, _| {},
+        )
+        .expect("episode")
+    }
+
+    #[test]
+    fn an_exact_model_predicts_the_rewards_the_steps_earn() {
+        let ep = episode(&TaskParams::nominal());
+        assert_eq!(ep.predicted_rewards.len(), 40);
+        for (p, r) in ep.predicted_rewards.iter().zip(&ep.rewards) {
+            assert!((p - r).abs() < 1e-4 * r.abs().max(1.0), "{p} vs {r}");
+        }
+        let promises = ep.promises(&PostureConfig::default()).expect("recorded");
+        assert_eq!((promises.upright.steps, promises.flipped.steps), (40, 0));
+        assert!((promises.upright.predicted - ep.total()).abs() < 1e-3 * ep.total().abs());
+    }
+
+    #[test]
+    fn a_model_of_another_task_promises_what_the_steps_do_not_earn() {
+        // The model believes the first actuator pushes the other way.
+        let reversed = TaskParams::nominal().with(Perturbation::ActuatorGain {
+            index: 0,
+            gain: -1.0,
+        });
+        let ep = episode(&reversed);
+        let gap: f64 = ep
+            .predicted_rewards
+            .iter()
+            .zip(&ep.rewards)
+            .map(|(p, r)| p - r)
+            .sum::<f64>()
+            / 40.0;
+        let scale = ep.rewards.iter().map(|r| r.abs()).sum::<f64>() / 40.0;
+        // One step moves the toy little, so the gap is small against the reward itself, but
+        // it is one-sided and 10× the exact model's round-off bound (1e-4 of the reward).
+        assert!(
+            gap > 1e-3 * scale,
+            "the planner picks what the wrong model overrates: gap {gap}, reward scale {scale}"
+        );
+    }
 }

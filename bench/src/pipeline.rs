@@ -1313,6 +1313,7 @@ impl<'a> Pipeline<'_, 'a> {
                 built,
                 this.run.factory,
                 model,
+                spec.task.as_ref(),
                 planner.as_mut(),
                 |i, r| {
                     running += r;

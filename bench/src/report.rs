@@ -18,7 +18,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::config::PAPER_FAMILIES;
-use super::metatest::PostureCounts;
+use super::metatest::{PostureCounts, Promises};
 use super::paper::{paper_row, title};
 use super::pipeline::StageRecord;
 use super::plot::plot_rewards;
@@ -107,6 +107,10 @@ pub struct MethodStats {
     pub terminations: usize,
     /// Upside-down / rolling steps, for robots with a posture probe.
     pub posture: Option<PostureCounts>,
+    /// The adapted model's predicted reward of the executed steps against the obtained one,
+    /// when every episode recorded its predictions.
+    #[serde(default)]
+    pub promises: Option<Promises>,
 }
 
 /// One row of the table.
@@ -190,6 +194,10 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
         } else {
             None
         };
+        let promises = eps.iter().try_fold(Promises::default(), |mut acc, e| {
+            acc.merge(&e.promises(&o.config.posture)?);
+            Some(acc)
+        });
         methods.push(MethodStats {
             method,
             total,
@@ -203,6 +211,7 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
             resets: eps.iter().map(|e| e.resets.len()).sum(),
             terminations: eps.iter().map(|e| e.terminations).sum(),
             posture,
+            promises,
         });
     }
     methods.sort_by_key(|m| m.method);
@@ -372,6 +381,44 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         }
     }
 
+    let promised: Vec<(&TableRow, &MethodStats, Promises)> = rows
+        .iter()
+        .flat_map(|r| r.methods.iter().map(move |m| (r, m)))
+        .filter_map(|(r, m)| Some((r, m, m.promises?)))
+        .collect();
+    if !promised.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## Reward per step: predicted by the adapted model when planned / obtained\n\n\
+             Where the prediction exceeds what the step earned, the planner is exploiting the \
+             model's errors.\n\n\
+             | Environment | method | upright steps | predicted | obtained | upside-down or rolling \
+             steps | predicted | obtained |\n|---|---|---|---|---|---|---|---|"
+        );
+        let per = |x: f64, n: usize| {
+            if n == 0 {
+                "–".to_string()
+            } else {
+                format!("{:.3}", x / n as f64)
+            }
+        };
+        for (r, m, p) in promised {
+            let (u, f) = (p.upright, p.flipped);
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.title,
+                m.method,
+                u.steps,
+                per(u.predicted, u.steps),
+                per(u.obtained, u.steps),
+                f.steps,
+                per(f.predicted, f.steps),
+                per(f.obtained, f.steps)
+            );
+        }
+    }
+
     let macs: Vec<Method> = [Method::MacPaper, Method::Mac]
         .into_iter()
         .filter(|m| methods.contains(m))
@@ -467,7 +514,7 @@ pub fn table_csv(rows: &[TableRow]) -> String {
 /// whatever `adapt.selection` says).
 pub fn rewards_csv(o: &FamilyOutcome) -> String {
     let mut s = String::from(
-        "family,method,task,task_name,seed,planner_seed,step,reward,env_reset,up_z,tilt_rate,embedding\n",
+        "family,method,task,task_name,seed,planner_seed,step,reward,env_reset,up_z,tilt_rate,embedding,predicted_reward\n",
     );
     for eps in o.episodes.values() {
         for e in eps {
@@ -479,9 +526,13 @@ pub fn rewards_csv(o: &FamilyOutcome) -> String {
                     _ => (String::new(), String::new()),
                 };
                 let emb = e.likely_task.get(t).map_or(String::new(), i32::to_string);
+                let pred = e
+                    .predicted_rewards
+                    .get(t)
+                    .map_or(String::new(), f64::to_string);
                 let _ = writeln!(
                     s,
-                    "{},{},{},{name},{},{},{t},{r},{reset},{u},{w},{emb}",
+                    "{},{},{},{name},{},{},{t},{r},{reset},{u},{w},{emb},{pred}",
                     e.family,
                     e.method.as_str(),
                     e.task,
@@ -697,6 +748,7 @@ mod tests {
             resets: 0,
             terminations: 0,
             posture: None,
+            promises: None,
         };
         let row = TableRow {
             family: "f".into(),

@@ -190,7 +190,7 @@ fn pipeline_writes_the_table_and_resumes() {
         .lines()
         .skip(1)
         .filter(|l| l.split(',').nth(1) == Some("mac"))
-        .map(|l| l.rsplit(',').nth(4).unwrap().parse::<f64>().unwrap())
+        .map(|l| l.rsplit(',').nth(5).unwrap().parse::<f64>().unwrap())
         .sum();
     let mac_total = row["methods"][2]["total"].as_f64().unwrap();
     assert!((mac_sum - mac_total).abs() < 1e-6 * mac_total.abs().max(1.0));
