@@ -8,20 +8,31 @@ use std::path::Path;
 use mac_bench::{EnvFactory, backends};
 use mac_rl::policy::{SacPolicy, evaluate};
 
-/// Deterministic return of the policy in `dir` on `family`'s reference task: one 1000-step
-/// episode.
-fn reference_return(family: &str, dir: &str) -> f64 {
+/// Deterministic returns of the policy in `dir` on `family`'s reference task: `episodes`
+/// episodes of 1000 steps.
+fn reference_returns(family: &str, dir: &str, episodes: usize) -> Vec<f64> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(dir);
     let policy = SacPolicy::load(&path).unwrap();
     let factory = backends::mujoco();
     let spec = factory.family(family).unwrap();
     let mut built = factory.make(family, &spec.family.reference.params).unwrap();
-    evaluate(&policy, built.env.as_mut(), 1, 0, 1000).unwrap()[0]
+    evaluate(&policy, built.env.as_mut(), episodes, 0, 1000).unwrap()
 }
 
 #[test]
 fn the_half_cheetah_reference_runs() {
     // README of references/half_cheetah: 4224-4297 over three evaluation episodes.
-    let r = reference_return("half_cheetah_disabled", "references/half_cheetah");
+    let r = reference_returns("half_cheetah_disabled", "references/half_cheetah", 1)[0];
     assert!(r > 3500.0, "return {r}");
+}
+
+#[test]
+fn the_ant_reference_walks() {
+    // README of references/ant: 1235 per 1000 steps over ten evaluation episodes (320-2389);
+    // these five, seeded 0: 1017 (388-1879). Its returns spread widely from episode to
+    // episode, so the test checks the mean and that no episode fails outright.
+    let r = reference_returns("ant_disabled", "references/ant", 5);
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    assert!(mean > 800.0, "mean {mean}, returns {r:?}");
+    assert!(r.iter().all(|&x| x > 200.0), "returns {r:?}");
 }

@@ -336,4 +336,6 @@ fn parallel_episodes_give_the_results_of_a_sequential_run() {
         read(&two.join("rewards/toy.csv"))
     );
     assert_eq!(read(&one.join("table.csv")), read(&two.join("table.csv")));
+    std::fs::remove_dir_all(&one).ok();
+    std::fs::remove_dir_all(&two).ok();
 }
