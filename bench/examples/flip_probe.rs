@@ -182,8 +182,12 @@ fn main() -> Result<()> {
     );
 
     // 4. The SAC reference's running gait in the nominal task: can the model predict running?
-    let sac_dir = stage(&cache, "reference-")?;
-    let sac = SacPolicy::load(&sac_dir.join("sac"))?;
+    // The preset's shipped reference (a path from the workspace root), else the trained one.
+    let sac_dir = match &fc.reference.load {
+        Some(p) => Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p),
+        None => stage(&cache, "reference-")?.join("sac"),
+    };
+    let sac = SacPolicy::load(&sac_dir)?;
     let mut env = factory.make(FAMILY, &spec.family.train[0].params)?.env;
     let mut obs = env.reset(Some(0))?;
     let mut run = vec![obs.clone()];
