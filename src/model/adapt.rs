@@ -9,7 +9,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use super::{Context, ModelError, NeuralModel};
+use super::{Context, FrozenNet, ModelError, NeuralModel};
 use crate::data::{Dataset, Transition};
 use crate::nn::{Adam, Grads, Mlp, Tape, mse_grad};
 
@@ -214,10 +214,36 @@ struct Work {
     grad_h: Vec<f32>,
     adam_w: Option<Adam>,
     adam_h: Option<Adam>,
+    /// The frozen network of the last control step, shared with its context: once that
+    /// context is dropped this is its only owner and the next step refills it in place.
+    frozen: Option<Arc<FrozenNet>>,
 }
 
 thread_local! {
     static WORK: RefCell<Work> = RefCell::new(Work::default());
+}
+
+/// `model` frozen with weights `net` and embedding `h`, into the network `slot` holds when no
+/// context still uses it (else into a new one, which `slot` keeps from then on).
+fn frozen(
+    model: &NeuralModel,
+    net: &Mlp,
+    h: Option<&[f32]>,
+    slot: &mut Option<Arc<FrozenNet>>,
+) -> Result<Arc<FrozenNet>, ModelError> {
+    let (sd, ad) = (
+        super::DynamicsModel::state_dim(model),
+        super::DynamicsModel::action_dim(model),
+    );
+    let reusable = slot
+        .as_mut()
+        .and_then(Arc::get_mut)
+        .filter(|f| f.has_shape(sd, ad, net.activation(), &net.sizes()[1..]));
+    match reusable {
+        Some(f) => model.freeze_into(net, h, f)?,
+        None => *slot = Some(Arc::new(model.freeze_with(net, h)?)),
+    }
+    Ok(slot.clone().expect("filled above"))
 }
 
 /// `slot` holding an optimiser for `n` parameters with learning rate `lr` and fresh moments.
@@ -275,12 +301,13 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
             grad_h,
             adam_w,
             adam_h,
+            frozen: slot,
         } = &mut *work;
         let mut h = h0.clone().unwrap_or_default();
         if !train_weights && !train_h {
             let loss_before = model.loss_with(tape, prepared, &h);
             return Ok(Context {
-                net: Some(Arc::new(model.freeze(h0.as_deref())?)),
+                net: Some(frozen(model, model.net(), h0.as_deref(), slot)?),
                 embedding: h0,
                 likely_task: likely,
                 loss_before: Some(loss_before),
@@ -334,7 +361,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
         }
         let h_test = h0.is_some().then_some(h);
         Ok(Context {
-            net: Some(Arc::new(model.freeze_with(phi, h_test.as_deref())?)),
+            net: Some(frozen(model, phi, h_test.as_deref(), slot)?),
             embedding: h_test,
             likely_task: likely,
             loss_before: Some(loss_before),

@@ -332,63 +332,79 @@ impl NeuralModel {
         net: &Mlp,
         h: Option<&[f32]>,
     ) -> Result<FrozenNet, ModelError> {
+        let widths = &net.sizes()[1..];
+        let mut out = FrozenNet::zeros(self.state_dim, self.action_dim, net.activation(), widths);
+        self.freeze_into(net, h, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`NeuralModel::freeze_with`] into `out`, a frozen network of the same shape, without
+    /// allocating: the adaptation refills one network every control step, and a fresh 2 MB
+    /// (3 × 512) costs more in page faults than the copy itself (measured 4.2 ms against
+    /// 0.3 ms for a clone of the model).
+    pub(crate) fn freeze_into(
+        &self,
+        net: &Mlp,
+        h: Option<&[f32]>,
+        out: &mut FrozenNet,
+    ) -> Result<(), ModelError> {
         let (sd, ad) = (self.state_dim, self.action_dim);
         let din = sd + ad;
-        if net.sizes() != self.net.sizes() {
+        let widths = &net.sizes()[1..];
+        if net.sizes() != self.net.sizes() || !out.has_shape(sd, ad, net.activation(), widths) {
             return Err(ModelError::Context("network of another shape".into()));
         }
-        let layers = net.n_layers();
-        let mut weights: Vec<Vec<f32>> = (0..layers).map(|i| net.weight(i).to_vec()).collect();
-        let mut biases: Vec<Vec<f32>> = (0..layers).map(|i| net.bias(i).to_vec()).collect();
-        let width0 = biases[0].len();
-        // First layer: inputs were (x − μ) / σ, then the embedding rows.
-        let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
-        let w0 = &weights[0];
-        let mut w0x = vec![0.0f32; din * width0];
-        let mut b0 = biases[0].clone();
-        for i in 0..din {
-            for j in 0..width0 {
-                let w = w0[i * width0 + j];
-                w0x[i * width0 + j] = w * inv_sigma[i];
-                b0[j] -= mu[i] * inv_sigma[i] * w;
+        let h = match (&self.embeddings, h) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(ModelError::Context(
+                    "an ENN needs an embedding to freeze".into(),
+                ));
             }
-        }
-        if self.embeddings.is_some() {
-            let d = self.config.embedding_dim;
-            let h =
-                h.ok_or_else(|| ModelError::Context("an ENN needs an embedding to freeze".into()))?;
-            if h.len() != d {
+            (Some(_), Some(h)) if h.len() != self.config.embedding_dim => {
                 return Err(ModelError::Shape {
                     what: "embedding",
-                    expected: d,
+                    expected: self.config.embedding_dim,
                     got: h.len(),
                 });
             }
-            for (k, hk) in h.iter().enumerate() {
-                for j in 0..width0 {
-                    b0[j] += hk * w0[(din + k) * width0 + j];
+            (Some(_), Some(h)) => Some(h),
+        };
+        let last = net.n_layers() - 1;
+        let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
+        let (dmu, dsig) = self.delta_stats();
+        for (i, (w, b)) in out.params_mut().enumerate() {
+            b.copy_from_slice(net.bias(i));
+            if i == 0 {
+                // First layer: inputs were (x − μ) / σ, then the embedding rows.
+                let w0 = net.weight(0);
+                let width0 = b.len();
+                for r in 0..din {
+                    for j in 0..width0 {
+                        let v = w0[r * width0 + j];
+                        w[r * width0 + j] = v * inv_sigma[r];
+                        b[j] -= mu[r] * inv_sigma[r] * v;
+                    }
+                }
+                for (k, hk) in h.unwrap_or_default().iter().enumerate() {
+                    for j in 0..width0 {
+                        b[j] += hk * w0[(din + k) * width0 + j];
+                    }
+                }
+            } else {
+                w.copy_from_slice(net.weight(i));
+            }
+            if i == last {
+                // Last layer: outputs were (Δ − μ_Δ) / σ_Δ.
+                for (idx, v) in w.iter_mut().enumerate() {
+                    *v *= dsig[idx % sd];
+                }
+                for (j, v) in b.iter_mut().enumerate() {
+                    *v = *v * dsig[j] + dmu[j];
                 }
             }
         }
-        weights[0] = w0x;
-        biases[0] = b0;
-        // Last layer: outputs were (Δ − μ_Δ) / σ_Δ.
-        let (dmu, dsig) = self.delta_stats();
-        let last = weights.len() - 1;
-        let wl = &mut weights[last];
-        for (idx, w) in wl.iter_mut().enumerate() {
-            *w *= dsig[idx % sd];
-        }
-        for (j, b) in biases[last].iter_mut().enumerate() {
-            *b = *b * dsig[j] + dmu[j];
-        }
-        Ok(FrozenNet::from_layers(
-            sd,
-            ad,
-            self.config.activation,
-            weights,
-            biases,
-        ))
+        Ok(())
     }
 
     /// The context of training task `task` without adaptation (its learned embedding, `θ*`).
@@ -509,6 +525,8 @@ impl DynamicsModel for NeuralModel {
 
 #[cfg(test)]
 mod tests {
+    use std::sync::Arc;
+
     use super::*;
 
     fn data() -> Dataset {
@@ -534,6 +552,57 @@ mod tests {
         let mut m = NeuralModel::new(2, 1, 3, cfg).unwrap();
         m.update_normalizer(&[data()]);
         m
+    }
+
+    /// A window of the first `n` transitions of [`data`], shifted by `shift`.
+    fn window(n: usize, shift: f64) -> Window {
+        let d = data();
+        let mut w = Window::new(n);
+        let f = |v: &[f32]| {
+            v.iter()
+                .map(|&x| f64::from(x) + shift)
+                .collect::<Vec<f64>>()
+        };
+        for i in 0..n {
+            let s = &d.states[2 * i..2 * i + 2];
+            let s2 = &d.next_states[2 * i..2 * i + 2];
+            w.push(&f(s), &f(&d.actions[i..i + 1]), &f(s2));
+        }
+        w
+    }
+
+    #[test]
+    fn adaptation_refills_its_network_only_when_no_context_holds_it() {
+        for emb in [0, 4] {
+            let mut m = small(emb);
+            m.adapt_config_mut().steps = 3;
+            let (a, b) = (window(8, 0.0), window(8, 0.3));
+            let first = m.adapt(&a).unwrap();
+            let kept = first.net.as_deref().unwrap().clone();
+            // A context still alive is never overwritten by the next control step's.
+            let second = m.adapt(&b).unwrap();
+            assert_eq!(first.net.as_deref(), Some(&kept));
+            assert_ne!(second.net.as_deref(), Some(&kept), "emb {emb}");
+            let addr = Arc::as_ptr(second.net.as_ref().unwrap()) as usize;
+            drop((first, second));
+            // Once dropped, the next step refills the same network, to the same bits as new.
+            let again = m.adapt(&a).unwrap();
+            let net = again.net.as_ref().unwrap();
+            assert_eq!(
+                Arc::strong_count(net),
+                2,
+                "the adaptation keeps it for the next step"
+            );
+            assert_eq!(Arc::as_ptr(net) as usize, addr);
+            assert_eq!(again.net.as_deref(), Some(&kept));
+            // Without adaptation steps too (embedding choice only, or θ* for the MLP).
+            drop(again);
+            m.adapt_config_mut().steps = 0;
+            let plain = m.adapt(&a).unwrap();
+            assert_eq!(Arc::as_ptr(plain.net.as_ref().unwrap()) as usize, addr);
+            let fresh = m.freeze(plain.embedding.as_deref()).unwrap();
+            assert_eq!(plain.net.as_deref(), Some(&fresh));
+        }
     }
 
     #[test]

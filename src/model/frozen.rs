@@ -84,6 +84,50 @@ impl FrozenNet {
         }
     }
 
+    /// A network of `widths` (the outputs of each layer; the first layer reads `[s, a]`) with
+    /// zero weights, to be filled through [`FrozenNet::params_mut`].
+    pub(crate) fn zeros(
+        state_dim: usize,
+        action_dim: usize,
+        activation: Activation,
+        widths: &[usize],
+    ) -> Self {
+        let mut inputs = state_dim + action_dim;
+        let (mut weights, mut biases) = (Vec::new(), Vec::new());
+        for &outputs in widths {
+            weights.push(vec![0.0; inputs * outputs]);
+            biases.push(vec![0.0; outputs]);
+            inputs = outputs;
+        }
+        Self::from_layers(state_dim, action_dim, activation, weights, biases)
+    }
+
+    /// Whether this network has `widths` (as [`FrozenNet::zeros`]) over the given state and
+    /// action lengths and `activation`: then [`FrozenNet::params_mut`] can refill it.
+    pub(crate) fn has_shape(
+        &self,
+        state_dim: usize,
+        action_dim: usize,
+        activation: Activation,
+        widths: &[usize],
+    ) -> bool {
+        self.state_dim == state_dim
+            && self.action_dim == action_dim
+            && self.activation == activation
+            && self
+                .layers
+                .iter()
+                .map(|l| l.outputs)
+                .eq(widths.iter().copied())
+    }
+
+    /// Every layer's `(weights, bias)`, for refilling in place.
+    pub(crate) fn params_mut(&mut self) -> impl Iterator<Item = (&mut [f32], &mut [f32])> {
+        self.layers
+            .iter_mut()
+            .map(|l| (l.w.as_mut_slice(), l.b.as_mut_slice()))
+    }
+
     /// Sets the rows per parallel block (see [`DEFAULT_BLOCK_ROWS`]).
     pub fn with_block_rows(mut self, rows: usize) -> Self {
         self.block_rows = rows.max(1);
