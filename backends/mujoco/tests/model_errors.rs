@@ -6,13 +6,17 @@ use std::io::Write;
 use mac_mujoco::{MujocoPhysics, robots};
 use mac_rl::physics::{Perturbation, Physics, PhysicsError, TaskParams};
 
-fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mac-mujoco-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
+/// `text` written to a file called `name` in a fresh temporary folder, which is removed when
+/// the returned guard drops.
+fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::Builder::new()
+        .prefix("mac-mujoco-tests-")
+        .tempdir()
+        .expect("temp dir");
+    let path = dir.path().join(name);
     let mut f = std::fs::File::create(&path).expect("temp file");
     f.write_all(text.as_bytes()).expect("write");
-    path
+    (dir, path)
 }
 
 fn model_error_names(result: Result<MujocoPhysics, PhysicsError>, file: &str) -> String {
@@ -41,10 +45,10 @@ fn missing_file_is_a_model_error() {
 
 #[test]
 fn malformed_xml_is_a_model_error() {
-    let path = temp_file("unclosed.xml", "<mujoco><worldbody><body name='a'>");
+    let (_dir, path) = temp_file("unclosed.xml", "<mujoco><worldbody><body name='a'>");
     let msg = model_error_names(MujocoPhysics::from_file(&path), "unclosed.xml");
     assert!(msg.contains("parsed"), "{msg}");
-    let path = temp_file("not_mjcf.xml", "this is not XML at all");
+    let (_dir, path) = temp_file("not_mjcf.xml", "this is not XML at all");
     model_error_names(MujocoPhysics::from_file(&path), "not_mjcf.xml");
 }
 
@@ -52,7 +56,7 @@ fn malformed_xml_is_a_model_error() {
 fn uncompilable_model_is_a_model_error() {
     let xml = "<mujoco><worldbody><body><geom size='0.1'/><joint type='hinge'/></body>\
                </worldbody><actuator><motor joint='no_such_joint'/></actuator></mujoco>";
-    let path = temp_file("bad_actuator.xml", xml);
+    let (_dir, path) = temp_file("bad_actuator.xml", xml);
     model_error_names(MujocoPhysics::from_file(&path), "bad_actuator.xml");
     model_error_names(
         MujocoPhysics::from_xml_string(xml, "inline model"),

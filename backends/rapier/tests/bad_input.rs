@@ -4,22 +4,21 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::Path;
 
 use mac_rapier::{ActuatorSpec, RapierOptions, RapierPhysics};
 use mac_rl::physics::PhysicsError;
 
-fn temp_file(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mac-rapier-bad-input-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+/// Loads `text` from a file called `name` in a fresh temporary folder and returns the error
+/// message.
+fn error_of(name: &str, text: &str, opts: RapierOptions) -> String {
+    error_in(common::temp_dir("bad-input").path(), name, text, opts)
 }
 
-/// Loads `text` from a file called `name` and returns the error message.
-fn error_of(name: &str, text: &str, opts: RapierOptions) -> String {
-    let path = temp_file(name, text);
+/// [`error_of`] with the file written into `dir` (beside files the URDF refers to).
+fn error_in(dir: &Path, name: &str, text: &str, opts: RapierOptions) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
     match RapierPhysics::from_urdf_file(&path, opts) {
         Err(e @ PhysicsError::Model { .. }) => {
             let msg = e.to_string();
@@ -142,15 +141,20 @@ fn what_stays_unsupported_is_refused_with_what_to_do() {
     );
     expect(&msg, &["Base::Floating", "--floating"]);
     // Mesh formats other than STL and OBJ (Collada only with its feature).
-    let dir = std::env::temp_dir().join(format!("mac-rapier-bad-input-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = common::temp_dir("bad-input-mesh");
+    let dir = tmp.path();
     for ext in ["ply", "dae"] {
         std::fs::write(dir.join(format!("arm.{ext}")), "not read").unwrap();
         let text = base.replace(
             "<box size=\"1 0.1 0.1\"/>",
             &format!("<mesh filename=\"arm.{ext}\"/>"),
         );
-        let msg = error_of(&format!("mesh_{ext}.urdf"), &text, RapierOptions::default());
+        let msg = error_in(
+            dir,
+            &format!("mesh_{ext}.urdf"),
+            &text,
+            RapierOptions::default(),
+        );
         expect(
             &msg,
             &["link `arm`", &format!("`.{ext}`"), "supported: .stl, .obj"],

@@ -41,7 +41,8 @@ fn resting_height(urdf: &std::path::Path, shapes: MeshShapes) -> f64 {
 
 #[test]
 fn stl_and_obj_meshes_rest_at_their_scaled_half_height() {
-    let dir = common::temp_dir("meshes");
+    let tmp = common::temp_dir("meshes");
+    let dir = tmp.path();
     write_stl(&dir.join("cube.stl"), &common::box_triangles([0.1; 3])).unwrap();
     let (v, f) = common::box_mesh([0.1; 3]);
     write_obj(&dir.join("cube.obj"), &v, &f).unwrap();
@@ -62,7 +63,8 @@ fn stl_and_obj_meshes_rest_at_their_scaled_half_height() {
 
 #[test]
 fn a_fixed_root_keeps_its_triangle_mesh_and_an_arm_swings_against_it() {
-    let dir = common::temp_dir("mesh-arm");
+    let tmp = common::temp_dir("mesh-arm");
+    let dir = tmp.path();
     write_stl(
         &dir.join("base.stl"),
         &common::box_triangles([0.2, 0.2, 0.05]),

@@ -170,8 +170,9 @@ proptest! {
         robot in 0usize..5,
         mutations in proptest::collection::vec(mutation(), 1..4),
     ) {
-        let dir = common::temp_dir(&format!("mutated-{robot}"));
-        let (text, opts) = robots(&dir).swap_remove(robot);
+        let tmp = common::temp_dir(&format!("mutated-{robot}"));
+        let dir = tmp.path();
+        let (text, opts) = robots(dir).swap_remove(robot);
         let text = mutations.iter().fold(text, |t, m| apply(&t, m));
         if let Ok(mut p) = RapierPhysics::from_urdf_str(&text, opts) {
             let ctrl = vec![0.7; p.n_actuators()];

@@ -9,7 +9,8 @@ use mac_rapier::{RapierOptions, RapierPhysics};
 
 #[test]
 fn ros_package_path_is_searched() {
-    let root = common::temp_dir("pkg-env");
+    let tmp = common::temp_dir("pkg-env");
+    let root = tmp.path();
     let text = common::mesh_arm(
         &root.join("share/my_description/meshes"),
         "package://my_description/meshes/link.stl",

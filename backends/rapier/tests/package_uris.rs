@@ -26,16 +26,18 @@ fn description_package(root: &Path) -> (PathBuf, String) {
 
 #[test]
 fn a_folder_above_the_urdf_named_like_the_package_is_found() {
-    let root = common::temp_dir("pkg-above");
-    let (urdf, _) = description_package(&root);
+    let tmp = common::temp_dir("pkg-above");
+    let root = tmp.path();
+    let (urdf, _) = description_package(root);
     let p = RapierPhysics::from_urdf_file(&urdf, RapierOptions::default()).unwrap();
     assert_eq!(p.joint_names(), vec!["j"]);
 }
 
 #[test]
 fn the_option_search_path_finds_a_package_in_a_workspace() {
-    let root = common::temp_dir("pkg-option");
-    let (_, text) = description_package(&root);
+    let tmp = common::temp_dir("pkg-option");
+    let root = tmp.path();
+    let (_, text) = description_package(root);
     let opts = RapierOptions {
         package_paths: vec![root.join("ws")],
         ..RapierOptions::default()
@@ -46,8 +48,9 @@ fn the_option_search_path_finds_a_package_in_a_workspace() {
 
 #[test]
 fn a_missing_package_is_named_with_the_folders_searched() {
-    let root = common::temp_dir("pkg-miss");
-    let (_, text) = description_package(&root);
+    let tmp = common::temp_dir("pkg-miss");
+    let root = tmp.path();
+    let (_, text) = description_package(root);
     let text = text.replace("my_arm_description", "other_description");
     let path = root.join("elsewhere.urdf");
     std::fs::write(&path, text).unwrap();
@@ -66,7 +69,7 @@ fn a_missing_package_is_named_with_the_folders_searched() {
         assert!(msg.contains(part), "`{msg}` should mention `{part}`");
     }
     // A package that exists but lacks the file says so.
-    let (_, text) = description_package(&root);
+    let (_, text) = description_package(root);
     let text = text.replace("meshes/link.stl", "meshes/gone.stl");
     let opts = RapierOptions {
         package_paths: vec![root.join("ws")],

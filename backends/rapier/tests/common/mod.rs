@@ -72,12 +72,12 @@ pub fn run_for(p: &mut dyn Physics, t: f64) {
     p.step(n).unwrap();
 }
 
-/// A fresh, empty temporary folder for one test (named after it and the process).
-pub fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mac-rapier-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty temporary folder for one test, named after it; removed when dropped.
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("mac-rapier-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// Vertices and outward-wound triangles of a box centred at the origin with half-extents `h`.
