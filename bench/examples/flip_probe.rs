@@ -12,7 +12,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
-use mac_bench::{ConfigLoader, EnvFactory, backends};
+
+use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
 use mac_rl::planner::{RandomShooting, ShootingConfig, sequence_returns};
@@ -114,11 +115,7 @@ fn main() -> Result<()> {
     for t in 0..steps {
         let (a, ctx) = agent.act(&obs)?;
         let s = env.step(&a)?;
-        let f = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-        let mut pred = vec![0.0f32; obs.len()];
-        model.predict(&ctx, &f(&obs), &f(&a), &mut pred)?;
-        let pred64: Vec<f64> = pred.iter().map(|&x| f64::from(x)).collect();
-        let predicted = task.reward(&obs, &a, &pred64);
+        let (predicted, pred64) = predicted_step(&model, &ctx, task.as_ref(), &obs, &a)?;
         let state_err: f64 = pred64
             .iter()
             .zip(&s.obs)

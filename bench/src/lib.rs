@@ -75,7 +75,7 @@ pub use config::{
     CheckpointConfig, ConfigLoader, FamilyConfig, Method, PlotConfig, PostureConfig,
     ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
 };
-pub use metatest::EpisodeResult;
+pub use metatest::{EpisodeResult, predicted_step};
 pub use pipeline::{
     FolderReport, Run, RunSummary, StageRecord, StageStatus, missing_work, report_folder, run,
     run_shard,

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResult};
 use mac_rl::agent::{Agent, AgentError};
-use mac_rl::model::DynamicsModel;
+use mac_rl::model::{Context, DynamicsModel, ModelError};
 use mac_rl::planner::Planner;
 use mac_rl::task::Task;
 
@@ -112,14 +112,23 @@ impl EpisodeResult {
             return None;
         }
         let mut c = PostureCounts::default();
-        for (&u, &w) in self.up_z.iter().zip(&self.tilt_rate) {
-            let flipped = f64::from(u) < cfg.upside_down_below;
-            let rolling = f64::from(w) > cfg.rolling_rate;
+        for t in 0..self.up_z.len().min(self.tilt_rate.len()) {
+            let (flipped, rolling) = self.posture(t, cfg).unwrap_or_default();
             c.upside_down += usize::from(flipped);
             c.rolling += usize::from(rolling);
             c.either += usize::from(flipped || rolling);
         }
         Some(c)
+    }
+
+    /// Whether the torso was upside down and whether it was rolling at step `t`, if the
+    /// episode has posture data for that step.
+    fn posture(&self, t: usize, cfg: &PostureConfig) -> Option<(bool, bool)> {
+        let (&u, &w) = self.up_z.get(t).zip(self.tilt_rate.get(t))?;
+        Some((
+            f64::from(u) < cfg.upside_down_below,
+            f64::from(w) > cfg.rolling_rate,
+        ))
     }
 
     /// Predicted against obtained rewards, split by posture, if the episode recorded its
@@ -130,13 +139,7 @@ impl EpisodeResult {
         }
         let mut out = Promises::default();
         for (t, (&p, &r)) in self.predicted_rewards.iter().zip(&self.rewards).enumerate() {
-            let flipped = self
-                .up_z
-                .get(t)
-                .zip(self.tilt_rate.get(t))
-                .is_some_and(|(&u, &w)| {
-                    f64::from(u) < cfg.upside_down_below || f64::from(w) > cfg.rolling_rate
-                });
+            let flipped = self.posture(t, cfg).is_some_and(|(f, r)| f || r);
             let c = if flipped {
                 &mut out.flipped
             } else {
@@ -168,10 +171,28 @@ pub struct EpisodeSpec<'a> {
     pub window: usize,
 }
 
+/// The next state `model` predicts under `ctx` for `action` in `obs`, and the reward `task`
+/// gives that transition: what the planner was promised for the step.
+pub fn predicted_step(
+    model: &dyn DynamicsModel,
+    ctx: &Context,
+    task: &dyn Task,
+    obs: &[f64],
+    action: &[f64],
+) -> Result<(f64, Vec<f64>), ModelError> {
+    let as_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    let mut next = vec![0.0f32; model.state_dim()];
+    model.predict(ctx, &as_f32(obs), &as_f32(action), &mut next)?;
+    let next: Vec<f64> = next.iter().map(|&x| f64::from(x)).collect();
+    Ok((task.reward(obs, action, &next), next))
+}
+
 /// Runs one episode: reset with `spec.seed`, then `spec.steps` control steps of adapt → plan →
-/// act → remember; `task` scores the model's prediction of every executed step. When the environment's episode ends early (the Ant falls, a time limit), it is
-/// reset — continuing its seeded stream — and the run goes on with the same window (the task has
-/// not changed) until all steps are done. `on_step` sees the step index and reward.
+/// act → remember; `task` scores the model's prediction of every executed step
+/// ([`predicted_step`]). When the environment's episode ends early (the Ant falls, a time
+/// limit), it is reset — continuing its seeded stream — and the run goes on with the same window
+/// (the task has not changed) until all steps are done. `on_step` sees the step index and
+/// reward.
 pub fn run_episode(
     spec: &EpisodeSpec<'_>,
     built: BuiltEnv,
@@ -214,17 +235,12 @@ pub fn run_episode(
         predicted_rewards: Vec::with_capacity(spec.steps),
         seconds: 0.0,
     };
-    let mut predicted = vec![0.0f32; model.state_dim()];
     for t in 0..spec.steps {
         let (action, ctx) = agent.act(&obs).map_err(fail)?;
         let step = env.step(&action).map_err(|e| fail(AgentError::Env(e)))?;
-        let as_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-        model
-            .predict(&ctx, &as_f32(&obs), &as_f32(&action), &mut predicted)
+        let (promised, _) = predicted_step(model, &ctx, task, &obs, &action)
             .map_err(|e| fail(AgentError::Model(e)))?;
-        let next: Vec<f64> = predicted.iter().map(|&x| f64::from(x)).collect();
-        out.predicted_rewards
-            .push(task.reward(&obs, &action, &next));
+        out.predicted_rewards.push(promised);
         agent.observe(&obs, &action, &step.obs);
         out.rewards.push(step.reward);
         out.likely_task
@@ -299,6 +315,32 @@ mod tests {
             |_, _| {},
         )
         .expect("episode")
+    }
+
+    #[test]
+    fn posture_counts_and_promises_split_the_same_steps() {
+        let mut ep = episode(&TaskParams::nominal());
+        ep.rewards = vec![1.0, 2.0, 3.0, 4.0];
+        ep.predicted_rewards = vec![1.5, 2.5, 3.5, 4.5];
+        // Upright; upside down; rolling upright; both.
+        ep.up_z = vec![0.9, -0.5, 0.8, -0.9];
+        ep.tilt_rate = vec![0.1, 0.2, 6.0, 7.0];
+        let cfg = PostureConfig::default();
+        let c = ep.posture_counts(&cfg).expect("probed");
+        assert_eq!((c.upside_down, c.rolling, c.either), (2, 2, 3));
+        let p = ep.promises(&cfg).expect("recorded");
+        assert_eq!(
+            (p.upright.steps, p.upright.predicted, p.upright.obtained),
+            (1, 1.5, 1.0)
+        );
+        assert_eq!(
+            (p.flipped.steps, p.flipped.predicted, p.flipped.obtained),
+            (3, 10.5, 9.0)
+        );
+        ep.up_z.clear();
+        ep.tilt_rate.clear();
+        assert!(ep.posture_counts(&cfg).is_none());
+        assert_eq!(ep.promises(&cfg).expect("recorded").upright.steps, 4);
     }
 
     #[test]
