@@ -16,7 +16,7 @@ use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
-use mac_rl::planner::{RandomShooting, ShootingConfig, sequence_returns};
+use mac_rl::planner::{RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -226,7 +226,7 @@ fn main() -> Result<()> {
         &mt.params,
         rayon::current_num_threads(),
     )?;
-    let (pop, disc, ad) = (fc.fmpc.population, fc.fmpc.discount, 6);
+    let (pop, disc, ad) = (fc.fmpc.population, fc.fmpc.discount, model.action_dim());
     let mut rng = StdRng::seed_from_u64(7);
     let mut rows = Vec::new();
     for (t, (s0, _, ctx)) in trace.iter().enumerate().step_by(10).take(steps / 10) {
@@ -234,10 +234,12 @@ fn main() -> Result<()> {
         let acts: Vec<f32> = (0..h * pop * ad)
             .map(|_| rng.random_range(-1.0f32..1.0))
             .collect();
-        let score = |m: &dyn DynamicsModel, c: &Context, h: usize| -> Result<Vec<f32>> {
+        let standings = |m: &dyn DynamicsModel, c: &Context, h: usize| -> Result<Vec<Standing>> {
             let a = &acts[..h * pop * ad];
-            let st = sequence_returns(m, c, task.as_ref(), &s, a, h, disc)?;
-            Ok(st.iter().map(|r| r.score).collect())
+            Ok(sequence_returns(m, c, task.as_ref(), &s, a, h, disc)?)
+        };
+        let score = |m: &dyn DynamicsModel, c: &Context, h: usize| -> Result<Vec<f32>> {
+            Ok(standings(m, c, h)?.iter().map(|r| r.score).collect())
         };
         // Shorter horizons: the first steps of the same sequences.
         let mut short = [0.0; 2];
@@ -247,13 +249,11 @@ fn main() -> Result<()> {
                 &score(&oracle, &Context::default(), hh)?,
             );
         }
-        let (pred, truth) = (
-            score(&model, ctx, h)?,
-            score(&oracle, &Context::default(), h)?,
-        );
-        let pick = (0..pop)
-            .max_by(|&a, &b| pred[a].total_cmp(&pred[b]))
-            .unwrap_or(0);
+        let ranked = standings(&model, ctx, h)?;
+        let pred: Vec<f32> = ranked.iter().map(|r| r.score).collect();
+        let truth = score(&oracle, &Context::default(), h)?;
+        // The planner's own pick: NaN last, longer predicted lives first.
+        let pick = top_k(&ranked, 1).first().copied().unwrap_or(0);
         let best = truth.iter().copied().fold(f32::MIN, f32::max);
         let mean = truth.iter().sum::<f32>() / pop as f32;
         let flipped = factory.posture(FAMILY, s0).is_some_and(|p| p.up_z < 0.0);

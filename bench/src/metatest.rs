@@ -44,11 +44,19 @@ pub struct EpisodeResult {
     /// The reward of every control step as the adapted model predicted it when the step was
     /// planned: the task's reward of the executed action and the model's next state (empty in
     /// results written before it was recorded). Against `rewards`, it shows where the planner
-    /// exploits the model's errors.
-    #[serde(default)]
+    /// exploits the model's errors. A non-finite prediction (a diverging model) is written as
+    /// `null` and read back as NaN.
+    #[serde(default, deserialize_with = "nan_for_null")]
     pub predicted_rewards: Vec<f64>,
     /// Wall time of the episode in seconds.
     pub seconds: f64,
+}
+
+/// Numbers that JSON wrote as `null` (serde_json's NaN and ±∞) read back as NaN, so that an
+/// episode file with a diverged prediction still loads.
+fn nan_for_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    let v: Vec<Option<f64>> = Vec::deserialize(d)?;
+    Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
 }
 
 /// Upside-down and rolling step counts of some episodes.
@@ -112,8 +120,10 @@ impl EpisodeResult {
             return None;
         }
         let mut c = PostureCounts::default();
-        for t in 0..self.up_z.len().min(self.tilt_rate.len()) {
-            let (flipped, rolling) = self.posture(t, cfg).unwrap_or_default();
+        for t in 0..self.up_z.len() {
+            let Some((flipped, rolling)) = self.posture(t, cfg) else {
+                break;
+            };
             c.upside_down += usize::from(flipped);
             c.rolling += usize::from(rolling);
             c.either += usize::from(flipped || rolling);
@@ -132,14 +142,19 @@ impl EpisodeResult {
     }
 
     /// Predicted against obtained rewards, split by posture, if the episode recorded its
-    /// predictions.
+    /// predictions. Steps whose prediction is not finite are left out of both sums.
     pub fn promises(&self, cfg: &PostureConfig) -> Option<Promises> {
         if self.predicted_rewards.len() != self.rewards.len() || self.rewards.is_empty() {
             return None;
         }
         let mut out = Promises::default();
         for (t, (&p, &r)) in self.predicted_rewards.iter().zip(&self.rewards).enumerate() {
-            let flipped = self.posture(t, cfg).is_some_and(|(f, r)| f || r);
+            if !p.is_finite() {
+                continue;
+            }
+            let flipped = self
+                .posture(t, cfg)
+                .is_some_and(|(upside_down, rolling)| upside_down || rolling);
             let c = if flipped {
                 &mut out.flipped
             } else {
@@ -317,17 +332,35 @@ mod tests {
         .expect("episode")
     }
 
+    /// An episode of five steps: upright; upside down; rolling upright; both; upright with a
+    /// diverged prediction.
+    fn five_steps() -> EpisodeResult {
+        EpisodeResult {
+            family: "toy".into(),
+            method: Method::Fmpc,
+            task: 0,
+            task_name: "nominal".into(),
+            seed: 0,
+            planner_seed: 0,
+            model_hash: String::new(),
+            rewards: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            resets: Vec::new(),
+            terminations: 0,
+            up_z: vec![0.9, -0.5, 0.8, -0.9, 0.9],
+            tilt_rate: vec![0.1, 0.2, 6.0, 7.0, 0.1],
+            likely_task: vec![0; 5],
+            predicted_rewards: vec![1.5, 2.5, 3.5, 4.5, f64::NAN],
+            seconds: 0.0,
+        }
+    }
+
     #[test]
     fn posture_counts_and_promises_split_the_same_steps() {
-        let mut ep = episode(&TaskParams::nominal());
-        ep.rewards = vec![1.0, 2.0, 3.0, 4.0];
-        ep.predicted_rewards = vec![1.5, 2.5, 3.5, 4.5];
-        // Upright; upside down; rolling upright; both.
-        ep.up_z = vec![0.9, -0.5, 0.8, -0.9];
-        ep.tilt_rate = vec![0.1, 0.2, 6.0, 7.0];
+        let mut ep = five_steps();
         let cfg = PostureConfig::default();
         let c = ep.posture_counts(&cfg).expect("probed");
         assert_eq!((c.upside_down, c.rolling, c.either), (2, 2, 3));
+        // The diverged prediction counts in neither sum.
         let p = ep.promises(&cfg).expect("recorded");
         assert_eq!(
             (p.upright.steps, p.upright.predicted, p.upright.obtained),
@@ -341,6 +374,17 @@ mod tests {
         ep.tilt_rate.clear();
         assert!(ep.posture_counts(&cfg).is_none());
         assert_eq!(ep.promises(&cfg).expect("recorded").upright.steps, 4);
+    }
+
+    #[test]
+    fn an_episode_with_a_diverged_prediction_reads_back() {
+        let ep = five_steps();
+        let text = serde_json::to_string(&ep).expect("write");
+        assert!(text.contains("4.5,null]"), "{text}");
+        let back: EpisodeResult = serde_json::from_str(&text).expect("read");
+        assert!(back.predicted_rewards[4].is_nan());
+        assert_eq!(back.predicted_rewards[..4], ep.predicted_rewards[..4]);
+        assert_eq!(back.rewards, ep.rewards);
     }
 
     #[test]

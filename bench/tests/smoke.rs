@@ -194,8 +194,23 @@ fn pipeline_writes_the_table_and_resumes() {
         .sum();
     let mac_total = row["methods"][2]["total"].as_f64().unwrap();
     assert!((mac_sum - mac_total).abs() < 1e-6 * mac_total.abs().max(1.0));
+    // The last column is the model's promise for the step: a finite number on every line.
+    assert!(
+        rewards
+            .lines()
+            .next()
+            .unwrap()
+            .ends_with(",predicted_reward")
+    );
+    assert!(rewards.lines().skip(1).all(|l| {
+        l.rsplit(',')
+            .next()
+            .and_then(|v| v.parse::<f64>().ok())
+            .is_some_and(f64::is_finite)
+    }));
     let md = read(&fresh.join("table.md"));
     assert!(md.contains("| toy | 2 | 80 |"), "{md}");
+    assert!(md.contains("Reward per step: predicted"), "{md}");
     assert!(read(&fresh.join("plots/toy-task0.svg")).contains("<svg"));
     let manifest: serde_json::Value =
         serde_json::from_str(&read(&fresh.join("manifest.json"))).unwrap();

@@ -332,6 +332,10 @@ impl NeuralModel {
         net: &Mlp,
         h: Option<&[f32]>,
     ) -> Result<FrozenNet, ModelError> {
+        if net.sizes() != self.net.sizes() {
+            // Before `zeros`, which panics on a last layer that is not a state delta.
+            return Err(ModelError::Context("network of another shape".into()));
+        }
         let widths = &net.sizes()[1..];
         let mut out = FrozenNet::zeros(self.state_dim, self.action_dim, net.activation(), widths);
         self.freeze_into(net, h, &mut out)?;
@@ -569,6 +573,20 @@ mod tests {
             w.push(&f(s), &f(&d.actions[i..i + 1]), &f(s2));
         }
         w
+    }
+
+    #[test]
+    fn freezing_weights_of_another_shape_is_an_error() {
+        let m = small(0);
+        let mut rng = StdRng::seed_from_u64(0);
+        // Outputs 3 wide where the model predicts 2-dimensional state deltas.
+        let other = Mlp::new(&[3, 16, 16, 3], m.net().activation(), &mut rng).unwrap();
+        assert!(matches!(
+            m.freeze_with(&other, None),
+            Err(ModelError::Context(_))
+        ));
+        let mut frozen = m.freeze(None).unwrap();
+        assert!(m.freeze_into(&other, None, &mut frozen).is_err());
     }
 
     #[test]
