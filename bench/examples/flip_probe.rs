@@ -12,7 +12,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
-
 use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};

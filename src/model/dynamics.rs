@@ -332,11 +332,9 @@ impl NeuralModel {
         net: &Mlp,
         h: Option<&[f32]>,
     ) -> Result<FrozenNet, ModelError> {
-        if net.sizes() != self.net.sizes() {
-            // Before `zeros`, which panics on a last layer that is not a state delta.
-            return Err(ModelError::Context("network of another shape".into()));
-        }
-        let widths = &net.sizes()[1..];
+        // The model's own widths (its last layer is a state delta, which `zeros` requires);
+        // `freeze_into` refuses a `net` of another shape.
+        let widths = &self.net.sizes()[1..];
         let mut out = FrozenNet::zeros(self.state_dim, self.action_dim, net.activation(), widths);
         self.freeze_into(net, h, &mut out)?;
         Ok(out)
