@@ -1,7 +1,8 @@
 //! Planner hot-path benchmarks.
 //!
 //! - `forward`: one batched prediction of a 3 × 512 ENN (HalfCheetah sizes: 18 states, 6
-//!   actions, embedding 10) through the fused [`mac_rl::model::FrozenNet`].
+//!   actions, embedding 10) through the fused [`mac_rl::model::FrozenNet`] (the summary also
+//!   gives it with SiLU and tanh instead of ReLU).
 //! - `control_step`: one control step of random-shooting MPC and of MAC at population 1024 and
 //!   8192, horizon 10 and 20.
 //! - `reptile`: one REPTILE meta-iteration (k = 20 inner SGD steps at batch 32).
@@ -22,8 +23,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
-use mac_rl::nn::Threads;
 use mac_rl::nn::gemm::{print_roofline, roofline_now};
+use mac_rl::nn::{Activation, Threads};
 use mac_rl::physics::{Physics, PhysicsResult};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
 use mac_rl::policy::FnPolicy;
@@ -63,8 +64,13 @@ impl Task for BenchTask {
 }
 
 fn model() -> NeuralModel {
+    model_with(Activation::default())
+}
+
+fn model_with(activation: Activation) -> NeuralModel {
     let cfg = ModelConfig {
         embedding_dim: EMB,
+        activation,
         ..ModelConfig::default()
     };
     let mut m = NeuralModel::new(S, A, 5, cfg).expect("model");
@@ -129,6 +135,23 @@ fn benches(c: &mut Criterion) {
         let mut out = vec![0.0f32; n * S];
         summary(
             &format!("forward fused  n={n}"),
+            fpr * n as f64,
+            n as f64,
+            "—",
+            || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
+        );
+    }
+    // The same forward pass with the smooth activations, whose element-wise pass (exp, tanh) is
+    // the only difference from ReLU's.
+    for act in [Activation::Silu, Activation::Tanh] {
+        let n = 8192;
+        let m = model_with(act);
+        let ctx = m.task_context(1).expect("context");
+        let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
+        let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut out = vec![0.0f32; n * S];
+        summary(
+            &format!("forward fused  n={n} {act:?}"),
             fpr * n as f64,
             n as f64,
             "—",

@@ -87,12 +87,13 @@ pub enum Activation {
 }
 
 impl Activation {
-    /// Applies the nonlinearity to one value.
+    /// Applies the nonlinearity to one value (SiLU's `exp` and `tanh` are the vectorisable
+    /// versions of `nn::simd`, within one and two ulp of the exact values).
     #[inline(always)]
     pub fn scalar(self, x: f32) -> f32 {
         match self {
             Activation::Relu => x.max(0.0),
-            Activation::Silu => x / (1.0 + (-x).exp()),
+            Activation::Silu => x / (1.0 + simd::exp(-x)),
             Activation::LeakyRelu => {
                 if x > 0.0 {
                     x
@@ -100,7 +101,7 @@ impl Activation {
                     0.01 * x
                 }
             }
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => simd::tanh(x),
         }
     }
 
@@ -180,7 +181,7 @@ impl Activation {
             }
             Activation::Tanh => 1.0 - y * y,
             Activation::Silu => {
-                let s = 1.0 / (1.0 + (-z).exp());
+                let s = 1.0 / (1.0 + simd::exp(-z));
                 s * (1.0 + z * (1.0 - s))
             }
         }
