@@ -27,6 +27,20 @@ fn the_half_cheetah_reference_runs() {
 }
 
 #[test]
+fn the_pier_reference_runs_over_the_blocks() {
+    // README of references/half_cheetah_pier: 4195 per 1000 steps over ten evaluation episodes
+    // (25-6052); these five, seeded 0: 3968 (444-6019). Now and then an episode gets almost
+    // nowhere, so the test checks the mean and that most episodes run.
+    let r = reference_returns("half_cheetah_pier", "references/half_cheetah_pier", 5);
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    assert!(mean > 3000.0, "mean {mean}, returns {r:?}");
+    assert!(
+        r.iter().filter(|&&x| x > 2500.0).count() >= 3,
+        "returns {r:?}"
+    );
+}
+
+#[test]
 fn the_ant_reference_walks() {
     // README of references/ant: 1235 per 1000 steps over ten evaluation episodes (320-2389);
     // these five, seeded 0: 1017 (388-1879). Its returns spread widely from episode to
