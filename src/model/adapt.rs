@@ -314,13 +314,11 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
                 loss_after: Some(loss_before),
             });
         }
-        // φ starts from θ* (a copy: θ* itself stays untouched for the next control step).
+        // φ starts from θ*, which stays untouched for the next control step. It is not copied:
+        // the first step's passes read θ* and its Adam step writes φ from it (`step_from`).
         let theta = model.net();
         let phi = match phi {
-            Some(p) if p.sizes() == theta.sizes() && p.activation() == theta.activation() => {
-                p.params_mut().copy_from_slice(theta.params());
-                p
-            }
+            Some(p) if p.sizes() == theta.sizes() && p.activation() == theta.activation() => p,
             _ => phi.insert(theta.clone()),
         };
         let n = phi.n_params();
@@ -332,7 +330,12 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
         // The first forward pass (φ = θ*) gives the loss before adaptation.
         let (mut loss_before, mut loss_after) = (f32::NAN, f32::NAN);
         for step in 0..=cfg.steps {
-            let pred = tape.forward(phi, &prepared.inputs, prepared.rows, &h);
+            let net: &Mlp = if step == 0 || !train_weights {
+                theta
+            } else {
+                phi
+            };
+            let pred = tape.forward(net, &prepared.inputs, prepared.rows, &h);
             loss_after = mse_grad(pred, &prepared.targets, dout);
             if step == 0 {
                 loss_before = loss_after;
@@ -341,7 +344,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
                 break;
             }
             tape.backward(
-                phi,
+                net,
                 &prepared.inputs,
                 &h,
                 dout,
@@ -352,7 +355,9 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
                     keep: 0.0,
                 },
             );
-            if train_weights {
+            if train_weights && step == 0 {
+                adam_w.step_from(theta.params(), phi.params_mut(), grad);
+            } else if train_weights {
                 adam_w.step(phi.params_mut(), grad);
             }
             if train_h {
@@ -360,8 +365,9 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
             }
         }
         let h_test = h0.is_some().then_some(h);
+        let adapted: &Mlp = if train_weights { phi } else { theta };
         Ok(Context {
-            net: Some(frozen(model, phi, h_test.as_deref(), slot)?),
+            net: Some(frozen(model, adapted, h_test.as_deref(), slot)?),
             embedding: h_test,
             likely_task: likely,
             loss_before: Some(loss_before),

@@ -162,32 +162,15 @@ impl Adam {
     pub fn step(&mut self, params: &mut [f32], grad: &[f32]) {
         let n = self.len();
         assert!(params.len() == n && grad.len() == n, "Adam: sizes");
-        self.state.step += 1;
-        let t = self.state.step as i32;
-        // Coefficients are formed in f64 and rounded once, as PyTorch and candle do.
-        let (b1, c1) = (self.beta1 as f32, (1.0 - self.beta1) as f32);
-        let (b2, c2) = (self.beta2 as f32, (1.0 - self.beta2) as f32);
-        let scale_m = (1.0 / (1.0 - self.beta1.powi(t))) as f32;
-        let scale_v = (1.0 / (1.0 - self.beta2.powi(t))) as f32;
-        let (lr, eps) = (self.lr as f32, self.eps as f32);
-        // The first step writes the moments without reading them (they count as zero): the
-        // same values as `0·β + g·c`, one pass less over each.
-        let first = t == 1;
+        let k = self.advance();
+        let AdamState { m, v, .. } = &mut self.state;
         let update = |p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]| {
             widest(|| {
                 for (((p, m), v), g) in p.iter_mut().zip(m.iter_mut()).zip(v.iter_mut()).zip(g) {
-                    if first {
-                        *m = g * c1;
-                        *v = (g * g) * c2;
-                    } else {
-                        *m = *m * b1 + g * c1;
-                        *v = *v * b2 + (g * g) * c2;
-                    }
-                    *p -= (*m * scale_m) / ((*v * scale_v).sqrt() + eps) * lr;
+                    *p -= k.delta(m, v, *g);
                 }
             })
         };
-        let AdamState { m, v, .. } = &mut self.state;
         if n < 2 * PAR_CHUNK {
             update(params, m, v, grad);
         } else {
@@ -198,6 +181,91 @@ impl Adam {
                 .zip(grad.par_chunks(PAR_CHUNK))
                 .for_each(|(((p, m), v), g)| update(p, m, v, g));
         }
+    }
+
+    /// One step from parameters `from` into `params` (`params ← from − Δ`): the same values as
+    /// copying `from` into `params` and calling [`Adam::step`], one pass over the parameters less
+    /// (online adaptation starts every control step from `θ*` this way).
+    pub fn step_from(&mut self, from: &[f32], params: &mut [f32], grad: &[f32]) {
+        let n = self.len();
+        assert!(
+            from.len() == n && params.len() == n && grad.len() == n,
+            "Adam: sizes"
+        );
+        let k = self.advance();
+        let AdamState { m, v, .. } = &mut self.state;
+        let update = |f: &[f32], p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32]| {
+            widest(|| {
+                for ((((f, p), m), v), g) in f
+                    .iter()
+                    .zip(p.iter_mut())
+                    .zip(m.iter_mut())
+                    .zip(v.iter_mut())
+                    .zip(g)
+                {
+                    *p = *f - k.delta(m, v, *g);
+                }
+            })
+        };
+        if n < 2 * PAR_CHUNK {
+            update(from, params, m, v, grad);
+        } else {
+            from.par_chunks(PAR_CHUNK)
+                .zip(params.par_chunks_mut(PAR_CHUNK))
+                .zip(m.par_chunks_mut(PAR_CHUNK))
+                .zip(v.par_chunks_mut(PAR_CHUNK))
+                .zip(grad.par_chunks(PAR_CHUNK))
+                .for_each(|((((f, p), m), v), g)| update(f, p, m, v, g));
+        }
+    }
+
+    /// Counts a step and returns its coefficients.
+    fn advance(&mut self) -> AdamCoefficients {
+        self.state.step += 1;
+        let t = self.state.step as i32;
+        // Coefficients are formed in f64 and rounded once, as PyTorch and candle do.
+        AdamCoefficients {
+            b1: self.beta1 as f32,
+            c1: (1.0 - self.beta1) as f32,
+            b2: self.beta2 as f32,
+            c2: (1.0 - self.beta2) as f32,
+            scale_m: (1.0 / (1.0 - self.beta1.powi(t))) as f32,
+            scale_v: (1.0 / (1.0 - self.beta2.powi(t))) as f32,
+            lr: self.lr as f32,
+            eps: self.eps as f32,
+            first: t == 1,
+        }
+    }
+}
+
+/// The `f32` coefficients of one Adam step.
+#[derive(Clone, Copy)]
+struct AdamCoefficients {
+    b1: f32,
+    c1: f32,
+    b2: f32,
+    c2: f32,
+    scale_m: f32,
+    scale_v: f32,
+    lr: f32,
+    eps: f32,
+    /// The first step writes the moments without reading them (they count as zero): the same
+    /// values as `0·β + g·c`, one pass less over each.
+    first: bool,
+}
+
+impl AdamCoefficients {
+    /// Updates one parameter's moments and returns its step `lr·m̂/(√v̂ + ε)`.
+    #[inline(always)]
+    fn delta(self, m: &mut f32, v: &mut f32, g: f32) -> f32 {
+        if self.first {
+            *m = g * self.c1;
+            *v = (g * g) * self.c2;
+        } else {
+            *m = *m * self.b1 + g * self.c1;
+            *v = *v * self.b2 + (g * g) * self.c2;
+        }
+        (*m * self.scale_m) / ((*v * self.scale_v).sqrt() + self.eps) * self.lr
     }
 }
 
@@ -258,6 +326,26 @@ mod tests {
         fresh.step(&mut b, &[0.7, -1.1]);
         assert_eq!(a, b);
         assert_eq!(other.state, fresh.state);
+    }
+
+    #[test]
+    fn a_step_from_other_parameters_equals_a_copy_and_a_step() {
+        for n in [5, 3 * PAR_CHUNK + 5] {
+            let g: Vec<f32> = (0..n).map(|i| ((i * 31) % 17) as f32 / 8.0 - 1.0).collect();
+            let from: Vec<f32> = (0..n).map(|i| (i % 7) as f32 * 0.1).collect();
+            let (mut a, mut b) = (Adam::new(n, 1e-2), Adam::new(n, 1e-2));
+            let mut copied = from.clone();
+            a.step(&mut copied, &g);
+            let mut moved = vec![f32::NAN; n];
+            b.step_from(&from, &mut moved, &g);
+            assert_eq!(copied, moved);
+            // And again from a state with moments.
+            a.step(&mut copied, &from);
+            let start = moved.clone();
+            b.step_from(&start, &mut moved, &from);
+            assert_eq!(copied, moved);
+            assert_eq!(a.state, b.state);
+        }
     }
 
     #[test]
