@@ -129,34 +129,29 @@ fn benches(c: &mut Criterion) {
     println!(
         "== summary (mean of 3 after one warm-up; share of the 4096³ roofline measured right after each line) =="
     );
-    for n in [1024usize, 8192] {
+    // The forward pass, and at 8192 rows again with the smooth activations, whose element-wise
+    // pass (exp, tanh) is the only difference from ReLU's.
+    for (n, act) in [
+        (1024usize, Activation::Relu),
+        (8192, Activation::Relu),
+        (8192, Activation::Silu),
+        (8192, Activation::Tanh),
+    ] {
+        let (label, other) = match act {
+            Activation::Relu => (format!("forward fused  n={n}"), None),
+            _ => (
+                format!("forward fused  n={n} {act:?}"),
+                Some(model_with(act)),
+            ),
+        };
+        let model = other.as_ref().unwrap_or(&m);
+        let ctx = model.task_context(1).expect("context");
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
         let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
         let mut out = vec![0.0f32; n * S];
-        summary(
-            &format!("forward fused  n={n}"),
-            fpr * n as f64,
-            n as f64,
-            "—",
-            || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
-        );
-    }
-    // The same forward pass with the smooth activations, whose element-wise pass (exp, tanh) is
-    // the only difference from ReLU's.
-    for act in [Activation::Silu, Activation::Tanh] {
-        let n = 8192;
-        let m = model_with(act);
-        let ctx = m.task_context(1).expect("context");
-        let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
-        let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
-        let mut out = vec![0.0f32; n * S];
-        summary(
-            &format!("forward fused  n={n} {act:?}"),
-            fpr * n as f64,
-            n as f64,
-            "—",
-            || m.predict(&ctx, &st, &ac, &mut out).expect("predict"),
-        );
+        summary(&label, fpr * n as f64, n as f64, "—", || {
+            model.predict(&ctx, &st, &ac, &mut out).expect("predict")
+        });
     }
     for (n, h) in [(1024usize, 10usize), (1024, 20), (8192, 10), (8192, 20)] {
         let mut mpc = RandomShooting::new(

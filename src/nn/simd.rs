@@ -89,18 +89,27 @@ pub(crate) fn tanh(x: f32) -> f32 {
 
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn exp_is_within_one_ulp_and_keeps_nan() {
-        let mut worst = 0.0f64;
+    /// The largest error of `f` against `exact` over `n + 1` evenly spaced points of
+    /// `[lo, hi]`, in ulp of the exact value (as an `f32`); exact zeros must come out zero.
+    fn worst_ulp(f: fn(f32) -> f32, exact: fn(f64) -> f64, lo: f32, hi: f32) -> f64 {
         let n = 200_000;
+        let mut worst = 0.0f64;
         for i in 0..=n {
-            let x = -87.0 + 175.0 * i as f32 / n as f32;
-            let want = f64::from(x).exp();
-            let got = f64::from(super::exp(x));
-            // One ulp of the exact value, in f32.
-            let ulp = f64::from(f32::EPSILON) * 2f64.powi(want.log2().floor() as i32);
+            let x = lo + (hi - lo) * i as f32 / n as f32;
+            let (want, got) = (exact(f64::from(x)), f64::from(f(x)));
+            if want == 0.0 {
+                assert_eq!(got, 0.0, "at {x}");
+                continue;
+            }
+            let ulp = f64::from(f32::EPSILON) * 2f64.powi(want.abs().log2().floor() as i32);
             worst = worst.max((got - want).abs() / ulp);
         }
+        worst
+    }
+
+    #[test]
+    fn exp_is_within_one_ulp_and_keeps_nan() {
+        let worst = worst_ulp(super::exp, f64::exp, -87.0, 88.0);
         assert!(worst <= 1.0, "worst error {worst} ulp");
         assert_eq!(super::exp(0.0), 1.0);
         assert!(super::exp(f32::NAN).is_nan());
@@ -111,21 +120,12 @@ mod tests {
 
     #[test]
     fn tanh_is_within_two_ulp_and_odd() {
-        let mut worst = 0.0f64;
-        let n = 200_000;
-        for i in 0..=n {
-            let x = -12.0 + 24.0 * i as f32 / n as f32;
-            let want = f64::from(x).tanh();
-            let got = f64::from(super::tanh(x));
-            if want == 0.0 {
-                assert_eq!(got, 0.0);
-                continue;
-            }
-            let ulp = f64::from(f32::EPSILON) * 2f64.powi(want.abs().log2().floor() as i32);
-            worst = worst.max((got - want).abs() / ulp);
+        let worst = worst_ulp(super::tanh, f64::tanh, -12.0, 12.0);
+        assert!(worst <= 2.0, "worst error {worst} ulp");
+        for i in 0..=200_000 {
+            let x = -12.0 + 24.0 * i as f32 / 200_000.0;
             assert_eq!(super::tanh(-x), -super::tanh(x));
         }
-        assert!(worst <= 2.0, "worst error {worst} ulp");
         assert_eq!(super::tanh(1e-30), 1e-30);
         assert_eq!(super::tanh(100.0), 1.0);
         assert_eq!(super::tanh(-100.0), -1.0);
