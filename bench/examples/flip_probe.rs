@@ -4,7 +4,9 @@
 //! every step, what the adapted model predicts for the executed action with what happens, split
 //! by upright and flipped torso. Last, it asks whether the model can *rank* the candidates
 //! random shooting draws: from states of that episode, the predicted returns of a population
-//! against their returns under the true dynamics ([`PhysicsOracle`]).
+//! against their returns under the true dynamics ([`PhysicsOracle`]), for the adapted ENN and
+//! for the same ENN without the gradient steps (the chosen embedding on the meta weights, which
+//! is what the released code's planner uses).
 //!
 //! `cargo run --release -p mac-bench --example flip_probe -- <run folder's cache> [steps]
 //! [preset]` (the cache of a HalfCheetah-disabled run of that preset, default `quick`).
@@ -14,7 +16,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
-use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
+use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle, Window};
 use mac_rl::planner::{RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
@@ -95,6 +97,12 @@ fn main() -> Result<()> {
     let enn = stage(&cache, "model-enn-")?;
     let mut model = NeuralModel::load(&enn.join("model.safetensors"))?;
     *model.adapt_config_mut() = fc.adapt.clone();
+    // The same ENN adapted as the released code's planner sees it: the chosen training
+    // embedding and the meta weights, no gradient steps (its fine-tuning updates a stale copy).
+    let mut unadapted = NeuralModel::load(&enn.join("model.safetensors"))?;
+    *unadapted.adapt_config_mut() = fc.adapt.clone();
+    unadapted.adapt_config_mut().steps = 0;
+    let mut window = Window::new(fc.adapt.window);
     let (_, delta_std) = model.delta_stats();
     let task = spec.task.clone();
     let mut planner = RandomShooting::new(
@@ -110,9 +118,10 @@ fn main() -> Result<()> {
     let mut agent = Agent::new(&model, &mut planner, fc.adapt.window);
     let (mut up, mut down) = (Split::default(), Split::default());
     let mut first_flip = None;
-    let mut trace: Vec<(Vec<f64>, Vec<f64>, mac_rl::model::Context)> = Vec::new();
+    let mut trace: Vec<(Vec<f64>, Vec<f64>, Context, Context)> = Vec::new();
     for t in 0..steps {
         let (a, ctx) = agent.act(&obs)?;
+        let ctx0 = unadapted.adapt(&window)?;
         let s = env.step(&a)?;
         let (predicted, pred64) = predicted_step(&model, &ctx, task.as_ref(), &obs, &a)?;
         let state_err: f64 = pred64
@@ -135,10 +144,16 @@ fn main() -> Result<()> {
         split.abs_err += (predicted - s.reward).abs();
         split.state_err += state_err;
         agent.observe(&obs, &a, &s.obs);
-        trace.push((obs.clone(), a.clone(), ctx));
+        window.push(&obs, &a, &s.obs);
+        trace.push((obs.clone(), a.clone(), ctx, ctx0));
         obs = s.obs;
     }
-    trace.push((obs.clone(), Vec::new(), mac_rl::model::Context::default()));
+    trace.push((
+        obs.clone(),
+        Vec::new(),
+        Context::default(),
+        Context::default(),
+    ));
     println!(
         "FMPC on {} (seed 0, {steps} steps), first flipped at step {first_flip:?}",
         mt.name
@@ -152,7 +167,7 @@ fn main() -> Result<()> {
     let (mut pred_dx, mut real_dx, mut n) = (0.0, 0.0, 0usize);
     let (mut pred_up, mut real_up) = (0.0, 0.0);
     for t in 0..trace.len().saturating_sub(h + 1) {
-        let (s0, _, ctx) = &trace[t];
+        let (s0, _, ctx, _) = &trace[t];
         let mut s: Vec<f32> = s0.iter().map(|&x| x as f32).collect();
         for k in 0..h {
             let a: Vec<f32> = trace[t + k].1.iter().map(|&x| x as f32).collect();
@@ -228,7 +243,7 @@ fn main() -> Result<()> {
     let (pop, disc, ad) = (fc.fmpc.population, fc.fmpc.discount, model.action_dim());
     let mut rng = StdRng::seed_from_u64(7);
     let mut rows = Vec::new();
-    for (t, (s0, _, ctx)) in trace.iter().enumerate().step_by(10).take(steps / 10) {
+    for (s0, _, ctx, ctx0) in trace.iter().step_by(10).take(steps / 10) {
         let s: Vec<f32> = s0.iter().map(|&x| x as f32).collect();
         let acts: Vec<f32> = (0..h * pop * ad)
             .map(|_| rng.random_range(-1.0f32..1.0))
@@ -257,14 +272,28 @@ fn main() -> Result<()> {
         let mean = truth.iter().sum::<f32>() / pop as f32;
         let flipped = factory.posture(FAMILY, s0).is_some_and(|p| p.up_z < 0.0);
         let rho = spearman(&pred, &truth);
-        rows.push((t, flipped, rho, truth[pick], best, mean, short[0], short[1]));
+        let mut plain = [0.0; 3];
+        for (c, hh) in plain.iter_mut().zip([1, 3, h]) {
+            *c = spearman(
+                &score(&unadapted, ctx0, hh)?,
+                &score(&oracle, &Context::default(), hh)?,
+            );
+        }
+        rows.push(Ranked {
+            flipped,
+            rho: [short[0], short[1], rho],
+            unadapted: plain,
+            pick: truth[pick],
+            best,
+            mean,
+        });
     }
     println!(
         "ranking {pop} uniform sequences over H = {h} (discounted return; true = the test \
          task's dynamics):"
     );
     for (label, want) in [("upright", false), ("upside down", true)] {
-        let sel: Vec<_> = rows.iter().filter(|r| r.1 == want).collect();
+        let sel: Vec<_> = rows.iter().filter(|r| r.flipped == want).collect();
         if sel.is_empty() {
             continue;
         }
@@ -272,22 +301,37 @@ fn main() -> Result<()> {
         let avg = |f: fn(&&Ranked) -> f64| sel.iter().map(f).sum::<f64>() / n;
         println!(
             "  {label} ({n} states): rank correlation model vs truth over 1 / 3 / {h} steps \
-             {:.2} / {:.2} / {:.2}; true return of the model's pick {:.2}, of the truly best \
-             {:.2}, population mean {:.2}",
-            avg(|r| r.6),
-            avg(|r| r.7),
-            avg(|r| r.2),
-            avg(|r| f64::from(r.3)),
-            avg(|r| f64::from(r.4)),
-            avg(|r| f64::from(r.5)),
+             {:.2} / {:.2} / {:.2} (without the gradient steps {:.2} / {:.2} / {:.2}); true \
+             return of the model's pick {:.2}, of the truly best {:.2}, population mean {:.2}",
+            avg(|r| r.rho[0]),
+            avg(|r| r.rho[1]),
+            avg(|r| r.rho[2]),
+            avg(|r| r.unadapted[0]),
+            avg(|r| r.unadapted[1]),
+            avg(|r| r.unadapted[2]),
+            avg(|r| f64::from(r.pick)),
+            avg(|r| f64::from(r.best)),
+            avg(|r| f64::from(r.mean)),
         );
     }
     Ok(())
 }
 
-/// One ranked state: step, upside down, rank correlation over the horizon, true returns of the
-/// model's pick, of the best and the population mean, rank correlations over 1 and 3 steps.
-type Ranked = (usize, bool, f64, f32, f32, f32, f64, f64);
+/// One ranked state of the FMPC episode.
+struct Ranked {
+    /// Torso upside down.
+    flipped: bool,
+    /// Rank correlation of the adapted model's scores with the truth over 1, 3 and H steps.
+    rho: [f64; 3],
+    /// The same for the meta weights with the chosen embedding (no gradient steps).
+    unadapted: [f64; 3],
+    /// True return of the model's pick.
+    pick: f32,
+    /// True return of the truly best sequence.
+    best: f32,
+    /// Mean true return of the population.
+    mean: f32,
+}
 
 /// Spearman's rank correlation (ties broken by index: the scores are continuous).
 fn spearman(a: &[f32], b: &[f32]) -> f64 {

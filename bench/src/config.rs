@@ -114,7 +114,8 @@ pub struct ReferenceConfig {
     /// Source of the policy. Default `sac`.
     pub kind: ReferenceKind,
     /// A folder saved by SAC ([`mac_rl::policy::Sac::save`]) to use instead of training one.
-    /// Default none.
+    /// A relative path is read from the working directory; `mac-bench` falls back to the
+    /// repository root when nothing is there (the shipped `references/`). Default none.
     pub load: Option<PathBuf>,
     /// SAC training length in environment steps of the reference task. Default 100 000
     /// (the authors trained about 2.8 M).
@@ -152,7 +153,7 @@ impl Default for ReferenceConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyDataConfig {
-    /// A folder saved by SAC (as `reference.load`, relative to the working directory) whose
+    /// A folder saved by SAC (found as [`ReferenceConfig::load`] is) whose
     /// policy drives the rollouts. Needed when `rollouts > 0`. Its files are part of the data
     /// stage's key, so replacing the policy recomputes the data.
     pub policy: Option<PathBuf>,
@@ -537,6 +538,9 @@ pub const PAPER_FAMILIES: [&str; 4] = [
     "half_cheetah_pier",
 ];
 
+/// Stage fields that name files a run reads: [`RunConfig::rebase_input_paths`] rewrites them.
+const INPUT_PATHS: [[&str; 2]; 2] = [["reference", "load"], ["policy_data", "policy"]];
+
 /// Top-level keys that are not stage tables.
 const TOP_KEYS: [&str; 3] = ["backend", "families", "overrides"];
 
@@ -628,6 +632,47 @@ impl RunConfig {
             doc.insert("overrides".into(), toml::Value::Table(overrides));
         }
         toml::to_string(&doc).map_err(|e| RunnerError::Config(e.to_string()))
+    }
+
+    /// Rewrites the paths of the files a run reads (`reference.load` and `policy_data.policy`,
+    /// in the shared settings, every family's overrides and the `--set` values) for which
+    /// `rebase` returns a new path; the others stay as they are. `mac-bench` uses it to find
+    /// the shipped `references/` from any working directory.
+    pub fn rebase_input_paths(&mut self, rebase: impl Fn(&Path) -> Option<PathBuf>) {
+        let fix = |p: &mut Option<PathBuf>| {
+            if let Some(new) = p.as_deref().and_then(&rebase) {
+                *p = Some(new);
+            }
+        };
+        fix(&mut self.defaults.reference.load);
+        fix(&mut self.defaults.policy_data.policy);
+        let rebase_value = |v: &mut toml::Value| {
+            if let toml::Value::String(s) = v
+                && let Some(new) = rebase(Path::new(s.as_str()))
+                && let Some(text) = new.to_str()
+            {
+                *s = text.to_string();
+            }
+        };
+        for table in self.overrides.values_mut() {
+            for key in INPUT_PATHS {
+                if let Some(v) = table
+                    .get_mut(key[0])
+                    .and_then(toml::Value::as_table_mut)
+                    .and_then(|t| t.get_mut(key[1]))
+                {
+                    rebase_value(v);
+                }
+            }
+        }
+        for (path, value) in &mut self.sets {
+            if INPUT_PATHS
+                .iter()
+                .any(|k| path.iter().map(String::as_str).eq(k.iter().copied()))
+            {
+                rebase_value(value);
+            }
+        }
     }
 
     /// Checks the top level and every family's resolved configuration.
@@ -872,6 +917,41 @@ mod tests {
         for f in ["a", "b"] {
             assert_eq!(back.resolve(f).unwrap(), cfg.resolve(f).unwrap());
         }
+    }
+
+    #[test]
+    fn input_paths_are_rebased_wherever_they_are_set() {
+        let text = r#"
+            families = ["a", "b", "c"]
+            [reference]
+            load = "refs/shared"
+            [overrides.a.reference]
+            load = "refs/a"
+            [overrides.a.policy_data]
+            policy = "refs/a"
+            rollouts = 2
+            [overrides.b.reference]
+            load = "/elsewhere/b"
+        "#;
+        let mut loader = ConfigLoader::from_toml(text, "t").unwrap();
+        loader.set("policy_data.policy=refs/set").unwrap();
+        let mut cfg = loader.build().unwrap();
+        // Only paths under `refs/` move; an absolute one is left alone.
+        cfg.rebase_input_paths(|p| p.starts_with("refs").then(|| Path::new("/root").join(p)));
+        let a = cfg.resolve("a").unwrap();
+        assert_eq!(a.reference.load.as_deref(), Some(Path::new("/root/refs/a")));
+        // `--set` wins over the override, and was rebased too.
+        assert_eq!(
+            a.policy_data.policy.as_deref(),
+            Some(Path::new("/root/refs/set"))
+        );
+        let b = cfg.resolve("b").unwrap();
+        assert_eq!(b.reference.load.as_deref(), Some(Path::new("/elsewhere/b")));
+        let c = cfg.resolve("c").unwrap();
+        assert_eq!(
+            c.reference.load.as_deref(),
+            Some(Path::new("/root/refs/shared"))
+        );
     }
 
     #[test]

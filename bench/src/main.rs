@@ -321,7 +321,20 @@ fn configure(
     for s in args.set.iter().chain(extra) {
         loader.set(s)?;
     }
-    Ok(loader.build()?)
+    let mut cfg = loader.build()?;
+    cfg.rebase_input_paths(from_root);
+    Ok(cfg)
+}
+
+/// A relative input path (`references/ant`) that names nothing from the working directory but
+/// exists under the repository root: the root's, so the presets' shipped references are found
+/// wherever `mac-bench` is started.
+fn from_root(path: &Path) -> Option<PathBuf> {
+    if path.is_absolute() || path.exists() {
+        return None;
+    }
+    let shipped = root().join(path);
+    shipped.exists().then_some(shipped)
 }
 
 fn observer(quiet: bool) -> Bars {
