@@ -78,6 +78,11 @@ impl<'a> Agent<'a> {
         Ok((action, ctx))
     }
 
+    /// The window of recent transitions the next [`Agent::act`] adapts to.
+    pub fn window(&self) -> &Window {
+        &self.window
+    }
+
     /// Records a transition in the window.
     pub fn observe(&mut self, obs: &[f64], action: &[f64], next_obs: &[f64]) {
         self.window.push(obs, action, next_obs);

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
-use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle, Window};
+use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
 use mac_rl::planner::{RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
@@ -102,7 +102,6 @@ fn main() -> Result<()> {
     let mut unadapted = NeuralModel::load(&enn.join("model.safetensors"))?;
     *unadapted.adapt_config_mut() = fc.adapt.clone();
     unadapted.adapt_config_mut().steps = 0;
-    let mut window = Window::new(fc.adapt.window);
     let (_, delta_std) = model.delta_stats();
     let task = spec.task.clone();
     let mut planner = RandomShooting::new(
@@ -121,7 +120,12 @@ fn main() -> Result<()> {
     let mut trace: Vec<(Vec<f64>, Vec<f64>, Context, Context)> = Vec::new();
     for t in 0..steps {
         let (a, ctx) = agent.act(&obs)?;
-        let ctx0 = unadapted.adapt(&window)?;
+        // Only every 10th state is ranked below.
+        let ctx0 = if t % 10 == 0 {
+            unadapted.adapt(agent.window())?
+        } else {
+            Context::default()
+        };
         let s = env.step(&a)?;
         let (predicted, pred64) = predicted_step(&model, &ctx, task.as_ref(), &obs, &a)?;
         let state_err: f64 = pred64
@@ -144,7 +148,6 @@ fn main() -> Result<()> {
         split.abs_err += (predicted - s.reward).abs();
         split.state_err += state_err;
         agent.observe(&obs, &a, &s.obs);
-        window.push(&obs, &a, &s.obs);
         trace.push((obs.clone(), a.clone(), ctx, ctx0));
         obs = s.obs;
     }

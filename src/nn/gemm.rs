@@ -3,8 +3,15 @@
 //! where the CPU has it, picked at run time; AVX2/FMA otherwise), except the products of few
 //! rows that training is made of (weight gradients `Xᵀ·dZ` over a minibatch, forward passes
 //! `X·W` and input gradients `dZ·Wᵀ` of a minibatch), which a register-tiled kernel of ours runs
-//! 1.3-4× faster than gemm (see [`matmul`]; same bits as gemm on AVX-512, tested). A GPU device
-//! would replace this module.
+//! 1.3-4× faster than gemm (see [`matmul`]; same bits as gemm on AVX-512, tested), and the
+//! small products for which gemm would sum by vector lanes (`special_in_gemm`).
+//!
+//! Every product sums each output term after term from zero, one fused multiply-add per term,
+//! then adds `keep·C`: the same bits on every x86-64 CPU with FMA, whatever its vector width
+//! (tested against a scalar loop of that order): no product depends on the vector width, as
+//! some of gemm's did (8 lanes on AVX2, 16 on AVX-512). Sums longer than 512 terms are the exception (gemm blocks them by
+//! the cache sizes); the presets' networks and minibatches have none. A GPU device would
+//! replace this module.
 
 use std::cell::RefCell;
 use std::time::Instant;
@@ -546,6 +553,24 @@ fn product(
     // Rows [r0, r0 + h) × columns [c0, c0 + w) of dst, on the calling thread.
     let block = move |r0: usize, h: usize, c0: usize, w: usize| {
         let (c, a_p, b_p) = (dst as *mut f32, a.ptr as *const f32, b.ptr as *const f32);
+        if special_in_gemm(h, w, k, a, b) {
+            // SAFETY: as for the gemm call below.
+            unsafe {
+                ordered_block(
+                    h,
+                    w,
+                    k,
+                    c.wrapping_add(r0 * n + c0),
+                    n,
+                    keep,
+                    a_p.wrapping_offset(r0 as isize * a.rs),
+                    a,
+                    b_p.wrapping_offset(c0 as isize * b.cs),
+                    b,
+                )
+            };
+            return;
+        }
         // SAFETY: the three buffers are distinct slices (the destination is `&mut` or owned
         // scratch), each at least as long as the strides address (checked by `matmul`'s
         // assertion): element (r, j) of an operand is at `r·rs + j·cs`. Blocks cover disjoint
@@ -589,6 +614,93 @@ fn product(
             match split {
                 Split::Columns => block(0, m, s0, w),
                 Split::Rows => block(s0, w, 0, n),
+            }
+        }
+    });
+}
+
+/// Whether gemm would compute an `h×w` product of these operands, summing over `k`, by one of
+/// its special kernels rather than its packed one. Its horizontal kernels (`A` and `B` both
+/// contiguous along `k`, at most 256 outputs) and its row-major matrix-vector kernel (the same
+/// layout, one row or one column) keep one partial sum per vector lane and add them up at the
+/// end, so their bits depend on the vector width (8 lanes on AVX2, 16 on AVX-512); its other
+/// matrix-vector kernel and its kernel for sums of one or two terms start from `keep·C`
+/// instead of zero. A critic's one-output layer is such a product: through gemm, SAC learned
+/// differently on this project's AMD EPYC (AVX2) and Xeon (AVX-512) machines. The packed
+/// kernel, like our tiled ones, sums term after term from zero with one fused multiply-add
+/// each (up to [`LONG_K`] terms; gemm blocks longer sums by the cache sizes).
+fn special_in_gemm(h: usize, w: usize, k: usize, a: Operand, b: Operand) -> bool {
+    k <= 2 || h <= 1 || w <= 1 || (a.cs == 1 && b.rs == 1 && h * w <= 256)
+}
+
+/// `c (h×w, row stride ldc) = keep·c + a·b` with each output summed over `k` term after term
+/// from zero, one fused multiply-add per term, then added to `keep·c`: the bits of gemm's
+/// packed kernel on every CPU with FMA, for the products that gemm would compute otherwise
+/// ([`special_in_gemm`]). Several rows (or, for a few rows of a row-major `b`, several columns)
+/// at a time, so that independent sums hide the latency of the multiply-adds.
+///
+/// # Safety
+/// `a` and `b` address `h×k` and `k×w` elements by their strides, `c` `h` rows of `ldc`
+/// (at least `w`), and nothing else writes `c` meanwhile.
+#[allow(clippy::too_many_arguments)]
+unsafe fn ordered_block(
+    h: usize,
+    w: usize,
+    k: usize,
+    c: *mut f32,
+    ldc: usize,
+    keep: f32,
+    a: *const f32,
+    sa: Operand,
+    b: *const f32,
+    sb: Operand,
+) {
+    const ROWS: usize = 8;
+    const COLS: usize = 64;
+    // SAFETY (every access below): the contract; (r, p) of `a` is at r·rs + p·cs, (p, j) of
+    // `b` likewise, and (r, j) of `c` at r·ldc + j.
+    let at =
+        |r: usize, p: usize| unsafe { *a.wrapping_offset(r as isize * sa.rs + p as isize * sa.cs) };
+    let bt =
+        |p: usize, j: usize| unsafe { *b.wrapping_offset(p as isize * sb.rs + j as isize * sb.cs) };
+    let store = |r: usize, j: usize, s: f32| {
+        let d = unsafe { &mut *c.wrapping_add(r * ldc + j) };
+        *d = if keep == 0.0 { s } else { keep * *d + s };
+    };
+    super::simd::widest(|| {
+        if h < ROWS && sb.cs == 1 {
+            // Few rows of a row-major `b` (a single input through a layer): a run of columns
+            // at a time, contiguous, so the sums vectorise across them.
+            for r in 0..h {
+                for j0 in (0..w).step_by(COLS) {
+                    let cols = COLS.min(w - j0);
+                    let mut acc = [0.0f32; COLS];
+                    for p in 0..k {
+                        let x = at(r, p);
+                        for (jj, s) in acc[..cols].iter_mut().enumerate() {
+                            *s = x.mul_add(bt(p, j0 + jj), *s);
+                        }
+                    }
+                    for (jj, &s) in acc[..cols].iter().enumerate() {
+                        store(r, j0 + jj, s);
+                    }
+                }
+            }
+            return;
+        }
+        for j in 0..w {
+            for r0 in (0..h).step_by(ROWS) {
+                let rows = ROWS.min(h - r0);
+                let mut acc = [0.0f32; ROWS];
+                for p in 0..k {
+                    let y = bt(p, j);
+                    for (i, s) in acc[..rows].iter_mut().enumerate() {
+                        *s = at(r0 + i, p).mul_add(y, *s);
+                    }
+                }
+                for (i, &s) in acc[..rows].iter().enumerate() {
+                    store(r0 + i, j, s);
+                }
             }
         }
     });
@@ -712,6 +824,87 @@ mod tests {
                     one, auto,
                     "{m}×{n}×{k} {a_t} {b_t}: thread count changed the result"
                 );
+            }
+        }
+    }
+
+    /// `keep·c + op(a)·op(b)`, each output summed term after term from zero with one fused
+    /// multiply-add per term: what every product must give, bit for bit, on every CPU.
+    #[allow(clippy::too_many_arguments)]
+    fn ordered(
+        m: usize,
+        n: usize,
+        k: usize,
+        c: &[f32],
+        keep: f32,
+        a: &[f32],
+        a_t: bool,
+        b: &[f32],
+        b_t: bool,
+    ) -> Vec<f32> {
+        let mut out = c.to_vec();
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = 0.0f32;
+                for p in 0..k {
+                    let x = if a_t { a[p * m + i] } else { a[i * k + p] };
+                    let y = if b_t { b[j * k + p] } else { b[p * n + j] };
+                    s = x.mul_add(y, s);
+                }
+                let d = &mut out[i * n + j];
+                *d = if keep == 0.0 { s } else { keep * *d + s };
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_product_gives_the_bits_of_one_ordered_sum() {
+        // The bits must not depend on the CPU's vector width: one-output layers (a critic's Q,
+        // through gemm's lane-summing kernels before), single rows, tiny products, products
+        // computed as their transpose, our tiled kernels' shapes and gemm's packed ones, with
+        // sums up to the longest a network here has (512).
+        let shapes = [
+            (256, 1, 128),
+            (128, 1, 256),
+            (600, 1, 256),
+            (1, 1, 300),
+            (1, 64, 200),
+            (1, 12, 128),
+            (8, 16, 100),
+            (5, 7, 33),
+            (16, 18, 512),
+            (3, 40, 6),
+            (16, 520, 130),
+            (37, 90, 16),
+            (64, 520, 33),
+            (300, 29, 256),
+            (1024, 18, 512),
+            (40, 24, 512),
+        ];
+        for (m, n, k) in shapes {
+            let (a, b) = inputs(m, k, n, 0.37);
+            let old: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.3).cos()).collect();
+            for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
+                for keep in [0.0f32, 1.0, 0.5] {
+                    let want = ordered(m, n, k, &old, keep, &a, a_t, &b, b_t);
+                    for threads in [Threads::One, Threads::Auto] {
+                        let mut got = old.clone();
+                        matmul(m, n, k, &mut got, keep, &a, a_t, &b, b_t, threads);
+                        let bad = got
+                            .iter()
+                            .zip(&want)
+                            .filter(|(g, w)| g.to_bits() != w.to_bits())
+                            .count();
+                        assert_eq!(
+                            bad,
+                            0,
+                            "{m}×{n}×{k}, a_t {a_t}, b_t {b_t}, keep {keep}, {threads:?}: \
+                             {bad} of {} outputs differ from the ordered sum",
+                            m * n
+                        );
+                    }
+                }
             }
         }
     }
