@@ -655,55 +655,119 @@ unsafe fn ordered_block(
     b: *const f32,
     sb: Operand,
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA (checked); `ordered_block`'s contract.
+        unsafe { ordered_fma(h, w, k, c, ldc, keep, a, sa, b, sb) };
+        return;
+    }
+    // SAFETY: `ordered_block`'s contract. (Without FMA, each `mul_add` calls libm's `fmaf`:
+    // correctly rounded too, so the same bits, only slower.)
+    unsafe { ordered_body(h, w, k, c, ldc, keep, a, sa, b, sb) };
+}
+
+/// [`ordered_body`] compiled with FMA, so that each `mul_add` is one instruction: inside
+/// `simd::widest`'s closure it stayed a call to libm's `fmaf` (4-6 ns per term, measured).
+///
+/// # Safety
+/// The CPU has AVX2 and FMA; [`ordered_block`]'s contract.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn ordered_fma(
+    h: usize,
+    w: usize,
+    k: usize,
+    c: *mut f32,
+    ldc: usize,
+    keep: f32,
+    a: *const f32,
+    sa: Operand,
+    b: *const f32,
+    sb: Operand,
+) {
+    // SAFETY: the caller's contract.
+    unsafe { ordered_body(h, w, k, c, ldc, keep, a, sa, b, sb) }
+}
+
+/// The loops of [`ordered_block`], with its contract.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn ordered_body(
+    h: usize,
+    w: usize,
+    k: usize,
+    c: *mut f32,
+    ldc: usize,
+    keep: f32,
+    a: *const f32,
+    sa: Operand,
+    b: *const f32,
+    sb: Operand,
+) {
     const ROWS: usize = 8;
-    const COLS: usize = 64;
+    const COLS: usize = 32;
     // SAFETY (every access below): the contract; (r, p) of `a` is at r·rs + p·cs, (p, j) of
     // `b` likewise, and (r, j) of `c` at r·ldc + j.
-    let at =
-        |r: usize, p: usize| unsafe { *a.wrapping_offset(r as isize * sa.rs + p as isize * sa.cs) };
-    let bt =
-        |p: usize, j: usize| unsafe { *b.wrapping_offset(p as isize * sb.rs + j as isize * sb.cs) };
-    let store = |r: usize, j: usize, s: f32| {
-        let d = unsafe { &mut *c.wrapping_add(r * ldc + j) };
+    let store = |d: *mut f32, s: f32| unsafe {
         *d = if keep == 0.0 { s } else { keep * *d + s };
     };
-    super::simd::widest(|| {
-        if h < ROWS && sb.cs == 1 {
-            // Few rows of a row-major `b` (a single input through a layer): a run of columns
-            // at a time, contiguous, so the sums vectorise across them.
-            for r in 0..h {
-                for j0 in (0..w).step_by(COLS) {
-                    let cols = COLS.min(w - j0);
-                    let mut acc = [0.0f32; COLS];
-                    for p in 0..k {
-                        let x = at(r, p);
+    if h < ROWS && sb.cs == 1 {
+        // Few rows of a row-major `b` (a single input through a layer): a run of columns at a
+        // time, contiguous, so the sums vectorise across them.
+        for r in 0..h {
+            let ar = unsafe { a.offset(r as isize * sa.rs) };
+            let mut j0 = 0;
+            while j0 < w {
+                let cols = COLS.min(w - j0);
+                let mut acc = [0.0f32; COLS];
+                for p in 0..k {
+                    let x = unsafe { *ar.offset(p as isize * sa.cs) };
+                    let bp = unsafe { b.offset(p as isize * sb.rs).add(j0) };
+                    if cols == COLS {
+                        for (jj, s) in acc.iter_mut().enumerate() {
+                            *s = x.mul_add(unsafe { *bp.add(jj) }, *s);
+                        }
+                    } else {
                         for (jj, s) in acc[..cols].iter_mut().enumerate() {
-                            *s = x.mul_add(bt(p, j0 + jj), *s);
+                            *s = x.mul_add(unsafe { *bp.add(jj) }, *s);
                         }
                     }
-                    for (jj, &s) in acc[..cols].iter().enumerate() {
-                        store(r, j0 + jj, s);
-                    }
                 }
+                for (jj, &s) in acc[..cols].iter().enumerate() {
+                    store(unsafe { c.add(r * ldc + j0 + jj) }, s);
+                }
+                j0 += cols;
             }
-            return;
         }
-        for j in 0..w {
-            for r0 in (0..h).step_by(ROWS) {
-                let rows = ROWS.min(h - r0);
-                let mut acc = [0.0f32; ROWS];
-                for p in 0..k {
-                    let y = bt(p, j);
+        return;
+    }
+    for j in 0..w {
+        let bj = unsafe { b.offset(j as isize * sb.cs) };
+        let mut r0 = 0;
+        while r0 < h {
+            let rows = ROWS.min(h - r0);
+            let ar = unsafe { a.offset(r0 as isize * sa.rs) };
+            let mut acc = [0.0f32; ROWS];
+            for p in 0..k {
+                let y = unsafe { *bj.offset(p as isize * sb.rs) };
+                let ap = unsafe { ar.offset(p as isize * sa.cs) };
+                if rows == ROWS {
+                    for (i, s) in acc.iter_mut().enumerate() {
+                        *s = unsafe { *ap.offset(i as isize * sa.rs) }.mul_add(y, *s);
+                    }
+                } else {
                     for (i, s) in acc[..rows].iter_mut().enumerate() {
-                        *s = at(r0 + i, p).mul_add(y, *s);
+                        *s = unsafe { *ap.offset(i as isize * sa.rs) }.mul_add(y, *s);
                     }
                 }
-                for (i, &s) in acc[..rows].iter().enumerate() {
-                    store(r0 + i, j, s);
-                }
             }
+            for (i, &s) in acc[..rows].iter().enumerate() {
+                store(unsafe { c.add((r0 + i) * ldc + j) }, s);
+            }
+            r0 += rows;
         }
-    });
+    }
 }
 
 /// Measures [`matmul`] on an `m×k · k×n` product (overwriting, as the trainer's gradient
