@@ -5,7 +5,7 @@
 //! baselines, on any physics engine that implements [`physics::Physics`].
 //!
 //! ## What is inside
-//! - [`physics`], [`task`], [`env`]: the contracts. A backend implements `Physics`; tasks are
+//! - [`physics`], [`task`], [`env`](mod@env): the contracts. A backend implements `Physics`; tasks are
 //!   written once against it; [`env::ControlEnv`] joins them with Gymnasium step semantics.
 //! - [`nn`]: the project's networks on plain `f32` buffers and the fused CPU trainer (forward
 //!   keeping activations, backward as GEMMs, in-place SGD-with-momentum and Adam) that REPTILE,
@@ -30,7 +30,7 @@
 //!   run time where the CPU has them); training and planning are measured against that roofline
 //!   in `benches/training.rs` and `benches/planning.rs`.
 //! - Feature `candle` (off by default): conversions of the networks to candle tensors
-//!   ([`nn::candle`]), the reference the trainer is tested against and a way to candle's devices.
+//!   (`nn::candle`), the reference the trainer is tested against and a way to candle's devices.
 //!
 //! ## Limitations
 //! - CPU only; at the paper's scale a MAC step takes seconds on 2 cores, so the CPU presets

@@ -128,7 +128,7 @@ impl FrozenNet {
             .map(|l| (l.w.as_mut_slice(), l.b.as_mut_slice()))
     }
 
-    /// Sets the rows per parallel block (see [`DEFAULT_BLOCK_ROWS`]).
+    /// Sets the rows per parallel block (see `DEFAULT_BLOCK_ROWS`).
     pub fn with_block_rows(mut self, rows: usize) -> Self {
         self.block_rows = rows.max(1);
         self

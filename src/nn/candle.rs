@@ -101,12 +101,12 @@ impl CandleMlp {
             .collect()
     }
 
-    /// Copies of the current parameter values, in [`Mlp::vars`] order.
+    /// Copies of the current parameter values, in [`CandleMlp::vars`] order.
     pub fn snapshot(&self) -> candle_core::Result<Vec<Tensor>> {
         self.vars().iter().map(|v| v.as_tensor().copy()).collect()
     }
 
-    /// Overwrites the parameters with `values` (in [`Mlp::vars`] order).
+    /// Overwrites the parameters with `values` (in [`CandleMlp::vars`] order).
     pub fn load(&self, values: &[Tensor]) -> candle_core::Result<()> {
         for (v, t) in self.vars().iter().zip(values) {
             v.set(t)?;

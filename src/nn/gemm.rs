@@ -7,11 +7,10 @@
 //! small products for which gemm would sum by vector lanes (`special_in_gemm`).
 //!
 //! Every product sums each output term after term from zero, one fused multiply-add per term,
-//! then adds `keep·C`: the same bits on every x86-64 CPU with FMA, whatever its vector width
-//! (tested against a scalar loop of that order): no product depends on the vector width, as
-//! some of gemm's did (8 lanes on AVX2, 16 on AVX-512). Sums longer than 512 terms are the exception (gemm blocks them by
-//! the cache sizes); the presets' networks and minibatches have none. A GPU device would
-//! replace this module.
+//! then adds `keep·C` (tested against a scalar loop of that order), so no product's bits depend
+//! on the CPU's vector width, as some of gemm's did (8 lanes on AVX2, 16 on AVX-512). Sums of
+//! more than 512 terms are the exception (gemm blocks them by the cache sizes); the presets'
+//! networks and minibatches have none. A GPU device would replace this module.
 
 use std::cell::RefCell;
 use std::time::Instant;
@@ -625,8 +624,9 @@ fn product(
 /// layout, one row or one column) keep one partial sum per vector lane and add them up at the
 /// end, so their bits depend on the vector width (8 lanes on AVX2, 16 on AVX-512); its other
 /// matrix-vector kernel and its kernel for sums of one or two terms start from `keep·C`
-/// instead of zero. A critic's one-output layer is such a product: through gemm, SAC learned
-/// differently on this project's AMD EPYC (AVX2) and Xeon (AVX-512) machines. The packed
+/// instead of zero. A critic's one-output layer is such a product, and so is adaptation's backward
+/// pass on a window of one transition: through gemm, SAC and MAC came out differently on this
+/// project's AMD EPYC (AVX2) and Xeon (AVX-512) machines. The packed
 /// kernel, like our tiled ones, sums term after term from zero with one fused multiply-add
 /// each (up to [`LONG_K`] terms; gemm blocks longer sums by the cache sizes).
 fn special_in_gemm(h: usize, w: usize, k: usize, a: Operand, b: Operand) -> bool {

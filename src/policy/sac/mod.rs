@@ -6,7 +6,7 @@
 //!   [`ReplayBuffer`] and uniform random warm-up actions. Every random draw (initial weights,
 //!   warm-up actions, exploration noise, minibatches, environment resets) comes from generators
 //!   seeded by [`SacConfig::seed`].
-//! - [`SacPolicy`] is the trained behaviour as a deterministic [`Policy`]: the actor's mean,
+//! - [`SacPolicy`] is the trained behaviour as a deterministic [`Policy`](crate::policy::Policy): the actor's mean,
 //!   squashed by `tanh` and scaled to the action bounds. It runs on plain `f32` buffers with one
 //!   GEMM per layer for a whole batch, which is what MAC needs on thousands of imagined states.
 //!

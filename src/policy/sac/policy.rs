@@ -25,7 +25,7 @@ const BLOCK_ROWS: usize = 128;
 
 /// A trained SAC actor used deterministically: `a = low + (tanh(μ(s)) + 1)/2 · (high − low)`.
 ///
-/// Made by [`Sac::policy`] or loaded from a saved folder with [`SacPolicy::load`]; it holds
+/// Made by [`Sac::policy`](super::Sac::policy) or loaded from a saved folder with [`SacPolicy::load`]; it holds
 /// plain `f32` weights (only the mean head of the last layer), so it is cheap to clone and
 /// share across threads. A wrong-length observation gives NaN actions, which an environment
 /// rejects as non-finite.
@@ -80,7 +80,7 @@ impl SacPolicy {
         }
     }
 
-    /// Loads the policy (the actor only) from a folder written by [`Sac::save`].
+    /// Loads the policy (the actor only) from a folder written by [`Sac::save`](super::Sac::save).
     pub fn load(dir: &Path) -> Result<Self, SacError> {
         let (meta, meta_path) = read_meta(dir)?;
         if meta.observation_dim == 0 || meta.action_dim == 0 {
