@@ -555,18 +555,18 @@ fn product(
         if special_in_gemm(h, w, k, a, b) {
             // SAFETY: as for the gemm call below.
             unsafe {
-                ordered_block(
+                ordered_block(Block {
                     h,
                     w,
                     k,
-                    c.wrapping_add(r0 * n + c0),
-                    n,
+                    c: c.wrapping_add(r0 * n + c0),
+                    ldc: n,
                     keep,
-                    a_p.wrapping_offset(r0 as isize * a.rs),
-                    a,
-                    b_p.wrapping_offset(c0 as isize * b.cs),
-                    b,
-                )
+                    a: a_p.wrapping_offset(r0 as isize * a.rs),
+                    sa: a,
+                    b: b_p.wrapping_offset(c0 as isize * b.cs),
+                    sb: b,
+                })
             };
             return;
         }
@@ -633,6 +633,22 @@ fn special_in_gemm(h: usize, w: usize, k: usize, a: Operand, b: Operand) -> bool
     k <= 2 || h <= 1 || w <= 1 || (a.cs == 1 && b.rs == 1 && h * w <= 256)
 }
 
+/// One block of a product for [`ordered_block`]: `c (h×w, row stride ldc) = keep·c + a·b`,
+/// with `a` and `b` addressed by the strides of `sa` and `sb` (their pointers are not read).
+#[derive(Clone, Copy)]
+struct Block {
+    h: usize,
+    w: usize,
+    k: usize,
+    c: *mut f32,
+    ldc: usize,
+    keep: f32,
+    a: *const f32,
+    sa: Operand,
+    b: *const f32,
+    sb: Operand,
+}
+
 /// `c (h×w, row stride ldc) = keep·c + a·b` with each output summed over `k` term after term
 /// from zero, one fused multiply-add per term, then added to `keep·c`: the bits of gemm's
 /// packed kernel on every CPU with FMA, for the products that gemm would compute otherwise
@@ -642,28 +658,16 @@ fn special_in_gemm(h: usize, w: usize, k: usize, a: Operand, b: Operand) -> bool
 /// # Safety
 /// `a` and `b` address `h×k` and `k×w` elements by their strides, `c` `h` rows of `ldc`
 /// (at least `w`), and nothing else writes `c` meanwhile.
-#[allow(clippy::too_many_arguments)]
-unsafe fn ordered_block(
-    h: usize,
-    w: usize,
-    k: usize,
-    c: *mut f32,
-    ldc: usize,
-    keep: f32,
-    a: *const f32,
-    sa: Operand,
-    b: *const f32,
-    sb: Operand,
-) {
+unsafe fn ordered_block(p: Block) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA (checked); `ordered_block`'s contract.
-        unsafe { ordered_fma(h, w, k, c, ldc, keep, a, sa, b, sb) };
+        unsafe { ordered_fma(p) };
         return;
     }
     // SAFETY: `ordered_block`'s contract. (Without FMA, each `mul_add` calls libm's `fmaf`:
     // correctly rounded too, so the same bits, only slower.)
-    unsafe { ordered_body(h, w, k, c, ldc, keep, a, sa, b, sb) };
+    unsafe { ordered_body(p) };
 }
 
 /// [`ordered_body`] compiled with FMA, so that each `mul_add` is one instruction: inside
@@ -673,38 +677,26 @@ unsafe fn ordered_block(
 /// The CPU has AVX2 and FMA; [`ordered_block`]'s contract.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn ordered_fma(
-    h: usize,
-    w: usize,
-    k: usize,
-    c: *mut f32,
-    ldc: usize,
-    keep: f32,
-    a: *const f32,
-    sa: Operand,
-    b: *const f32,
-    sb: Operand,
-) {
+unsafe fn ordered_fma(p: Block) {
     // SAFETY: the caller's contract.
-    unsafe { ordered_body(h, w, k, c, ldc, keep, a, sa, b, sb) }
+    unsafe { ordered_body(p) }
 }
 
 /// The loops of [`ordered_block`], with its contract.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-unsafe fn ordered_body(
-    h: usize,
-    w: usize,
-    k: usize,
-    c: *mut f32,
-    ldc: usize,
-    keep: f32,
-    a: *const f32,
-    sa: Operand,
-    b: *const f32,
-    sb: Operand,
-) {
+unsafe fn ordered_body(p: Block) {
+    let Block {
+        h,
+        w,
+        k,
+        c,
+        ldc,
+        keep,
+        a,
+        sa,
+        b,
+        sb,
+    } = p;
     const ROWS: usize = 8;
     const COLS: usize = 32;
     // SAFETY (every access below): the contract; (r, p) of `a` is at r·rs + p·cs, (p, j) of
