@@ -9,7 +9,11 @@
 //! is what the released code's planner uses).
 //!
 //! `cargo run --release -p mac-bench --example flip_probe -- <run folder's cache> [steps]
-//! [preset]` (the cache of a HalfCheetah-disabled run of that preset, default `quick`).
+//! [preset] [key=value ...] [model.safetensors]` (the cache of a HalfCheetah-disabled run of
+//! that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
+//! example `fmpc.population=1000`); a `.safetensors` argument is the ENN to probe instead of the
+//! cache's, such as a REPTILE checkpoint (`partial-*.safetensors`), to follow the ranking over
+//! training.
 
 use std::path::{Path, PathBuf};
 
@@ -68,7 +72,18 @@ fn main() -> Result<()> {
     let steps: usize = args.get(2).map_or(Ok(200), |s| s.parse())?;
     let name = args.get(3).map_or("quick", String::as_str);
     let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../presets/{name}.toml"));
-    let fc = ConfigLoader::from_file(&preset)?.build()?.resolve(FAMILY)?;
+    let mut loader = ConfigLoader::from_file(&preset)?;
+    let mut model_file = None;
+    for extra in args.iter().skip(4) {
+        if extra.contains('=') {
+            loader.set(extra)?;
+        } else if extra.ends_with(".safetensors") {
+            model_file = Some(PathBuf::from(extra));
+        } else {
+            bail!("{extra}: expected key=value or a .safetensors model");
+        }
+    }
+    let fc = loader.build()?.resolve(FAMILY)?;
     let factory = backends::mujoco();
     let spec = factory.family(FAMILY)?;
 
@@ -94,12 +109,16 @@ fn main() -> Result<()> {
     }
 
     // 2. One FMPC episode with the cached ENN and the preset's adaptation and planner.
-    let enn = stage(&cache, "model-enn-")?;
-    let mut model = NeuralModel::load(&enn.join("model.safetensors"))?;
+    let enn_file = match model_file {
+        Some(f) => f,
+        None => stage(&cache, "model-enn-")?.join("model.safetensors"),
+    };
+    println!("ENN: {}", enn_file.display());
+    let mut model = NeuralModel::load(&enn_file)?;
     *model.adapt_config_mut() = fc.adapt.clone();
     // The same ENN adapted as the released code's planner sees it: the chosen training
     // embedding and the meta weights, no gradient steps (its fine-tuning updates a stale copy).
-    let mut unadapted = NeuralModel::load(&enn.join("model.safetensors"))?;
+    let mut unadapted = NeuralModel::load(&enn_file)?;
     *unadapted.adapt_config_mut() = fc.adapt.clone();
     unadapted.adapt_config_mut().steps = 0;
     let (_, delta_std) = model.delta_stats();
