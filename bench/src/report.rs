@@ -423,23 +423,26 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         .into_iter()
         .filter(|m| methods.contains(m))
         .collect();
-    let _ = write!(s, "\n## The paper's ordering\n\n| Environment |");
-    for m in &macs {
-        let _ = write!(s, " {m} ≥ FMPC | {m} > RMPC (paper: not on Ant-gravity) |");
-    }
-    let _ = writeln!(s, "\n|{}", "---|".repeat(1 + 2 * macs.len()));
-    for r in rows {
-        let _ = write!(s, "| {} |", r.title);
-        for &m in &macs {
-            let (ge_fmpc, gt_rmpc) = r.orderings(m);
-            let _ = write!(
-                s,
-                " {} | {} |",
-                ordering_cell(r, ge_fmpc, m, Method::Fmpc),
-                ordering_cell(r, gt_rmpc, m, Method::Rmpc)
-            );
+    // Without a MAC column there is no ordering to check (a run of the baselines alone).
+    if !macs.is_empty() {
+        let _ = write!(s, "\n## The paper's ordering\n\n| Environment |");
+        for m in &macs {
+            let _ = write!(s, " {m} ≥ FMPC | {m} > RMPC (paper: not on Ant-gravity) |");
         }
-        let _ = writeln!(s);
+        let _ = writeln!(s, "\n|{}", "---|".repeat(1 + 2 * macs.len()));
+        for r in rows {
+            let _ = write!(s, "| {} |", r.title);
+            for &m in &macs {
+                let (ge_fmpc, gt_rmpc) = r.orderings(m);
+                let _ = write!(
+                    s,
+                    " {} | {} |",
+                    ordering_cell(r, ge_fmpc, m, Method::Fmpc),
+                    ordering_cell(r, gt_rmpc, m, Method::Rmpc)
+                );
+            }
+            let _ = writeln!(s);
+        }
     }
 
     if !stages.is_empty() {
@@ -733,9 +736,9 @@ mod tests {
         assert_eq!(mean_std(&[4.0]), (4.0, 0.0));
     }
 
-    #[test]
-    fn orderings_within_the_spread_are_marked() {
-        let stats = |method, total, std| MethodStats {
+    /// A method's figures with only the total and its spread set.
+    fn stats(method: Method, total: f64, std: f64) -> MethodStats {
+        MethodStats {
             method,
             total,
             std,
@@ -749,22 +752,35 @@ mod tests {
             terminations: 0,
             posture: None,
             promises: None,
-        };
-        let row = TableRow {
+        }
+    }
+
+    /// A row of one environment with the given methods and no ordering computed.
+    fn row_of(methods: Vec<MethodStats>) -> TableRow {
+        TableRow {
             family: "f".into(),
             title: "F".into(),
             tasks: 1,
             env_steps: 2500,
             paper_env_steps: None,
-            methods: vec![
+            methods,
+            mac_ge_fmpc: None,
+            mac_gt_rmpc: None,
+            mac_paper_ge_fmpc: None,
+            mac_paper_gt_rmpc: None,
+        }
+    }
+
+    #[test]
+    fn orderings_within_the_spread_are_marked() {
+        let row = TableRow {
+            mac_ge_fmpc: Some(true),
+            mac_gt_rmpc: Some(true),
+            ..row_of(vec![
                 stats(Method::Rmpc, 114.0, 80.0),
                 stats(Method::Fmpc, -400.0, 100.0),
                 stats(Method::Mac, 134.0, 61.0),
-            ],
-            mac_ge_fmpc: Some(true),
-            mac_gt_rmpc: Some(true),
-            mac_paper_ge_fmpc: None,
-            mac_paper_gt_rmpc: None,
+            ])
         };
         let cell = |holds, other| ordering_cell(&row, holds, Method::Mac, other);
         assert_eq!(
@@ -773,6 +789,21 @@ mod tests {
         );
         assert_eq!(cell(row.mac_ge_fmpc, Method::Fmpc), "yes");
         assert_eq!(cell(None, Method::Fmpc), "–");
+    }
+
+    #[test]
+    fn the_ordering_section_needs_a_mac_column() {
+        let baselines = row_of(vec![stats(Method::Fmpc, 2029.0, 137.0)]);
+        let text = markdown(std::slice::from_ref(&baselines), &[]);
+        assert!(text.contains("2029 ± 137"), "{text}");
+        assert!(!text.contains("The paper's ordering"), "{text}");
+        let with_mac = row_of(vec![
+            stats(Method::Fmpc, 2029.0, 137.0),
+            stats(Method::Mac, 9000.0, 500.0),
+        ]);
+        let text = markdown(&[with_mac], &[]);
+        assert!(text.contains("## The paper's ordering"), "{text}");
+        assert!(text.contains("MAC ≥ FMPC"), "{text}");
     }
 
     #[test]
