@@ -220,6 +220,10 @@ pub struct CheckpointConfig {
     pub reptile_every: usize,
     /// SAC checkpoint period in environment steps; 0 saves only the final policy. Default 10 000.
     pub sac_every: usize,
+    /// Keeps every REPTILE checkpoint (`partial-<iteration>.safetensors` with its `.json`), also
+    /// once the stage is done, instead of the latest only, so that a model can be probed over
+    /// its training (the `flip_probe` example takes such a file). Default false.
+    pub keep_reptile: bool,
 }
 
 impl Default for CheckpointConfig {
@@ -227,6 +231,7 @@ impl Default for CheckpointConfig {
         Self {
             reptile_every: 200,
             sac_every: 10_000,
+            keep_reptile: false,
         }
     }
 }

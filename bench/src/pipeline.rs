@@ -822,6 +822,7 @@ impl<'a> Pipeline<'_, 'a> {
         );
         bar.set(start as u64);
         let every = cfg.checkpoints.reptile_every;
+        let keep_all = cfg.checkpoints.keep_reptile;
         let t0 = Instant::now();
         let mut failure: Option<RunnerError> = None;
         let mut interrupted = false;
@@ -845,7 +846,13 @@ impl<'a> Pipeline<'_, 'a> {
                     .save(&path)
                     .map_err(RunnerError::from)
                     .and_then(|()| write_json(&path.with_extension("json"), &progress))
-                    .and_then(|()| prune_checkpoints(&dir, p.iteration));
+                    .and_then(|()| {
+                        if keep_all {
+                            Ok(())
+                        } else {
+                            prune_checkpoints(&dir, p.iteration)
+                        }
+                    });
                 if let Err(e) = saved {
                     failure = Some(e);
                     return false;
@@ -882,7 +889,9 @@ impl<'a> Pipeline<'_, 'a> {
                 detail: format!("final inner loss {last}"),
             },
         )?;
-        prune_checkpoints(&dir, usize::MAX)?;
+        if !keep_all {
+            prune_checkpoints(&dir, usize::MAX)?;
+        }
         let status = if start > 0 {
             StageStatus::Resumed
         } else {

@@ -262,6 +262,20 @@ fn pipeline_writes_the_table_and_resumes() {
     std::fs::remove_dir_all(&resumed).ok();
 }
 
+/// The MLP's REPTILE stage folder in the toy run's cache.
+fn mlp_stage(out: &Path) -> PathBuf {
+    std::fs::read_dir(out.join("cache/toy"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|d| {
+            d.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("model-mlp-")
+        })
+        .unwrap()
+}
+
 #[test]
 fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
     let cfg = config();
@@ -269,20 +283,8 @@ fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
     let err = go(&cfg, &out, &StopIn::own_thread("REPTILE MLP", 14)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted));
     // The checkpoint of the last finished iteration is on disk.
-    let dirs: Vec<PathBuf> = std::fs::read_dir(out.join("cache/toy"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    let mlp = dirs
-        .iter()
-        .find(|d| {
-            d.file_name()
-                .unwrap()
-                .to_string_lossy()
-                .starts_with("model-mlp-")
-        })
-        .unwrap();
-    let partial: Vec<String> = std::fs::read_dir(mlp)
+    let mlp = mlp_stage(&out);
+    let partial: Vec<String> = std::fs::read_dir(&mlp)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.starts_with("partial-") && n.ends_with(".safetensors"))
@@ -293,6 +295,33 @@ fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
     let s = go(&l.build().unwrap(), &out, &Silent).unwrap();
     assert_eq!(status(&s, "model mlp"), StageStatus::Resumed);
     assert!(s.stages.iter().all(|st| st.stage != "model enn"));
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn keep_reptile_leaves_every_checkpoint_beside_the_final_model() {
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    l.set("test.methods=[\"rmpc\"]").unwrap();
+    l.set("checkpoints.keep_reptile=true").unwrap();
+    let out = temp_dir("keep");
+    let s = go(&l.build().unwrap(), &out, &Silent).unwrap();
+    assert_eq!(status(&s, "model mlp"), StageStatus::Computed);
+    let mlp = mlp_stage(&out);
+    let mut files: Vec<String> = std::fs::read_dir(&mlp)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".safetensors"))
+        .collect();
+    files.sort();
+    // 30 iterations saved every 10: the two intermediate ones stay, the final is the model.
+    assert_eq!(
+        files,
+        vec![
+            "model.safetensors".to_string(),
+            "partial-000000010.safetensors".to_string(),
+            "partial-000000020.safetensors".to_string(),
+        ]
+    );
     std::fs::remove_dir_all(&out).ok();
 }
 
