@@ -794,7 +794,7 @@ mod tests {
     #[test]
     fn the_ordering_section_needs_a_mac_column() {
         let baselines = row_of(vec![stats(Method::Fmpc, 2029.0, 137.0)]);
-        let text = markdown(std::slice::from_ref(&baselines), &[]);
+        let text = markdown(&[baselines], &[]);
         assert!(text.contains("2029 ± 137"), "{text}");
         assert!(!text.contains("The paper's ordering"), "{text}");
         let with_mac = row_of(vec![
