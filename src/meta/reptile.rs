@@ -100,7 +100,8 @@ pub struct Progress {
 ///
 /// The normaliser is fitted on all data first if it has seen none. Returns the mean inner loss
 /// of every iteration run. `progress` may return `false` to stop early (the model then holds the
-/// result of the last finished iteration).
+/// result of the last finished iteration). A non-finite inner loss stops training with
+/// [`ModelError::Diverged`], before that iteration's outer step.
 pub fn reptile_train(
     model: &mut NeuralModel,
     data: &[Dataset],
@@ -159,6 +160,21 @@ pub fn reptile_train(
                 .map(|(w, job)| run(w, job))
                 .collect::<Result<_, _>>()?
         };
+        // A NaN would spread to θ and every later iteration: stop before the outer step, so
+        // the model (and the caller's latest checkpoint) stays finite.
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        let bad = inner
+            .iter()
+            .zip(&workers)
+            .zip(&jobs)
+            .find(|((l, w), _)| !l.is_finite() || !finite(w.phi.params()) || !finite(&w.h));
+        if let Some(((&loss, _), &(task, _))) = bad {
+            return Err(ModelError::Diverged {
+                iteration: t,
+                task,
+                loss,
+            });
+        }
         // θ ← θ + α·mean_j(φ_j − θ); each task's embedding row moves by α times the mean of
         // its own slots' updates.
         let alpha = cfg.outer_lr_at(t) as f32;
@@ -321,5 +337,39 @@ mod tests {
         assert!((cfg.outer_lr_at(0) - 1.0).abs() < 1e-12);
         assert!((cfg.outer_lr_at(5) - 0.5).abs() < 1e-12);
         assert!(cfg.outer_lr_at(10).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_diverging_inner_loop_stops_with_an_error_and_a_finite_model() {
+        use crate::model::ModelConfig;
+        use crate::testing::{ToyRun, toy_datasets, toy_family};
+        let fam = toy_family();
+        let data = toy_datasets(std::sync::Arc::new(ToyRun), &fam, 2, 30, 1).unwrap();
+        let new_model = || {
+            let cfg = ModelConfig {
+                hidden: vec![16, 16],
+                embedding_dim: 2,
+                ..ModelConfig::default()
+            };
+            NeuralModel::new(2, 2, fam.train.len(), cfg).unwrap()
+        };
+        let run = |inner_lr: f64, model: &mut NeuralModel| {
+            let cfg = ReptileConfig {
+                iterations: 20,
+                inner_steps: 10,
+                inner_lr,
+                ..ReptileConfig::default()
+            };
+            reptile_train(model, &data, &cfg, 0, |_, _| true)
+        };
+        let mut stable = new_model();
+        assert_eq!(run(0.003, &mut stable).unwrap().len(), 20);
+        let mut model = new_model();
+        match run(1e4, &mut model) {
+            Err(ModelError::Diverged { iteration, .. }) => assert!(iteration < 20),
+            other => panic!("expected Diverged, got {other:?}"),
+        }
+        assert!(model.net().params().iter().all(|v| v.is_finite()));
+        assert!(model.embeddings().iter().flatten().all(|v| v.is_finite()));
     }
 }

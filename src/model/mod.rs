@@ -58,6 +58,20 @@ pub enum ModelError {
     /// No data to train or adapt on.
     #[error("no data: {0}")]
     NoData(String),
+    /// Training produced a non-finite loss or weight: the learning rate is too large for this
+    /// model and data. The model keeps the last iteration that stayed finite.
+    #[error(
+        "training diverged at iteration {iteration} (task {task}): inner loss {loss}, or a \
+         non-finite weight; lower the inner learning rate"
+    )]
+    Diverged {
+        /// The 0-based iteration whose inner loop diverged.
+        iteration: usize,
+        /// The task it trained.
+        task: usize,
+        /// The non-finite loss.
+        loss: f32,
+    },
 }
 
 /// The adapted model a planner predicts with (FAMLE's `φ_test, h_test`), produced by
