@@ -100,8 +100,8 @@ pub struct Progress {
 ///
 /// The normaliser is fitted on all data first if it has seen none. Returns the mean inner loss
 /// of every iteration run. `progress` may return `false` to stop early (the model then holds the
-/// result of the last finished iteration). A non-finite inner loss stops training with
-/// [`ModelError::Diverged`], before that iteration's outer step.
+/// result of the last finished iteration). A non-finite inner loss, weight or embedding stops
+/// training with [`ModelError::Diverged`], before that iteration's outer step.
 pub fn reptile_train(
     model: &mut NeuralModel,
     data: &[Dataset],

@@ -69,7 +69,7 @@ pub enum ModelError {
         iteration: usize,
         /// The task it trained.
         task: usize,
-        /// The non-finite loss.
+        /// That iteration's inner loss (finite when only a weight went non-finite).
         loss: f32,
     },
 }
