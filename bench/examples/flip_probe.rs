@@ -13,7 +13,10 @@
 //! that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
 //! example `fmpc.population=1000`); a `.safetensors` argument is the ENN to probe instead of the
 //! cache's, such as a REPTILE checkpoint (`partial-*.safetensors`), to follow the ranking over
-//! training.
+//! training. The word `oracle` instead runs the preset's FMPC planner on the true dynamics
+//! ([`PhysicsOracle`]) for `steps` steps on each test task and reports when the cheetah first
+//! turns over and what it earns upright and on its back (no model, so the cache is not read:
+//! pass `-`). It separates what the planner does from what a learned model adds.
 
 use std::path::{Path, PathBuf};
 
@@ -21,7 +24,7 @@ use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
 use mac_rl::agent::Agent;
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
-use mac_rl::planner::{RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
+use mac_rl::planner::{Planner, RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -67,15 +70,20 @@ fn stage(cache: &Path, prefix: &str) -> Result<PathBuf> {
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let Some(cache) = args.get(1).map(PathBuf::from) else {
-        bail!("usage: flip_probe <cache folder> [steps] [preset]");
+        bail!(
+            "usage: flip_probe <cache folder | -> [steps] [preset] [oracle] [key=value ...] [model]"
+        );
     };
     let steps: usize = args.get(2).map_or(Ok(200), |s| s.parse())?;
     let name = args.get(3).map_or("quick", String::as_str);
     let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../presets/{name}.toml"));
     let mut loader = ConfigLoader::from_file(&preset)?;
     let mut model_file = None;
+    let mut oracle_only = false;
     for extra in args.iter().skip(4) {
-        if extra.contains('=') {
+        if extra == "oracle" {
+            oracle_only = true;
+        } else if extra.contains('=') {
             loader.set(extra)?;
         } else if extra.ends_with(".safetensors") {
             model_file = Some(PathBuf::from(extra));
@@ -86,6 +94,9 @@ fn main() -> Result<()> {
     let fc = loader.build()?.resolve(FAMILY)?;
     let factory = backends::mujoco();
     let spec = factory.family(FAMILY)?;
+    if oracle_only {
+        return oracle_episodes(&factory, &spec, &fc.fmpc, steps);
+    }
 
     // 1. Random actions: how often is the torso upside down in the training data?
     let mut rng = StdRng::seed_from_u64(0);
@@ -334,6 +345,66 @@ fn main() -> Result<()> {
             avg(|r| f64::from(r.pick)),
             avg(|r| f64::from(r.best)),
             avg(|r| f64::from(r.mean)),
+        );
+    }
+    Ok(())
+}
+
+/// The FMPC planner of the preset on the true dynamics of each test task, one episode each
+/// (seed 0): when the torso first turns over, and the reward per step upright and on its back.
+fn oracle_episodes(
+    factory: &dyn EnvFactory,
+    spec: &mac_bench::FamilySpec,
+    cfg: &ShootingConfig,
+    steps: usize,
+) -> Result<()> {
+    let bench = mac_rl::task::paper::benchmark(FAMILY).context("benchmark")?;
+    for mt in &spec.family.test {
+        let oracle = PhysicsOracle::new(
+            || mac_mujoco::robots::load(bench.robot).expect("robot"),
+            spec.task.clone(),
+            &mt.params,
+            rayon::current_num_threads(),
+        )?;
+        let mut planner = RandomShooting::new(
+            ShootingConfig {
+                seed: 1,
+                ..cfg.clone()
+            },
+            spec.task.clone(),
+        )?;
+        let mut env = factory.make(FAMILY, &mt.params)?.env;
+        let mut obs = env.reset(Some(0))?;
+        // (steps, reward) upright and upside down.
+        let (mut up, mut down) = ((0usize, 0.0f64), (0usize, 0.0f64));
+        let mut first_flip = None;
+        for t in 0..steps {
+            let a = planner.plan(&obs, &oracle, &Context::default())?;
+            let s = env.step(&a)?;
+            let flipped = factory
+                .posture(FAMILY, &s.obs)
+                .is_some_and(|p| p.up_z < 0.0);
+            if flipped && first_flip.is_none() {
+                first_flip = Some(t);
+            }
+            let split = if flipped { &mut down } else { &mut up };
+            split.0 += 1;
+            split.1 += s.reward;
+            obs = s.obs;
+        }
+        let per_step = |(n, r): (usize, f64)| r / n.max(1) as f64;
+        println!(
+            "FMPC planner ({} x {}) on the true dynamics of {} (seed 0, {steps} steps): total \
+             {:.1}, first flipped at step {first_flip:?}; upright {} steps, {:.2} per step; \
+             upside down {} steps, {:.2} per step",
+            cfg.population,
+            cfg.horizon,
+            mt.name,
+            up.1 + down.1,
+            up.0,
+            per_step(up),
+            down.0,
+            per_step(down)
         );
     }
     Ok(())
