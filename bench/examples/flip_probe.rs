@@ -13,10 +13,11 @@
 //! that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
 //! example `fmpc.population=1000`); a `.safetensors` argument is the ENN to probe instead of the
 //! cache's, such as a REPTILE checkpoint (`partial-*.safetensors`), to follow the ranking over
-//! training. The word `oracle` instead runs the preset's FMPC planner on the true dynamics
-//! ([`PhysicsOracle`]) for `steps` steps on each test task and reports when the cheetah first
-//! turns over and what it earns upright and on its back (no model, so the cache is not read:
-//! pass `-`). It separates what the planner does from what a learned model adds.
+//! training. The word `oracle` (or `oracle:<family>`, for example `oracle:ant_disabled`)
+//! instead runs the preset's FMPC planner on the true dynamics ([`PhysicsOracle`]) for `steps`
+//! steps on each test task and reports when the torso first turns over and what the robot earns
+//! upright and on its back (no model, so the cache is not read: pass `-`). It separates what
+//! the planner does from what a learned model adds.
 
 use std::path::{Path, PathBuf};
 
@@ -79,10 +80,12 @@ fn main() -> Result<()> {
     let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../presets/{name}.toml"));
     let mut loader = ConfigLoader::from_file(&preset)?;
     let mut model_file = None;
-    let mut oracle_only = false;
+    let mut oracle = None;
     for extra in args.iter().skip(4) {
         if extra == "oracle" {
-            oracle_only = true;
+            oracle = Some(FAMILY.to_string());
+        } else if let Some(family) = extra.strip_prefix("oracle:") {
+            oracle = Some(family.to_string());
         } else if extra.contains('=') {
             loader.set(extra)?;
         } else if extra.ends_with(".safetensors") {
@@ -91,12 +94,14 @@ fn main() -> Result<()> {
             bail!("{extra}: expected key=value or a .safetensors model");
         }
     }
-    let fc = loader.build()?.resolve(FAMILY)?;
+    let config = loader.build()?;
     let factory = backends::mujoco();
-    let spec = factory.family(FAMILY)?;
-    if oracle_only {
-        return oracle_episodes(&factory, &spec, &fc.fmpc, steps);
+    if let Some(family) = oracle {
+        let fc = config.resolve(&family)?;
+        return oracle_episodes(&factory, &family, &fc.fmpc, steps);
     }
+    let fc = config.resolve(FAMILY)?;
+    let spec = factory.family(FAMILY)?;
 
     // 1. Random actions: how often is the torso upside down in the training data?
     let mut rng = StdRng::seed_from_u64(0);
@@ -350,15 +355,17 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// The FMPC planner of the preset on the true dynamics of each test task, one episode each
-/// (seed 0): when the torso first turns over, and the reward per step upright and on its back.
+/// The FMPC planner of the preset on the true dynamics of each test task of `family`, one
+/// episode each (seed 0): when the torso first turns over, and the reward per step upright and
+/// on its back. An episode that terminates (a fallen ant) stops there.
 fn oracle_episodes(
     factory: &dyn EnvFactory,
-    spec: &mac_bench::FamilySpec,
+    family: &str,
     cfg: &ShootingConfig,
     steps: usize,
 ) -> Result<()> {
-    let bench = mac_rl::task::paper::benchmark(FAMILY).context("benchmark")?;
+    let spec = factory.family(family)?;
+    let bench = mac_rl::task::paper::benchmark(family).context("benchmark")?;
     for mt in &spec.family.test {
         let oracle = PhysicsOracle::new(
             || mac_mujoco::robots::load(bench.robot).expect("robot"),
@@ -373,7 +380,7 @@ fn oracle_episodes(
             },
             spec.task.clone(),
         )?;
-        let mut env = factory.make(FAMILY, &mt.params)?.env;
+        let mut env = factory.make(family, &mt.params)?.env;
         let mut obs = env.reset(Some(0))?;
         // (steps, reward) upright and upside down.
         let (mut up, mut down) = ((0usize, 0.0f64), (0usize, 0.0f64));
@@ -382,7 +389,7 @@ fn oracle_episodes(
             let a = planner.plan(&obs, &oracle, &Context::default())?;
             let s = env.step(&a)?;
             let flipped = factory
-                .posture(FAMILY, &s.obs)
+                .posture(family, &s.obs)
                 .is_some_and(|p| p.up_z < 0.0);
             if flipped && first_flip.is_none() {
                 first_flip = Some(t);
@@ -390,6 +397,9 @@ fn oracle_episodes(
             let split = if flipped { &mut down } else { &mut up };
             split.0 += 1;
             split.1 += s.reward;
+            if s.terminated {
+                break;
+            }
             obs = s.obs;
         }
         let per_step = |(n, r): (usize, f64)| r / n.max(1) as f64;
