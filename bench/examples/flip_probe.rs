@@ -150,8 +150,7 @@ fn main() -> Result<()> {
     let mut env = factory.make(FAMILY, &mt.params)?.env;
     let mut obs = env.reset(Some(0))?;
     let mut agent = Agent::new(&model, &mut planner, fc.adapt.window);
-    let (mut up, mut down) = (Split::default(), Split::default());
-    let mut first_flip = None;
+    let mut postures = Postures::default();
     let mut trace: Vec<(Vec<f64>, Vec<f64>, Context, Context)> = Vec::new();
     for t in 0..steps {
         let (a, ctx) = agent.act(&obs)?;
@@ -170,13 +169,7 @@ fn main() -> Result<()> {
             .map(|((p, r), d)| ((p - r) / f64::from(*d)).powi(2))
             .sum::<f64>()
             / obs.len() as f64;
-        let flipped = factory
-            .posture(FAMILY, &s.obs)
-            .is_some_and(|p| p.up_z < 0.0);
-        if flipped && first_flip.is_none() {
-            first_flip = Some(t);
-        }
-        let split = if flipped { &mut down } else { &mut up };
+        let split = postures.at(t, flipped(&factory, FAMILY, &s.obs));
         split.steps += 1;
         split.real += s.reward;
         split.predicted += predicted;
@@ -193,11 +186,11 @@ fn main() -> Result<()> {
         Context::default(),
     ));
     println!(
-        "FMPC on {} (seed 0, {steps} steps), first flipped at step {first_flip:?}",
-        mt.name
+        "FMPC on {} (seed 0, {steps} steps), first flipped at step {:?}",
+        mt.name, postures.first_flip
     );
-    println!("{}", up.line("upright"));
-    println!("{}", down.line("upside down"));
+    println!("{}", postures.up.line("upright"));
+    println!("{}", postures.down.line("upside down"));
 
     // 3. Open loop over the planning horizon: from each real state, the executed actions of the
     // next H steps through the model (adapted at that state) against the real forward progress.
@@ -271,13 +264,7 @@ fn main() -> Result<()> {
 
     // 5. Ranking: from every 10th state of the FMPC episode, the preset's population of uniform
     // random sequences scored by the adapted model and by the true dynamics of the test task.
-    let bench = mac_rl::task::paper::benchmark(FAMILY).context("benchmark")?;
-    let oracle = PhysicsOracle::new(
-        || mac_mujoco::robots::load(bench.robot).expect("robot"),
-        task.clone(),
-        &mt.params,
-        rayon::current_num_threads(),
-    )?;
+    let oracle = oracle_for(FAMILY, &task, &mt.params)?;
     let (pop, disc, ad) = (fc.fmpc.population, fc.fmpc.discount, model.action_dim());
     let mut rng = StdRng::seed_from_u64(7);
     let mut rows = Vec::new();
@@ -308,7 +295,7 @@ fn main() -> Result<()> {
         let pick = top_k(&ranked, 1).first().copied().unwrap_or(0);
         let best = truth.iter().copied().fold(f32::MIN, f32::max);
         let mean = truth.iter().sum::<f32>() / pop as f32;
-        let flipped = factory.posture(FAMILY, s0).is_some_and(|p| p.up_z < 0.0);
+        let flipped = flipped(&factory, FAMILY, s0);
         let rho = spearman(&pred, &truth);
         let mut plain = [0.0; 3];
         for (c, hh) in plain.iter_mut().zip([1, 3, h]) {
@@ -365,14 +352,8 @@ fn oracle_episodes(
     steps: usize,
 ) -> Result<()> {
     let spec = factory.family(family)?;
-    let bench = mac_rl::task::paper::benchmark(family).context("benchmark")?;
     for mt in &spec.family.test {
-        let oracle = PhysicsOracle::new(
-            || mac_mujoco::robots::load(bench.robot).expect("robot"),
-            spec.task.clone(),
-            &mt.params,
-            rayon::current_num_threads(),
-        )?;
+        let oracle = oracle_for(family, &spec.task, &mt.params)?;
         let mut planner = RandomShooting::new(
             ShootingConfig {
                 seed: 1,
@@ -382,42 +363,78 @@ fn oracle_episodes(
         )?;
         let mut env = factory.make(family, &mt.params)?.env;
         let mut obs = env.reset(Some(0))?;
-        // (steps, reward) upright and upside down.
-        let (mut up, mut down) = ((0usize, 0.0f64), (0usize, 0.0f64));
-        let mut first_flip = None;
+        let mut postures = Postures::default();
         for t in 0..steps {
             let a = planner.plan(&obs, &oracle, &Context::default())?;
             let s = env.step(&a)?;
-            let flipped = factory
-                .posture(family, &s.obs)
-                .is_some_and(|p| p.up_z < 0.0);
-            if flipped && first_flip.is_none() {
-                first_flip = Some(t);
-            }
-            let split = if flipped { &mut down } else { &mut up };
-            split.0 += 1;
-            split.1 += s.reward;
+            let split = postures.at(t, flipped(factory, family, &s.obs));
+            split.steps += 1;
+            split.real += s.reward;
             if s.terminated {
                 break;
             }
             obs = s.obs;
         }
-        let per_step = |(n, r): (usize, f64)| r / n.max(1) as f64;
+        let (up, down) = (&postures.up, &postures.down);
+        let per_step = |p: &Split| p.real / p.steps.max(1) as f64;
         println!(
             "FMPC planner ({} x {}) on the true dynamics of {} (seed 0, {steps} steps): total \
-             {:.1}, first flipped at step {first_flip:?}; upright {} steps, {:.2} per step; \
-             upside down {} steps, {:.2} per step",
+             {:.1}, first flipped at step {:?}; upright {} steps, {:.2} per step; upside down \
+             {} steps, {:.2} per step",
             cfg.population,
             cfg.horizon,
             mt.name,
-            up.1 + down.1,
-            up.0,
+            up.real + down.real,
+            postures.first_flip,
+            up.steps,
             per_step(up),
-            down.0,
+            down.steps,
             per_step(down)
         );
     }
     Ok(())
+}
+
+/// Steps split by the torso's posture, and the first step it was upside down.
+#[derive(Default)]
+struct Postures {
+    up: Split,
+    down: Split,
+    first_flip: Option<usize>,
+}
+
+impl Postures {
+    /// The split that step `t` belongs to.
+    fn at(&mut self, t: usize, flipped: bool) -> &mut Split {
+        if flipped && self.first_flip.is_none() {
+            self.first_flip = Some(t);
+        }
+        if flipped {
+            &mut self.down
+        } else {
+            &mut self.up
+        }
+    }
+}
+
+/// Whether `obs` has the torso upside down.
+fn flipped(factory: &dyn EnvFactory, family: &str, obs: &[f64]) -> bool {
+    factory.posture(family, obs).is_some_and(|p| p.up_z < 0.0)
+}
+
+/// The true dynamics of a test task of `family`, one engine per thread.
+fn oracle_for(
+    family: &str,
+    task: &std::sync::Arc<dyn mac_rl::task::Task>,
+    params: &mac_rl::physics::TaskParams,
+) -> Result<PhysicsOracle<mac_mujoco::MujocoPhysics>> {
+    let bench = mac_rl::task::paper::benchmark(family).context("benchmark")?;
+    Ok(PhysicsOracle::new(
+        || mac_mujoco::robots::load(bench.robot).expect("robot"),
+        task.clone(),
+        params,
+        rayon::current_num_threads(),
+    )?)
 }
 
 /// One ranked state of the FMPC episode.
