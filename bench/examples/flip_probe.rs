@@ -17,15 +17,17 @@
 //! instead runs the preset's FMPC planner on the true dynamics ([`PhysicsOracle`]) for `steps`
 //! steps on each test task and reports when the torso first turns over and what the robot earns
 //! upright and on its back (no model, so the cache is not read: pass `-`). It separates what
-//! the planner does from what a learned model adds.
+//! the planner does from what a learned model adds. FMPC's planner is the preset's, so
+//! `fmpc.cem.iterations=5` (with `fmpc.population` the rows per iteration) probes CEM instead
+//! of random shooting.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
-use mac_bench::{ConfigLoader, EnvFactory, backends, predicted_step};
+use mac_bench::{ConfigLoader, EnvFactory, MpcConfig, backends, predicted_step};
 use mac_rl::agent::Agent;
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
-use mac_rl::planner::{Planner, RandomShooting, ShootingConfig, Standing, sequence_returns, top_k};
+use mac_rl::planner::{Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -139,17 +141,11 @@ fn main() -> Result<()> {
     unadapted.adapt_config_mut().steps = 0;
     let (_, delta_std) = model.delta_stats();
     let task = spec.task.clone();
-    let mut planner = RandomShooting::new(
-        ShootingConfig {
-            seed: 1,
-            ..fc.fmpc.clone()
-        },
-        task.clone(),
-    )?;
+    let mut planner = fc.fmpc.build(1, task.clone())?;
     let mt = &spec.family.test[0];
     let mut env = factory.make(FAMILY, &mt.params)?.env;
     let mut obs = env.reset(Some(0))?;
-    let mut agent = Agent::new(&model, &mut planner, fc.adapt.window);
+    let mut agent = Agent::new(&model, planner.as_mut(), fc.adapt.window);
     let mut postures = Postures::default();
     let mut trace: Vec<(Vec<f64>, Vec<f64>, Context, Context)> = Vec::new();
     for t in 0..steps {
@@ -348,19 +344,13 @@ fn main() -> Result<()> {
 fn oracle_episodes(
     factory: &dyn EnvFactory,
     family: &str,
-    cfg: &ShootingConfig,
+    cfg: &MpcConfig,
     steps: usize,
 ) -> Result<()> {
     let spec = factory.family(family)?;
     for mt in &spec.family.test {
         let oracle = oracle_for(family, &spec.task, &mt.params)?;
-        let mut planner = RandomShooting::new(
-            ShootingConfig {
-                seed: 1,
-                ..cfg.clone()
-            },
-            spec.task.clone(),
-        )?;
+        let mut planner = cfg.build(1, spec.task.clone())?;
         let mut env = factory.make(family, &mt.params)?.env;
         let mut obs = env.reset(Some(0))?;
         let mut postures = Postures::default();
@@ -378,11 +368,15 @@ fn oracle_episodes(
         let (up, down) = (&postures.up, &postures.down);
         let per_step = |p: &Split| p.real / p.steps.max(1) as f64;
         println!(
-            "FMPC planner ({} x {}) on the true dynamics of {} (seed 0, {steps} steps): total \
+            "FMPC planner ({} x {}{}) on the true dynamics of {} (seed 0, {steps} steps): total \
              {:.1}, first flipped at step {:?}; upright {} steps, {:.2} per step; upside down \
              {} steps, {:.2} per step",
             cfg.population,
             cfg.horizon,
+            cfg.cem.as_ref().map_or(String::new(), |c| format!(
+                ", CEM {} iterations",
+                c.iterations
+            )),
             mt.name,
             up.real + down.real,
             postures.first_flip,

@@ -19,7 +19,7 @@ use super::{RunnerError, RunnerResult};
 use mac_rl::data::CollectConfig;
 use mac_rl::meta::ReptileConfig;
 use mac_rl::model::{AdaptConfig, ModelConfig};
-use mac_rl::planner::{MacConfig, ShootingConfig};
+use mac_rl::planner::{CemConfig, MacConfig, ShootingConfig};
 use mac_rl::policy::SacConfig;
 
 /// A meta-test method of Table I.
@@ -272,6 +272,120 @@ impl Default for PlotConfig {
     }
 }
 
+/// The planner of RMPC or FMPC: the paper's random shooting, or CEM when the `cem` table is
+/// given (`[fmpc.cem]`, or `--set fmpc.cem.iterations=5`). `population` is the number of
+/// sequences the model scores per iteration, so CEM costs `population × iterations` model
+/// rows per step against random shooting's `population`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcConfig {
+    /// Sequences per iteration. Default 1024 (the paper: 4096).
+    pub population: usize,
+    /// Planning horizon. Default 10.
+    pub horizon: usize,
+    /// Reward discount per step. Default 0.99.
+    pub discount: f32,
+    /// Base of the planner's seeds (one per task and seed). Default 0.
+    pub seed: u64,
+    /// CEM's refinement; `None` (the default) is random shooting.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cem: Option<MpcCem>,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        let s = ShootingConfig::default();
+        Self {
+            population: s.population,
+            horizon: s.horizon,
+            discount: s.discount,
+            seed: s.seed,
+            cem: None,
+        }
+    }
+}
+
+/// CEM's settings beyond those it shares with random shooting (see [`CemConfig`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcCem {
+    /// Refinement iterations per control step. Default 5.
+    pub iterations: usize,
+    /// Elites per iteration. Default a tenth of the population (at least 1) when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elites: Option<usize>,
+    /// Weight of the old distribution in the update. Default 0.1.
+    pub alpha: f32,
+    /// Initial standard deviation as a fraction of the action half-range. Default 0.5.
+    pub init_std: f32,
+    /// Start from the previous plan shifted by one step. Default true.
+    pub warm_start: bool,
+}
+
+impl Default for MpcCem {
+    fn default() -> Self {
+        let c = CemConfig::default();
+        Self {
+            iterations: c.iterations,
+            elites: None,
+            alpha: c.alpha,
+            init_std: c.init_std,
+            warm_start: c.warm_start,
+        }
+    }
+}
+
+/// The planner an [`MpcConfig`] builds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum MpcPlanner {
+    /// Random shooting (the paper's RMPC and FMPC).
+    Shooting(ShootingConfig),
+    /// The cross-entropy method.
+    Cem(CemConfig),
+}
+
+impl MpcConfig {
+    /// The planner's settings with sampler seed `seed`.
+    pub fn planner(&self, seed: u64) -> MpcPlanner {
+        match &self.cem {
+            None => MpcPlanner::Shooting(ShootingConfig {
+                population: self.population,
+                horizon: self.horizon,
+                discount: self.discount,
+                seed,
+            }),
+            Some(c) => MpcPlanner::Cem(CemConfig {
+                population: self.population,
+                horizon: self.horizon,
+                iterations: c.iterations,
+                elites: c.elites.unwrap_or((self.population / 10).max(1)),
+                alpha: c.alpha,
+                init_std: c.init_std,
+                discount: self.discount,
+                warm_start: c.warm_start,
+                seed,
+            }),
+        }
+    }
+
+    /// The planner itself, scoring with `task`'s reward, sampler seed `seed`.
+    pub fn build(
+        &self,
+        seed: u64,
+        task: std::sync::Arc<dyn mac_rl::task::Task>,
+    ) -> Result<Box<dyn mac_rl::planner::Planner>, mac_rl::planner::PlanError> {
+        Ok(match self.planner(seed) {
+            MpcPlanner::Shooting(c) => Box::new(mac_rl::planner::RandomShooting::new(c, task)?),
+            MpcPlanner::Cem(c) => Box::new(mac_rl::planner::Cem::new(c, task)?),
+        })
+    }
+
+    /// Model rows scored per control step (population × CEM iterations).
+    pub fn rows_per_step(&self) -> usize {
+        self.population * self.cem.as_ref().map_or(1, |c| c.iterations)
+    }
+}
+
 /// Everything one family's run depends on: one struct per stage.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -288,10 +402,10 @@ pub struct FamilyConfig {
     pub reptile: ReptileConfig,
     /// Online adaptation during meta-testing (window `o`, steps, learning rate, selection).
     pub adapt: AdaptConfig,
-    /// RMPC's random shooting.
-    pub rmpc: ShootingConfig,
-    /// FMPC's random shooting.
-    pub fmpc: ShootingConfig,
+    /// RMPC's planner (random shooting, or CEM with `[rmpc.cem]`).
+    pub rmpc: MpcConfig,
+    /// FMPC's planner (random shooting, or CEM with `[fmpc.cem]`).
+    pub fmpc: MpcConfig,
     /// MAC, ours (defaults [`MacConfig::default`]).
     pub mac: MacConfig,
     /// MAC (paper): the fields not given keep [`MacConfig::paper`]'s values.
@@ -448,6 +562,32 @@ impl FamilyConfig {
                 &format!("{name}.discount"),
                 "must be in (0, 1]",
             )?;
+            if let Some(c) = &s.cem {
+                check(
+                    c.iterations > 0,
+                    &format!("{name}.cem.iterations"),
+                    "must be at least 1",
+                )?;
+                let elites = c.elites.unwrap_or(1);
+                check(
+                    elites >= 1 && elites <= s.population,
+                    &format!("{name}.cem.elites"),
+                    format!(
+                        "must be between 1 and {name}.population ({}), got {elites}",
+                        s.population
+                    ),
+                )?;
+                check(
+                    (0.0..1.0).contains(&c.alpha),
+                    &format!("{name}.cem.alpha"),
+                    "must be in [0, 1)",
+                )?;
+                check(
+                    positive_finite(f64::from(c.init_std)),
+                    &format!("{name}.cem.init_std"),
+                    "must be positive",
+                )?;
+            }
         }
         for (name, mac) in [("mac", &self.mac), ("mac_paper", &self.mac_paper.0)] {
             check(
@@ -891,6 +1031,29 @@ mod tests {
         let text = cfg.to_toml().expect("serialise");
         let back = RunConfig::from_toml(&text, "round trip").expect("parse");
         assert_eq!(back, cfg);
+    }
+
+    #[test]
+    fn mpc_is_random_shooting_unless_cem_is_given() {
+        // Without `cem` the planner and its stage key are exactly the old ShootingConfig.
+        let plain = MpcConfig::default();
+        assert_eq!(
+            plain.planner(7),
+            MpcPlanner::Shooting(ShootingConfig {
+                seed: 7,
+                ..ShootingConfig::default()
+            })
+        );
+        assert!(!toml::to_string(&plain).unwrap().contains("cem"));
+        let mut l = ConfigLoader::new();
+        l.set("fmpc.population=300").unwrap();
+        l.set("fmpc.cem.iterations=3").unwrap();
+        let f = l.build().unwrap().resolve("toy").unwrap().fmpc;
+        assert_eq!(f.rows_per_step(), 900);
+        let MpcPlanner::Cem(c) = f.planner(1) else {
+            panic!("expected CEM")
+        };
+        assert_eq!((c.population, c.iterations, c.elites), (300, 3, 30));
     }
 
     #[test]

@@ -20,13 +20,13 @@ use super::store::{
     stage_key, write_json, write_text,
 };
 use super::{
-    EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, Observer, Provenance,
+    EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, Observer, Provenance,
     ReferenceKind, RunConfig, RunnerError, RunnerResult,
 };
 use mac_rl::data::{CollectConfig, Dataset, collect_policy, collect_random};
 use mac_rl::meta::reptile_train;
 use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
-use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use mac_rl::planner::{CemConfig, Mac, MacConfig, Planner, ShootingConfig};
 use mac_rl::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
 use mac_rl::task::MetaTask;
 
@@ -1168,20 +1168,26 @@ impl<'a> Pipeline<'_, 'a> {
         tasks: &[usize],
         test: &[TaskRecord],
     ) -> RunnerResult<Vec<EpisodeResult>> {
+        // Random shooting keys as it did before CEM was offered, so earlier episodes stay valid.
         #[derive(Serialize)]
         enum PlannerKey<'a> {
             Shooting(&'a ShootingConfig),
             Mac(&'a MacConfig, &'a str),
+            Cem(&'a CemConfig),
         }
         let started = Instant::now();
         // RMPC and FMPC do not read it.
         let mac_cfg = cfg.mac_config(method).unwrap_or(&cfg.mac);
-        let planner_key = match method {
-            Method::Rmpc => PlannerKey::Shooting(&cfg.rmpc),
-            Method::Fmpc => PlannerKey::Shooting(&cfg.fmpc),
-            Method::Mac | Method::MacPaper => {
-                PlannerKey::Mac(mac_cfg, reference.map(|r| r.1.as_str()).unwrap_or_default())
-            }
+        let mpc = match method {
+            Method::Rmpc => Some(&cfg.rmpc),
+            Method::Fmpc => Some(&cfg.fmpc),
+            Method::Mac | Method::MacPaper => None,
+        };
+        let mpc_key = mpc.map(|m| m.planner(m.seed));
+        let planner_key = match &mpc_key {
+            Some(MpcPlanner::Shooting(s)) => PlannerKey::Shooting(s),
+            Some(MpcPlanner::Cem(c)) => PlannerKey::Cem(c),
+            None => PlannerKey::Mac(mac_cfg, reference.map(|r| r.1.as_str()).unwrap_or_default()),
         };
         let key = stage_key(&(
             "metatest",
@@ -1279,13 +1285,7 @@ impl<'a> Pipeline<'_, 'a> {
                     } else {
                         &cfg.fmpc
                     };
-                    Box::new(RandomShooting::new(
-                        ShootingConfig {
-                            seed: planner_seed,
-                            ..base.clone()
-                        },
-                        spec.task.clone(),
-                    )?)
+                    base.build(planner_seed, spec.task.clone())?
                 }
                 Method::Mac | Method::MacPaper => {
                     let Some((Some(policy), _)) = reference else {

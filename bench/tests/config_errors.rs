@@ -62,6 +62,19 @@ fn impossible_values_are_named() {
         &["test.methods", "twice"],
     );
     contains_all(&parse_err("families = []"), &["families"]);
+    contains_all(
+        &parse_err("[fmpc]\npopulation = 10\n[fmpc.cem]\nelites = 20"),
+        &["fmpc.cem.elites", "10", "20"],
+    );
+    contains_all(
+        &parse_err("[rmpc.cem]\niterations = 0"),
+        &["rmpc.cem.iterations"],
+    );
+    contains_all(&parse_err("[fmpc.cem]\nalpha = 1.0"), &["fmpc.cem.alpha"]);
+    contains_all(
+        &parse_err("[fmpc.cem]\nelite = 3"),
+        &["unknown field", "elite"],
+    );
     // Overrides are checked too, and the family is named.
     contains_all(
         &parse_err("[overrides.ant_gravity.fmpc]\npopulation = 0"),

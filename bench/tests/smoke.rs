@@ -258,6 +258,16 @@ fn pipeline_writes_the_table_and_resumes() {
     assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
     assert_eq!(s.episodes_computed, 4);
 
+    // CEM for FMPC is a new planner: only FMPC's meta-test reruns, to other numbers.
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    l.set("fmpc.cem.iterations=2").unwrap();
+    let s = go(&l.build().unwrap(), &fresh, &Silent).unwrap();
+    assert_eq!(status(&s, "meta-test rmpc"), StageStatus::Reused);
+    assert_eq!(status(&s, "meta-test fmpc"), StageStatus::Computed);
+    assert_eq!(status(&s, "meta-test mac"), StageStatus::Reused);
+    assert_eq!(s.episodes_computed, 4);
+    assert_ne!(read(&fresh.join("table.csv")), csv);
+
     std::fs::remove_dir_all(&fresh).ok();
     std::fs::remove_dir_all(&resumed).ok();
 }
