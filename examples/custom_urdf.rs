@@ -162,6 +162,7 @@ fn main() -> Result<()> {
             rollouts: args.rollouts,
             rollout_len: 100,
             seed: args.seed.wrapping_add(i as u64 * 7919),
+            ..CollectConfig::default()
         };
         data.push(collect_random(&mut env, &cfg, |_, _| pb.inc(1))?);
     }

@@ -115,6 +115,17 @@ pub struct CollectConfig {
     pub rollout_len: usize,
     /// Seed of the action sampler and of the environment resets. Default 0.
     pub seed: u64,
+    /// Control steps each uniform random action is held for ([`collect_random`] only). Default
+    /// 1, a new action every step, as the paper's data (0 counts as 1). Held actions are coloured noise: they
+    /// push the robot further from its rest posture (a HalfCheetah turns over far more often)
+    /// than white noise, whose successive actions cancel.
+    #[serde(skip_serializing_if = "is_one")]
+    pub hold: usize,
+}
+
+// The default is not serialised, so configurations written before `hold` keep their keys.
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 impl Default for CollectConfig {
@@ -123,6 +134,7 @@ impl Default for CollectConfig {
             rollouts: 10,
             rollout_len: 200,
             seed: 0,
+            hold: 1,
         }
     }
 }
@@ -135,21 +147,24 @@ pub fn collect_random<E: Environment + ?Sized>(
     cfg: &CollectConfig,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Dataset, EnvError> {
+    let hold = cfg.hold.max(1);
     let space = env.action_space().clone();
-    rollouts(env, cfg, &mut progress, |_, action, rng| {
-        for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
-            *a = rng.random_range(*lo..=*hi);
+    rollouts(env, cfg, &mut progress, |t, _, action, rng| {
+        if t % hold == 0 {
+            for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
+                *a = rng.random_range(*lo..=*hi);
+            }
         }
     })
 }
 
 /// The rollout loop both collectors share: `cfg.rollouts` seeded episodes of at most
-/// `cfg.rollout_len` steps, `choose(obs, action, rng)` filling each action.
+/// `cfg.rollout_len` steps, `choose(t, obs, action, rng)` filling the action of step `t`.
 fn rollouts<E: Environment + ?Sized>(
     env: &mut E,
     cfg: &CollectConfig,
     progress: &mut impl FnMut(usize, usize),
-    mut choose: impl FnMut(&[f64], &mut [f64], &mut StdRng),
+    mut choose: impl FnMut(usize, &[f64], &mut [f64], &mut StdRng),
 ) -> Result<Dataset, EnvError> {
     let mut rng = StdRng::seed_from_u64(cfg.seed);
     let ad = env.action_space().dim();
@@ -159,8 +174,8 @@ fn rollouts<E: Environment + ?Sized>(
         let mut obs = env.reset(Some(
             cfg.seed.wrapping_mul(1_000_003).wrapping_add(r as u64),
         ))?;
-        for _ in 0..cfg.rollout_len {
-            choose(&obs, &mut action, &mut rng);
+        for t in 0..cfg.rollout_len {
+            choose(t, &obs, &mut action, &mut rng);
             let step = env.step(&action)?;
             data.push(&obs, &action, &step.obs);
             if step.done() {
@@ -202,7 +217,7 @@ pub fn collect_policy<E: Environment + ?Sized>(
             got: policy.observation_dim(),
         });
     }
-    rollouts(env, cfg, &mut progress, |obs, action, rng| {
+    rollouts(env, cfg, &mut progress, |_, obs, action, rng| {
         action.copy_from_slice(&policy.act(obs));
         for ((a, lo), hi) in action.iter_mut().zip(&space.low).zip(&space.high) {
             let eps: f64 = StandardNormal.sample(rng);
@@ -249,6 +264,52 @@ mod tests {
     /// Policy rollouts reach the states the policy drives to (the toy reference runs at
     /// velocity (1.5, 1.5)), which random actions do not; noise 0 reproduces the policy's
     /// actions; a seed gives the same data twice; a policy of the wrong size is an error.
+    /// `hold` repeats each random action for that many steps, starting again at every
+    /// rollout; hold 1 is the white-noise data the default gives, draw for draw.
+    #[test]
+    fn held_random_actions_repeat_within_each_rollout() {
+        use crate::testing::{ToyRun, toy_env};
+        use std::sync::Arc;
+        let params = crate::physics::TaskParams::nominal();
+        let mut env = toy_env(Arc::new(ToyRun), &params).expect("env");
+        let cfg = CollectConfig {
+            rollouts: 2,
+            rollout_len: 10,
+            seed: 3,
+            hold: 4,
+        };
+        let d = collect_random(&mut env, &cfg, |_, _| {}).expect("collect");
+        assert_eq!(d.len(), 20, "the toy episode outlasts 10 steps");
+        let a = |i: usize| d.get(i).action;
+        for r in 0..2 {
+            for t in 0..10 {
+                let same = a(r * 10 + t) == a(r * 10 + t - t % 4);
+                assert!(same, "rollout {r} step {t} is not its block's action");
+            }
+            assert_ne!(a(r * 10 + 3), a(r * 10 + 4), "a new draw every 4 steps");
+        }
+        // The second rollout starts a block of its own (step 10 is no continuation of 8-9).
+        assert_ne!(a(9), a(10));
+        let white = CollectConfig {
+            hold: 1,
+            ..cfg.clone()
+        };
+        let plain = CollectConfig {
+            rollouts: 2,
+            rollout_len: 10,
+            seed: 3,
+            ..CollectConfig::default()
+        };
+        let w = collect_random(&mut env, &white, |_, _| {}).expect("collect");
+        assert_eq!(
+            w,
+            collect_random(&mut env, &plain, |_, _| {}).expect("collect")
+        );
+        assert_ne!(w.get(0).action, w.get(1).action);
+        // The default is left out of the serialised form, so older stage keys still match.
+        assert!(!toml::to_string(&plain).expect("toml").contains("hold"));
+    }
+
     #[test]
     fn policy_rollouts_cover_the_policy_states() {
         use crate::testing::{ToyRun, toy_env, toy_reference_policy};
@@ -259,6 +320,7 @@ mod tests {
             rollouts: 3,
             rollout_len: 60,
             seed: 4,
+            ..CollectConfig::default()
         };
         let policy = toy_reference_policy();
         let fast = |d: &Dataset| {

@@ -530,6 +530,7 @@ pub fn toy_datasets(
                 rollouts,
                 rollout_len: len,
                 seed: seed.wrapping_add(i as u64 * 7919),
+                ..crate::data::CollectConfig::default()
             };
             crate::data::collect_random(&mut env, &cfg, |_, _| {})
         })

@@ -490,6 +490,7 @@ impl FamilyConfig {
         let d = &self.data;
         check(d.rollouts > 0, "data.rollouts", "must be at least 1")?;
         check(d.rollout_len > 0, "data.rollout_len", "must be at least 1")?;
+        check(d.hold > 0, "data.hold", "must be at least 1")?;
         let m = &self.model;
         check(
             !m.hidden.is_empty(),

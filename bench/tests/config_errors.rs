@@ -47,6 +47,7 @@ fn impossible_values_are_named() {
     );
     contains_all(&parse_err("[test]\nseeds = 0"), &["test.seeds"]);
     contains_all(&parse_err("[data]\nrollouts = 0"), &["data.rollouts"]);
+    contains_all(&parse_err("[data]\nhold = 0"), &["data.hold"]);
     contains_all(&parse_err("[model]\nhidden = [64, 0]"), &["model.hidden"]);
     contains_all(
         &parse_err("[model]\nembedding_dim = 0"),

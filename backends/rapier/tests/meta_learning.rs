@@ -21,6 +21,7 @@ fn trained(fam: &TaskFamily) -> NeuralModel {
                 rollouts: 10,
                 rollout_len: 100,
                 seed: 10 + i as u64,
+                ..CollectConfig::default()
             };
             collect_random(&mut env, &cfg, |_, _| {}).unwrap()
         })
