@@ -1,5 +1,6 @@
 //! Flip probe (issue 11): why FMPC turns the HalfCheetah onto its back. It measures how often
-//! random-action data (the models' only training data) has the torso upside down, then runs one
+//! random-action data (the models' training data; actions held for the preset's `data.hold`
+//! steps) has the torso upside down, in every mode, then runs one
 //! FMPC episode of the quick preset's ENN on a HalfCheetah-disabled test task and compares, at
 //! every step, what the adapted model predicts for the executed action with what happens, split
 //! by upright and flipped torso. Last, it asks whether the model can *rank* the candidates
@@ -26,6 +27,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use mac_bench::{ConfigLoader, EnvFactory, MpcConfig, backends, predicted_step};
 use mac_rl::agent::Agent;
+use mac_rl::data::{CollectConfig, collect_random};
 use mac_rl::model::{Context, DynamicsModel, NeuralModel, PhysicsOracle};
 use mac_rl::planner::{Standing, sequence_returns, top_k};
 use mac_rl::policy::{Policy, SacPolicy};
@@ -98,33 +100,13 @@ fn main() -> Result<()> {
     }
     let config = loader.build()?;
     let factory = backends::mujoco();
+    random_data_postures(&factory, &config.resolve(FAMILY)?.data)?;
     if let Some(family) = oracle {
         let fc = config.resolve(&family)?;
         return oracle_episodes(&factory, &family, &fc.fmpc, steps);
     }
     let fc = config.resolve(FAMILY)?;
     let spec = factory.family(FAMILY)?;
-
-    // 1. Random actions: how often is the torso upside down in the training data?
-    let mut rng = StdRng::seed_from_u64(0);
-    for mt in &spec.family.train {
-        let mut env = factory.make(FAMILY, &mt.params)?.env;
-        let (mut flipped, mut total) = (0, 0);
-        for r in 0..10 {
-            env.reset(Some(r))?;
-            for _ in 0..500 {
-                let a: Vec<f64> = (0..6).map(|_| rng.random_range(-1.0..1.0)).collect();
-                let s = env.step(&a)?;
-                total += 1;
-                let up = factory.posture(FAMILY, &s.obs).map_or(1.0, |p| p.up_z);
-                flipped += usize::from(up < 0.0);
-            }
-        }
-        println!(
-            "random actions, {}: torso upside down in {flipped} of {total} steps",
-            mt.name
-        );
-    }
 
     // 2. One FMPC episode with the cached ENN and the preset's adaptation and planner.
     let enn_file = match model_file {
@@ -335,6 +317,42 @@ fn main() -> Result<()> {
             avg(|r| f64::from(r.mean)),
         );
     }
+    Ok(())
+}
+
+/// How often random-action data (the models' training data) has the torso upside down: ten
+/// rollouts of 500 steps per training task, actions held for the preset's `data.hold` steps.
+fn random_data_postures(factory: &dyn EnvFactory, data: &CollectConfig) -> Result<()> {
+    let spec = factory.family(FAMILY)?;
+    let (mut all_flipped, mut all) = (0, 0);
+    for (i, mt) in spec.family.train.iter().enumerate() {
+        let mut env = factory.make(FAMILY, &mt.params)?.env;
+        let cfg = CollectConfig {
+            rollouts: 10,
+            rollout_len: 500,
+            seed: i as u64,
+            hold: data.hold,
+        };
+        let d = collect_random(env.as_mut(), &cfg, |_, _| {})?;
+        let flipped = (0..d.len())
+            .filter(|&j| {
+                let obs: Vec<f64> = d.get(j).next_state.iter().map(|&v| f64::from(v)).collect();
+                flipped(factory, FAMILY, &obs)
+            })
+            .count();
+        println!(
+            "random actions held {} steps, {}: torso upside down in {flipped} of {} steps",
+            data.hold,
+            mt.name,
+            d.len()
+        );
+        (all_flipped, all) = (all_flipped + flipped, all + d.len());
+    }
+    println!(
+        "random actions held {} steps: upside down in {:.1} % of {all} steps",
+        data.hold,
+        100.0 * all_flipped as f64 / all.max(1) as f64
+    );
     Ok(())
 }
 
