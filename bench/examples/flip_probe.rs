@@ -100,7 +100,8 @@ fn main() -> Result<()> {
     }
     let config = loader.build()?;
     let factory = backends::mujoco();
-    random_data_postures(&factory, &config.resolve(FAMILY)?.data)?;
+    let probed = oracle.as_deref().unwrap_or(FAMILY);
+    random_data_postures(&factory, probed, &config.resolve(probed)?.data)?;
     if let Some(family) = oracle {
         let fc = config.resolve(&family)?;
         return oracle_episodes(&factory, &family, &fc.fmpc, steps);
@@ -321,12 +322,17 @@ fn main() -> Result<()> {
 }
 
 /// How often random-action data (the models' training data) has the torso upside down: ten
-/// rollouts of 500 steps per training task, actions held for the preset's `data.hold` steps.
-fn random_data_postures(factory: &dyn EnvFactory, data: &CollectConfig) -> Result<()> {
-    let spec = factory.family(FAMILY)?;
+/// rollouts of 500 steps (fewer where a fall ends them) per training task of `family`,
+/// actions held for the preset's `data.hold` steps.
+fn random_data_postures(
+    factory: &dyn EnvFactory,
+    family: &str,
+    data: &CollectConfig,
+) -> Result<()> {
+    let spec = factory.family(family)?;
     let (mut all_flipped, mut all) = (0, 0);
     for (i, mt) in spec.family.train.iter().enumerate() {
-        let mut env = factory.make(FAMILY, &mt.params)?.env;
+        let mut env = factory.make(family, &mt.params)?.env;
         let cfg = CollectConfig {
             rollouts: 10,
             rollout_len: 500,
@@ -337,7 +343,7 @@ fn random_data_postures(factory: &dyn EnvFactory, data: &CollectConfig) -> Resul
         let flipped = (0..d.len())
             .filter(|&j| {
                 let obs: Vec<f64> = d.get(j).next_state.iter().map(|&v| f64::from(v)).collect();
-                flipped(factory, FAMILY, &obs)
+                flipped(factory, family, &obs)
             })
             .count();
         println!(
