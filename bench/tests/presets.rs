@@ -92,3 +92,26 @@ fn paper_and_quick_presets_agree_on_what_the_network_sees_and_mac_paper_is_the_p
         }
     }
 }
+
+/// The `cpu` preset plans RMPC and FMPC with CEM at random shooting's model cost (1000 rows per
+/// control step) on every family; the quick and paper presets keep the paper's random shooting.
+#[test]
+fn only_the_cpu_preset_plans_the_baselines_with_cem() {
+    use mac_bench::MpcPlanner;
+    for name in ["quick", "cpu", "paper"] {
+        let cfg = preset(name);
+        for f in &cfg.families {
+            let fc = cfg.resolve(f).unwrap();
+            for mpc in [&fc.rmpc, &fc.fmpc] {
+                match mpc.planner(0) {
+                    MpcPlanner::Cem(c) => {
+                        assert_eq!(name, "cpu", "{name} {f}");
+                        assert_eq!((c.population, c.iterations, c.elites), (200, 5, 20));
+                        assert_eq!(mpc.rows_per_step(), 1000);
+                    }
+                    MpcPlanner::Shooting(_) => assert_ne!(name, "cpu", "{f}"),
+                }
+            }
+        }
+    }
+}
