@@ -1168,7 +1168,8 @@ impl<'a> Pipeline<'_, 'a> {
         tasks: &[usize],
         test: &[TaskRecord],
     ) -> RunnerResult<Vec<EpisodeResult>> {
-        // Random shooting keys as it did before CEM was offered, so earlier episodes stay valid.
+        // Random shooting serialises as it did before CEM was offered: its key changes only
+        // with the code fingerprint, like every other stage.
         #[derive(Serialize)]
         enum PlannerKey<'a> {
             Shooting(&'a ShootingConfig),
