@@ -116,9 +116,9 @@ pub struct CollectConfig {
     /// Seed of the action sampler and of the environment resets. Default 0.
     pub seed: u64,
     /// Control steps each uniform random action is held for ([`collect_random`] only). Default
-    /// 1, a new action every step, as the paper's data (0 counts as 1). Held actions are coloured noise: they
-    /// push the robot further from its rest posture (a HalfCheetah turns over far more often)
-    /// than white noise, whose successive actions cancel.
+    /// 1, a new action every step, as the paper's data (0 counts as 1). Held actions are
+    /// coloured noise: they push the robot further from its rest posture (a HalfCheetah turns
+    /// over far more often) than white noise, whose successive actions cancel.
     #[serde(skip_serializing_if = "is_one")]
     pub hold: usize,
 }
@@ -261,17 +261,17 @@ mod tests {
         assert_eq!(d.get(1).next_state, vec![5.0, 6.0]);
     }
 
-    /// Policy rollouts reach the states the policy drives to (the toy reference runs at
-    /// velocity (1.5, 1.5)), which random actions do not; noise 0 reproduces the policy's
-    /// actions; a seed gives the same data twice; a policy of the wrong size is an error.
+    /// A toy environment on nominal parameters.
+    fn nominal_toy_env() -> impl Environment {
+        let params = crate::physics::TaskParams::nominal();
+        crate::testing::toy_env(std::sync::Arc::new(crate::testing::ToyRun), &params).expect("env")
+    }
+
     /// `hold` repeats each random action for that many steps, starting again at every
     /// rollout; hold 1 is the white-noise data the default gives, draw for draw.
     #[test]
     fn held_random_actions_repeat_within_each_rollout() {
-        use crate::testing::{ToyRun, toy_env};
-        use std::sync::Arc;
-        let params = crate::physics::TaskParams::nominal();
-        let mut env = toy_env(Arc::new(ToyRun), &params).expect("env");
+        let mut env = nominal_toy_env();
         let cfg = CollectConfig {
             rollouts: 2,
             rollout_len: 10,
@@ -310,12 +310,13 @@ mod tests {
         assert!(!toml::to_string(&plain).expect("toml").contains("hold"));
     }
 
+    /// Policy rollouts reach the states the policy drives to (the toy reference runs at
+    /// velocity (1.5, 1.5)), which random actions do not; noise 0 reproduces the policy's
+    /// actions; a seed gives the same data twice; a policy of the wrong size is an error.
     #[test]
     fn policy_rollouts_cover_the_policy_states() {
-        use crate::testing::{ToyRun, toy_env, toy_reference_policy};
-        use std::sync::Arc;
-        let params = crate::physics::TaskParams::nominal();
-        let mut env = toy_env(Arc::new(ToyRun), &params).expect("env");
+        use crate::testing::toy_reference_policy;
+        let mut env = nominal_toy_env();
         let cfg = CollectConfig {
             rollouts: 3,
             rollout_len: 60,
