@@ -20,7 +20,10 @@
 //! upright and on its back (no model, so the cache is not read: pass `-`). It separates what
 //! the planner does from what a learned model adds. FMPC's planner is the preset's, so
 //! `fmpc.cem.iterations=5` (with `fmpc.population` the rows per iteration) probes CEM instead
-//! of random shooting.
+//! of random shooting. The word `reference:<family>` runs the family's reference policy (the
+//! preset's `reference.load`) alone, five seeds of `steps` steps on the reference task and on
+//! each test task, and reports its return and how often the torso is upside down: what MAC
+//! follows on each task.
 
 use std::path::{Path, PathBuf};
 
@@ -85,8 +88,11 @@ fn main() -> Result<()> {
     let mut loader = ConfigLoader::from_file(&preset)?;
     let mut model_file = None;
     let mut oracle = None;
+    let mut reference = None;
     for extra in args.iter().skip(4) {
-        if extra == "oracle" {
+        if let Some(family) = extra.strip_prefix("reference:") {
+            reference = Some(family.to_string());
+        } else if extra == "oracle" {
             oracle = Some(FAMILY.to_string());
         } else if let Some(family) = extra.strip_prefix("oracle:") {
             oracle = Some(family.to_string());
@@ -100,6 +106,16 @@ fn main() -> Result<()> {
     }
     let config = loader.build()?;
     let factory = backends::mujoco();
+    if let Some(family) = reference {
+        let fc = config.resolve(&family)?;
+        let dir = fc
+            .reference
+            .load
+            .as_ref()
+            .context("reference: the preset loads no reference for this family")?;
+        let sac = SacPolicy::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(dir))?;
+        return reference_episodes(&factory, &family, &sac, steps);
+    }
     let probed = oracle.as_deref().unwrap_or(FAMILY);
     random_data_postures(&factory, probed, &config.resolve(probed)?.data)?;
     if let Some(family) = oracle {
@@ -408,6 +424,47 @@ fn oracle_episodes(
             per_step(up),
             down.steps,
             per_step(down)
+        );
+    }
+    Ok(())
+}
+
+/// The reference policy alone on the reference task (the first training task) and on each test
+/// task of `family`, five seeds each: mean return and the share of steps upside down. An
+/// episode that terminates stops there.
+fn reference_episodes(
+    factory: &dyn EnvFactory,
+    family: &str,
+    sac: &SacPolicy,
+    steps: usize,
+) -> Result<()> {
+    let spec = factory.family(family)?;
+    for mt in spec.family.train.iter().take(1).chain(&spec.family.test) {
+        let mut env = factory.make(family, &mt.params)?.env;
+        let (mut total, mut down, mut lived) = (Vec::new(), 0usize, 0usize);
+        for seed in 0..5 {
+            let mut obs = env.reset(Some(seed))?;
+            let mut ret = 0.0;
+            for _ in 0..steps {
+                let s = env.step(&sac.act(&obs))?;
+                ret += s.reward;
+                lived += 1;
+                down += usize::from(flipped(factory, family, &s.obs));
+                if s.terminated {
+                    break;
+                }
+                obs = s.obs;
+            }
+            total.push(ret);
+        }
+        let mean = total.iter().sum::<f64>() / total.len() as f64;
+        let each: Vec<String> = total.iter().map(|r| format!("{r:.0}")).collect();
+        println!(
+            "reference policy alone on {} ({steps} steps, seeds 0-4): return {mean:.1} ({}); \
+             upside down in {:.1} % of {lived} steps",
+            mt.name,
+            each.join(", "),
+            100.0 * down as f64 / lived.max(1) as f64
         );
     }
     Ok(())
