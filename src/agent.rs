@@ -1,6 +1,7 @@
 //! The meta-testing loop (paper Alg. 2): adapt the model on the recent window every control
 //! step, plan with the adapted context, act, remember the transition.
 
+use crate::data::{CollectConfig, Dataset};
 use crate::env::{EnvError, Environment};
 use crate::model::{Context, DynamicsModel, ModelError, Window};
 use crate::planner::{PlanError, Planner};
@@ -118,5 +119,94 @@ impl<'a> Agent<'a> {
             }
         }
         Ok(out)
+    }
+
+    /// Collects training data with this agent's own actions: `cfg.rollouts` episodes of at
+    /// most `cfg.rollout_len` control steps, each from a seeded reset
+    /// ([`CollectConfig::reset_seed`], as [`crate::data::collect_random`]) with a fresh window and planner warm start; the
+    /// agent adapts online as in a meta-test. This is the paper's "roll-outs from f_θ": data
+    /// in the states the planner reaches, which random actions may never visit. `cfg.hold` is
+    /// ignored. `progress` is called after each rollout with `(done, total)`.
+    pub fn collect<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        cfg: &CollectConfig,
+        mut progress: impl FnMut(usize, usize),
+    ) -> Result<Dataset, AgentError> {
+        let mut data = Dataset::new(env.observation_dim(), env.action_space().dim());
+        for r in 0..cfg.rollouts {
+            self.reset();
+            let mut obs = env.reset(Some(cfg.reset_seed(r)))?;
+            for _ in 0..cfg.rollout_len {
+                let (action, _) = self.act(&obs)?;
+                let step = env.step(&action)?;
+                self.observe(&obs, &action, &step.obs);
+                data.push(&obs, &action, &step.obs);
+                if step.done() {
+                    break;
+                }
+                obs = step.obs;
+            }
+            progress(r + 1, cfg.rollouts);
+        }
+        Ok(data)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // a failure should panic with its message
+
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::planner::{RandomShooting, ShootingConfig};
+    use crate::testing::{ToyModel, ToyParams, ToyReach, toy_env, toy_family};
+
+    fn planner_data(seed: u64) -> Dataset {
+        let task = Arc::new(ToyReach::default());
+        let mt = toy_family().train[0].clone();
+        let model = ToyModel::new(ToyParams::from_task(&mt.params).unwrap(), 4);
+        let cfg = ShootingConfig {
+            population: 200,
+            horizon: 8,
+            seed: 5,
+            ..ShootingConfig::default()
+        };
+        let mut planner = RandomShooting::new(cfg, task.clone()).unwrap();
+        let mut env = toy_env(task, &mt.params).unwrap();
+        let mut agent = Agent::new(&model, &mut planner, 4);
+        let cfg = CollectConfig {
+            rollouts: 3,
+            rollout_len: 40,
+            seed,
+            hold: 1,
+        };
+        agent.collect(&mut env, &cfg, |_, _| {}).unwrap()
+    }
+
+    #[test]
+    fn collected_rollouts_chain_and_head_for_the_goal() {
+        let d = planner_data(2);
+        assert_eq!(d.len(), 3 * 40);
+        let dist = |s: &[f32]| ((s[0] - 1.0).powi(2) + (s[1] - 0.5).powi(2)).sqrt();
+        for r in 0..3 {
+            for k in r * 40..(r + 1) * 40 - 1 {
+                assert_eq!(d.get(k).next_state, d.get(k + 1).state, "step {k} chains");
+            }
+            let (first, last) = (d.get(r * 40), d.get(r * 40 + 39));
+            assert!(
+                dist(&last.next_state) < 0.5 * dist(&first.state),
+                "rollout {r}: {} -> {}",
+                dist(&first.state),
+                dist(&last.next_state)
+            );
+        }
+        assert_eq!(d.states, planner_data(2).states, "seeded");
+        assert_ne!(
+            d.states,
+            planner_data(3).states,
+            "the seed picks the resets"
+        );
     }
 }

@@ -128,6 +128,13 @@ fn is_one(v: &usize) -> bool {
     *v == 1
 }
 
+impl CollectConfig {
+    /// The environment seed of rollout `r`'s reset.
+    pub fn reset_seed(&self, r: usize) -> u64 {
+        self.seed.wrapping_mul(1_000_003).wrapping_add(r as u64)
+    }
+}
+
 impl Default for CollectConfig {
     fn default() -> Self {
         Self {
@@ -171,9 +178,7 @@ fn rollouts<E: Environment + ?Sized>(
     let mut data = Dataset::new(env.observation_dim(), ad);
     let mut action = vec![0.0; ad];
     for r in 0..cfg.rollouts {
-        let mut obs = env.reset(Some(
-            cfg.seed.wrapping_mul(1_000_003).wrapping_add(r as u64),
-        ))?;
+        let mut obs = env.reset(Some(cfg.reset_seed(r)))?;
         for t in 0..cfg.rollout_len {
             choose(t, &obs, &mut action, &mut rng);
             let step = env.step(&action)?;

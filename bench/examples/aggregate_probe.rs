@@ -293,14 +293,10 @@ fn main() -> Result<()> {
             tail.iter().sum::<f32>() / tail.len().max(1) as f32
         );
         model.save(&out.join(format!("{kind}-round{round}.safetensors")))?;
-        score(
-            &factory,
-            family,
-            &fc,
-            &mpc,
-            &model,
-            &format!("{method}, round {round}"),
-        )?;
+        if round >= p.eval_from {
+            let label = format!("{method}, round {round}");
+            score(&factory, family, &fc, &mpc, &model, &label)?;
+        }
     }
     Ok(())
 }

@@ -174,6 +174,45 @@ impl Default for PolicyDataConfig {
     }
 }
 
+/// Data aggregation (off by default): after meta-training, rounds of the model's own planner
+/// (RMPC's for the MLP, FMPC's for the ENN, adapting online as in a meta-test) on every
+/// training task; each round's transitions join that task's data and REPTILE goes on. The paper
+/// samples meta-training data "with roll-outs from f_θ or by taking random actions"; random
+/// actions rarely turn a cheetah over, so a model trained on them alone does not know how a
+/// cheetah on its back moves, which the planners then reach (README, "Why the baselines flip
+/// the cheetah").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AggregateConfig {
+    /// Rounds of collection and training. Default 0 (off).
+    pub rounds: usize,
+    /// Planner rollouts per training task and round. Default 4.
+    pub rollouts: usize,
+    /// Control steps per rollout (fewer when the episode ends). Default 250.
+    pub rollout_len: usize,
+    /// Times each collected transition is added to its task's data, so that a few thousand
+    /// planner steps are not drowned by 10⁵ random ones in REPTILE's minibatches. Default 5.
+    pub repeat: usize,
+    /// REPTILE iterations after each round (the outer step size restarts its decay). Default
+    /// 3000.
+    pub iterations: usize,
+    /// Seed of the rollouts' resets and planners (derived per round and task). Default 0.
+    pub seed: u64,
+}
+
+impl Default for AggregateConfig {
+    fn default() -> Self {
+        Self {
+            rounds: 0,
+            rollouts: 4,
+            rollout_len: 250,
+            repeat: 5,
+            iterations: 3000,
+            seed: 0,
+        }
+    }
+}
+
 /// The meta-test protocol.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -395,6 +434,8 @@ pub struct FamilyConfig {
     pub data: CollectConfig,
     /// Policy rollouts added to the random-action data (off by default).
     pub policy_data: PolicyDataConfig,
+    /// Planner rollouts on the training tasks after meta-training (off by default).
+    pub aggregate: AggregateConfig,
     /// The ENN (FMPC, MAC); the RMPC model is the same with `embedding_dim = 0`. Leave
     /// `model.adapt` unset: meta-test adaptation is `[adapt]`.
     pub model: ModelConfig,
@@ -636,6 +677,17 @@ impl FamilyConfig {
             "policy_data.noise",
             "must be finite and at least 0",
         )?;
+        let ag = &self.aggregate;
+        if ag.rounds > 0 {
+            for (v, field) in [
+                (ag.rollouts, "aggregate.rollouts"),
+                (ag.rollout_len, "aggregate.rollout_len"),
+                (ag.repeat, "aggregate.repeat"),
+                (ag.iterations, "aggregate.iterations"),
+            ] {
+                check(v > 0, field, "must be at least 1 when aggregate.rounds > 0")?;
+            }
+        }
         let rf = &self.reference;
         check(
             rf.kind != ReferenceKind::Sac || rf.load.is_some() || rf.steps > 0,

@@ -72,8 +72,8 @@ mod store;
 mod toy;
 
 pub use config::{
-    CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig, MpcPlanner,
-    PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
+    AggregateConfig, CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig,
+    MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
 };
 pub use metatest::{EpisodeResult, predicted_step};
 pub use pipeline::{

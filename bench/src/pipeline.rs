@@ -23,8 +23,9 @@ use super::{
     EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, Observer, Provenance,
     ReferenceKind, RunConfig, RunnerError, RunnerResult,
 };
+use mac_rl::agent::Agent;
 use mac_rl::data::{CollectConfig, Dataset, collect_policy, collect_random};
-use mac_rl::meta::reptile_train;
+use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
 use mac_rl::planner::{CemConfig, Mac, MacConfig, Planner, ShootingConfig};
 use mac_rl::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
@@ -768,14 +769,26 @@ impl<'a> Pipeline<'_, 'a> {
             ..cfg.model.clone()
         };
         let code = &self.run.provenance.code;
-        let key = stage_key(&(
+        let ag = &cfg.aggregate;
+        let mpc = match kind {
+            ModelKind::Mlp => &cfg.rmpc,
+            ModelKind::Enn => &cfg.fmpc,
+        };
+        let base = (
             "model",
             data_key,
             kind.name(),
             &mcfg,
             &cfg.reptile,
             (&code.version, &code.model),
-        ))?;
+        );
+        // Without aggregation the key is what it was before aggregation existed. With it, the
+        // planner, the adaptation and all their code shape the data.
+        let key = if ag.rounds == 0 {
+            stage_key(&base)?
+        } else {
+            stage_key(&(base, ag, mpc.planner(mpc.seed), &cfg.adapt, &code.metatest))?
+        };
         let dir = self
             .layout
             .stage(name, &format!("model-{}", kind.name()), &key);
@@ -798,8 +811,26 @@ impl<'a> Pipeline<'_, 'a> {
         ensure_dir(&dir)?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let latest = latest_checkpoint(&dir)?;
-        let (mut model, start, mut losses, prior) = match &latest {
-            Some((iter, path)) => {
+        let round = if ag.rounds > 0 {
+            latest_round(&dir)?
+        } else {
+            None
+        };
+        let (mut model, start, mut losses, prior) = match (&round, &latest) {
+            (Some((_, path)), _) => {
+                let p: TrainProgress =
+                    read_json(&path.with_extension("json"))?.ok_or_else(|| RunnerError::File {
+                        path: path.clone(),
+                        message: "aggregation round without its progress file".into(),
+                    })?;
+                (
+                    NeuralModel::load(path)?,
+                    cfg.reptile.iterations,
+                    p.losses,
+                    p.seconds,
+                )
+            }
+            (None, Some((iter, path))) => {
                 let p: TrainProgress =
                     read_json(&path.with_extension("json"))?.unwrap_or(TrainProgress {
                         iteration: *iter,
@@ -808,7 +839,7 @@ impl<'a> Pipeline<'_, 'a> {
                     });
                 (NeuralModel::load(path)?, *iter, p.losses, p.seconds)
             }
-            None => (
+            (None, None) => (
                 NeuralModel::new(sd, ad, data.len(), mcfg)?,
                 0,
                 Vec::new(),
@@ -827,57 +858,91 @@ impl<'a> Pipeline<'_, 'a> {
         let mut failure: Option<RunnerError> = None;
         let mut interrupted = false;
         let observer = self.observer();
-        reptile_train(&mut model, data, &cfg.reptile, start, |m, p| {
-            losses.push(p.loss);
-            bar.set(p.iteration as u64);
-            if p.iteration % 10 == 0 || p.iteration == p.iterations {
-                bar.message(&format!("loss {:.4}", p.loss));
-            }
-            let stop = observer.interrupted();
-            let due = every > 0 && p.iteration % every == 0 && p.iteration < p.iterations;
-            if due || (stop && p.iteration < p.iterations) {
-                let path = dir.join(format!("partial-{:09}.safetensors", p.iteration));
-                let progress = TrainProgress {
-                    iteration: p.iteration,
-                    seconds: prior + t0.elapsed().as_secs_f64(),
-                    losses: losses.clone(),
-                };
-                let saved = m
-                    .save(&path)
-                    .map_err(RunnerError::from)
-                    .and_then(|()| write_json(&path.with_extension("json"), &progress))
-                    .and_then(|()| {
-                        if keep_all {
-                            Ok(())
-                        } else {
-                            prune_checkpoints(&dir, p.iteration)
-                        }
-                    });
-                if let Err(e) = saved {
-                    failure = Some(e);
+        // Resuming an aggregation round: meta-training itself is done.
+        let meta_done = round.is_some();
+        if !meta_done {
+            reptile_train(&mut model, data, &cfg.reptile, start, |m, p| {
+                losses.push(p.loss);
+                bar.set(p.iteration as u64);
+                if p.iteration % 10 == 0 || p.iteration == p.iterations {
+                    bar.message(&format!("loss {:.4}", p.loss));
+                }
+                let stop = observer.interrupted();
+                let due = every > 0 && p.iteration % every == 0 && p.iteration < p.iterations;
+                if due || (stop && p.iteration < p.iterations) {
+                    let path = dir.join(format!("partial-{:09}.safetensors", p.iteration));
+                    let progress = TrainProgress {
+                        iteration: p.iteration,
+                        seconds: prior + t0.elapsed().as_secs_f64(),
+                        losses: losses.clone(),
+                    };
+                    let saved = m
+                        .save(&path)
+                        .map_err(RunnerError::from)
+                        .and_then(|()| write_json(&path.with_extension("json"), &progress))
+                        .and_then(|()| {
+                            if keep_all {
+                                Ok(())
+                            } else {
+                                prune_checkpoints(&dir, p.iteration)
+                            }
+                        });
+                    if let Err(e) = saved {
+                        failure = Some(e);
+                        return false;
+                    }
+                }
+                if stop {
+                    interrupted = true;
                     return false;
                 }
-            }
-            if stop {
-                interrupted = true;
-                return false;
-            }
-            true
-        })?;
+                true
+            })?;
+        }
         if let Some(e) = failure {
             return Err(e);
         }
         if interrupted {
             return Err(RunnerError::Interrupted);
         }
-        let work = prior + t0.elapsed().as_secs_f64();
         let last = losses.last().copied().unwrap_or(f32::NAN);
         bar.finish(&format!("final loss {last:.4}"));
+        if ag.rounds > 0 {
+            let first = match round {
+                Some((r, _)) => r + 1,
+                None => {
+                    // Meta-training is round 0: an interruption later does not repeat it.
+                    let path = dir.join(round_file(0));
+                    model.save(&path)?;
+                    write_json(
+                        &path.with_extension("json"),
+                        &TrainProgress {
+                            iteration: total,
+                            seconds: prior + t0.elapsed().as_secs_f64(),
+                            losses: losses.clone(),
+                        },
+                    )?;
+                    1
+                }
+            };
+            let spent = || prior + t0.elapsed().as_secs_f64();
+            self.aggregate(
+                (name, spec, cfg, kind),
+                &mut model,
+                data,
+                &dir,
+                first,
+                &spent,
+                &mut losses,
+            )?;
+        }
+        let work = prior + t0.elapsed().as_secs_f64();
+        let last = losses.last().copied().unwrap_or(f32::NAN);
         model.save(&final_path)?;
         write_json(
             &dir.join("losses.json"),
             &TrainProgress {
-                iteration: total,
+                iteration: total + ag.rounds * ag.iterations,
                 seconds: work,
                 losses,
             },
@@ -908,6 +973,127 @@ impl<'a> Pipeline<'_, 'a> {
             &format!("final inner loss {last}"),
         )?;
         Ok((Some(model), key))
+    }
+
+    /// Data aggregation rounds `first..=rounds` of the model stage ([`crate::AggregateConfig`]): the
+    /// model's planner on every training task, its transitions added to the data, REPTILE
+    /// continued. Each task's rollouts and each round's model are saved as they finish, so an
+    /// interruption loses at most one task's rollouts or one round's training.
+    #[allow(clippy::too_many_arguments)]
+    fn aggregate(
+        &self,
+        (name, spec, cfg, kind): (&str, &FamilySpec, &FamilyConfig, ModelKind),
+        model: &mut NeuralModel,
+        data: &[Dataset],
+        dir: &Path,
+        first: usize,
+        spent: &dyn Fn() -> f64,
+        losses: &mut Vec<f32>,
+    ) -> RunnerResult<()> {
+        let ag = &cfg.aggregate;
+        let mpc = match kind {
+            ModelKind::Mlp => &cfg.rmpc,
+            ModelKind::Enn => &cfg.fmpc,
+        };
+        let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
+        let tasks = spec.family.train.len();
+        let mut data = data.to_vec();
+        let per_round = (tasks * ag.rollouts + ag.iterations) as u64;
+        let bar = self.observer().stage(
+            &format!("{name} · aggregate {}", kind.name().to_uppercase()),
+            ag.rounds as u64 * per_round,
+        );
+        bar.set((first as u64 - 1) * per_round);
+        // The planner adapts as in a meta-test; the saved model keeps its own settings.
+        let saved_adapt = model.adapt_config_mut().clone();
+        *model.adapt_config_mut() = cfg.adapt.clone();
+        let add = |data: &mut [Dataset], i: usize, d: &Dataset| {
+            for _ in 0..ag.repeat {
+                data[i].extend(d);
+            }
+        };
+        for r in 1..first {
+            for i in 0..tasks {
+                let d = load_dataset(&dir.join(format!("round{r}-task{i}.safetensors")), sd, ad)?;
+                add(&mut data, i, &d);
+            }
+        }
+        for r in first..=ag.rounds {
+            let base = (r as u64 - 1) * per_round;
+            for (i, t) in spec.family.train.iter().enumerate() {
+                let path = dir.join(format!("round{r}-task{i}.safetensors"));
+                let d = if path.exists() {
+                    load_dataset(&path, sd, ad)?
+                } else {
+                    self.check_interrupt()?;
+                    bar.message(&format!("round {r}, {}", t.name));
+                    let seed = derive_seed(ag.seed, &[r as u64, i as u64]);
+                    let mut planner = mpc.build(seed, spec.task.clone())?;
+                    let mut built = self.run.factory.make(name, &t.params)?;
+                    let mut agent = Agent::new(&*model, planner.as_mut(), cfg.adapt.window);
+                    let collect = CollectConfig {
+                        rollouts: ag.rollouts,
+                        rollout_len: ag.rollout_len,
+                        seed,
+                        hold: 1,
+                    };
+                    let done = base + (i * ag.rollouts) as u64;
+                    let d = agent
+                        .collect(built.env.as_mut(), &collect, |k, _| {
+                            bar.set(done + k as u64)
+                        })
+                        .map_err(|source| RunnerError::Agent {
+                            family: name.to_string(),
+                            method: match kind {
+                                ModelKind::Mlp => Method::Rmpc,
+                                ModelKind::Enn => Method::Fmpc,
+                            },
+                            task: i,
+                            seed,
+                            source: Box::new(source),
+                        })?;
+                    save_dataset(&path, &d)?;
+                    d
+                };
+                add(&mut data, i, &d);
+            }
+            let reptile = ReptileConfig {
+                iterations: ag.iterations,
+                ..cfg.reptile.clone()
+            };
+            let observer = self.observer();
+            let start = base + (tasks * ag.rollouts) as u64;
+            let mut interrupted = false;
+            let more = reptile_train(model, &data, &reptile, 0, |_, p| {
+                bar.set(start + p.iteration as u64);
+                if p.iteration % 10 == 0 {
+                    bar.message(&format!("round {r}, loss {:.4}", p.loss));
+                }
+                interrupted = observer.interrupted();
+                !interrupted
+            })?;
+            if interrupted {
+                return Err(RunnerError::Interrupted);
+            }
+            losses.extend(more);
+            let path = dir.join(round_file(r));
+            // The round's model is saved with the stage's own adaptation settings.
+            let mut saved = model.clone();
+            *saved.adapt_config_mut() = saved_adapt.clone();
+            saved.save(&path)?;
+            write_json(
+                &path.with_extension("json"),
+                &TrainProgress {
+                    iteration: cfg.reptile.iterations + r * ag.iterations,
+                    seconds: spent(),
+                    losses: losses.clone(),
+                },
+            )?;
+        }
+        *model.adapt_config_mut() = saved_adapt;
+        let last = losses.last().copied().unwrap_or(f32::NAN);
+        bar.finish(&format!("{} rounds, final loss {last:.4}", ag.rounds));
+        Ok(())
     }
 
     fn reference_stage(
@@ -1371,6 +1557,34 @@ impl<'a> Pipeline<'_, 'a> {
 }
 
 /// The REPTILE checkpoint with the most iterations in `dir`, if any.
+/// The model file of aggregation round `r` (round 0: meta-training alone).
+fn round_file(r: usize) -> String {
+    format!("round-{r:04}.safetensors")
+}
+
+/// The last aggregation round whose model and progress were saved.
+fn latest_round(dir: &Path) -> RunnerResult<Option<(usize, PathBuf)>> {
+    let mut best = None;
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(None);
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        let Some(r) = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("round-")?.strip_suffix(".safetensors"))
+            .and_then(|n| n.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if p.with_extension("json").exists() && best.as_ref().is_none_or(|(b, _)| r > *b) {
+            best = Some((r, p));
+        }
+    }
+    Ok(best)
+}
+
 fn latest_checkpoint(dir: &Path) -> RunnerResult<Option<(usize, PathBuf)>> {
     let mut best: Option<(usize, PathBuf)> = None;
     for (iter, path) in checkpoints(dir)? {

@@ -73,6 +73,10 @@ fn impossible_values_are_named() {
     );
     contains_all(&parse_err("[fmpc.cem]\nalpha = 1.0"), &["fmpc.cem.alpha"]);
     contains_all(
+        &parse_err("[aggregate]\nrounds = 2\nrepeat = 0"),
+        &["aggregate.repeat"],
+    );
+    contains_all(
         &parse_err("[fmpc.cem]\nelite = 3"),
         &["unknown field", "elite"],
     );

@@ -274,15 +274,15 @@ fn pipeline_writes_the_table_and_resumes() {
 
 /// The MLP's REPTILE stage folder in the toy run's cache.
 fn mlp_stage(out: &Path) -> PathBuf {
+    model_stage(out, "model-mlp-")
+}
+
+/// The cache folder of the toy stage whose name starts with `prefix` in run folder `out`.
+fn model_stage(out: &Path, prefix: &str) -> PathBuf {
     std::fs::read_dir(out.join("cache/toy"))
         .unwrap()
         .map(|e| e.unwrap().path())
-        .find(|d| {
-            d.file_name()
-                .unwrap()
-                .to_string_lossy()
-                .starts_with("model-mlp-")
-        })
+        .find(|d| d.file_name().unwrap().to_string_lossy().starts_with(prefix))
         .unwrap()
 }
 
@@ -392,4 +392,97 @@ fn parallel_episodes_give_the_results_of_a_sequential_run() {
     assert_eq!(read(&one.join("table.csv")), read(&two.join("table.csv")));
     std::fs::remove_dir_all(&one).ok();
     std::fs::remove_dir_all(&two).ok();
+}
+
+/// The files of the ENN stage of run folder `out`, sorted.
+fn enn_files(out: &Path) -> (PathBuf, Vec<String>) {
+    let dir = model_stage(out, "model-enn-");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    (dir, files)
+}
+
+#[test]
+fn aggregation_trains_on_planner_rollouts_and_resumes_after_an_interruption() {
+    let tiny = |sets: &[&str]| {
+        let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+        l.set("test.methods=[\"fmpc\"]").unwrap();
+        for s in sets {
+            l.set(s).unwrap();
+        }
+        l.build().unwrap()
+    };
+    let agg = [
+        "aggregate.rounds=2",
+        "aggregate.rollouts=1",
+        "aggregate.rollout_len=10",
+        "aggregate.repeat=2",
+        "aggregate.iterations=5",
+    ];
+    let plain_out = temp_dir("agg-plain");
+    go(&tiny(&[]), &plain_out, &Silent).unwrap();
+    let (plain_dir, _) = enn_files(&plain_out);
+
+    let whole = temp_dir("agg-whole");
+    let s = go(&tiny(&agg), &whole, &Silent).unwrap();
+    assert_eq!(status(&s, "model enn"), StageStatus::Computed);
+    let (dir, files) = enn_files(&whole);
+    assert_ne!(
+        dir.file_name(),
+        plain_dir.file_name(),
+        "aggregation keys the model"
+    );
+    // Six training tasks: each round's rollouts per task, and each round's model.
+    for r in 1..=2 {
+        for i in 0..6 {
+            assert!(
+                files.contains(&format!("round{r}-task{i}.safetensors")),
+                "{files:?}"
+            );
+        }
+        assert!(
+            files.contains(&format!("round-{r:04}.safetensors")),
+            "{files:?}"
+        );
+    }
+    let losses: serde_json::Value = serde_json::from_str(&read(&dir.join("losses.json"))).unwrap();
+    assert_eq!(losses["losses"].as_array().unwrap().len(), 30 + 2 * 5);
+    assert_ne!(
+        std::fs::read(dir.join("model.safetensors")).unwrap(),
+        std::fs::read(plain_dir.join("model.safetensors")).unwrap(),
+        "the rounds trained the model further"
+    );
+
+    // Stopped in round 1's training (after its six collections), then resumed: the same model
+    // and the same table as the uninterrupted run.
+    let cut = temp_dir("agg-cut");
+    let err = go(&tiny(&agg), &cut, &StopIn::own_thread("aggregate ENN", 8)).unwrap_err();
+    assert!(matches!(err, RunnerError::Interrupted), "{err:?}");
+    let (_, partial) = enn_files(&cut);
+    assert!(
+        partial.contains(&"round-0000.safetensors".to_string()),
+        "{partial:?}"
+    );
+    assert!(
+        partial.contains(&"round1-task5.safetensors".to_string()),
+        "{partial:?}"
+    );
+    assert!(
+        !partial.contains(&"round-0001.safetensors".to_string()),
+        "{partial:?}"
+    );
+    let s = go(&tiny(&agg), &cut, &Silent).unwrap();
+    assert_eq!(status(&s, "model enn"), StageStatus::Resumed);
+    let (cut_dir, _) = enn_files(&cut);
+    assert_eq!(
+        std::fs::read(cut_dir.join("model.safetensors")).unwrap(),
+        std::fs::read(dir.join("model.safetensors")).unwrap()
+    );
+    assert_eq!(read(&cut.join("table.csv")), read(&whole.join("table.csv")));
+    for d in [plain_out, whole, cut] {
+        std::fs::remove_dir_all(&d).ok();
+    }
 }
