@@ -19,7 +19,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
-use mac_bench::{ConfigLoader, EnvFactory, FamilyConfig, MpcConfig, backends};
+use mac_bench::{ConfigLoader, EnvFactory, FamilyConfig, MpcConfig, backends, load_dataset};
 use mac_rl::agent::Agent;
 use mac_rl::data::Dataset;
 use mac_rl::meta::reptile_train;
@@ -45,23 +45,6 @@ fn stage(dir: &Path, prefix: &str) -> Result<PathBuf> {
                 .is_some_and(|n| n.to_string_lossy().starts_with(prefix))
         })
         .with_context(|| format!("no {prefix}* stage in {}", dir.display()))
-}
-
-fn load_dataset(path: &Path, sd: usize, ad: usize) -> Result<Dataset> {
-    let bytes = std::fs::read(path)?;
-    let st = safetensors::SafeTensors::deserialize(&bytes)?;
-    let get = |name: &str| -> Result<Vec<f32>> {
-        let t = st.tensor(name)?;
-        Ok(t.data()
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect())
-    };
-    let mut d = Dataset::new(sd, ad);
-    d.states = get("states")?;
-    d.actions = get("actions")?;
-    d.next_states = get("next_states")?;
-    Ok(d)
 }
 
 /// Share of steps with the torso upside down, and the mean reward per step, of some rollouts.
@@ -225,7 +208,13 @@ fn main() -> Result<()> {
     *model.adapt_config_mut() = fc.adapt.clone();
     let data_dir = stage(&fam_dir, "data-")?;
     let mut data = (0..spec.family.train.len())
-        .map(|i| load_dataset(&data_dir.join(format!("task{i}.safetensors")), sd, ad))
+        .map(|i| {
+            Ok(load_dataset(
+                &data_dir.join(format!("task{i}.safetensors")),
+                sd,
+                ad,
+            )?)
+        })
         .collect::<Result<Vec<_>>>()?;
     std::fs::create_dir_all(&out)?;
     let method = if kind == "mlp" { "RMPC" } else { "FMPC" };

@@ -503,6 +503,15 @@ impl<'de> Deserialize<'de> for MacPaperConfig {
 }
 
 impl FamilyConfig {
+    /// The planner settings of an MPC method (`None` for the MAC methods).
+    pub fn mpc_config(&self, method: Method) -> Option<&MpcConfig> {
+        match method {
+            Method::Rmpc => Some(&self.rmpc),
+            Method::Fmpc => Some(&self.fmpc),
+            Method::Mac | Method::MacPaper => None,
+        }
+    }
+
     /// The MAC settings of a MAC method (`None` for RMPC and FMPC).
     pub fn mac_config(&self, method: Method) -> Option<&MacConfig> {
         match method {

@@ -81,6 +81,7 @@ pub use pipeline::{
     run_shard,
 };
 pub use shard::{Shard, StageKind};
+pub use store::{load_dataset, save_dataset};
 pub use toy::ToyFactory;
 
 use std::path::PathBuf;

@@ -20,8 +20,8 @@ use super::store::{
     stage_key, write_json, write_text,
 };
 use super::{
-    EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, Observer, Provenance,
-    ReferenceKind, RunConfig, RunnerError, RunnerResult,
+    EnvFactory, EpisodeResult, FamilyConfig, FamilySpec, Method, MpcConfig, MpcPlanner, Observer,
+    Provenance, ReferenceKind, RunConfig, RunnerError, RunnerResult,
 };
 use mac_rl::agent::Agent;
 use mac_rl::data::{CollectConfig, Dataset, collect_policy, collect_random};
@@ -300,6 +300,20 @@ impl ModelKind {
             ModelKind::Enn => StageKind::Enn,
         }
     }
+
+    /// The MPC method that plans with this model (its planner drives aggregation rounds).
+    fn method(self) -> Method {
+        match self {
+            ModelKind::Mlp => Method::Rmpc,
+            ModelKind::Enn => Method::Fmpc,
+        }
+    }
+}
+
+/// The planner settings of an MPC method.
+fn mpc_of(cfg: &FamilyConfig, method: Method) -> RunnerResult<&MpcConfig> {
+    cfg.mpc_config(method)
+        .ok_or_else(|| RunnerError::Config(format!("internal: {method} is not an MPC method")))
 }
 
 impl<'a> Pipeline<'_, 'a> {
@@ -770,10 +784,7 @@ impl<'a> Pipeline<'_, 'a> {
         };
         let code = &self.run.provenance.code;
         let ag = &cfg.aggregate;
-        let mpc = match kind {
-            ModelKind::Mlp => &cfg.rmpc,
-            ModelKind::Enn => &cfg.fmpc,
-        };
+        let mpc = mpc_of(cfg, kind.method())?;
         let base = (
             "model",
             data_key,
@@ -991,10 +1002,7 @@ impl<'a> Pipeline<'_, 'a> {
         losses: &mut Vec<f32>,
     ) -> RunnerResult<()> {
         let ag = &cfg.aggregate;
-        let mpc = match kind {
-            ModelKind::Mlp => &cfg.rmpc,
-            ModelKind::Enn => &cfg.fmpc,
-        };
+        let mpc = mpc_of(cfg, kind.method())?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let tasks = spec.family.train.len();
         let mut data = data.to_vec();
@@ -1044,10 +1052,7 @@ impl<'a> Pipeline<'_, 'a> {
                         })
                         .map_err(|source| RunnerError::Agent {
                             family: name.to_string(),
-                            method: match kind {
-                                ModelKind::Mlp => Method::Rmpc,
-                                ModelKind::Enn => Method::Fmpc,
-                            },
+                            method: kind.method(),
                             task: i,
                             seed,
                             source: Box::new(source),
@@ -1365,11 +1370,7 @@ impl<'a> Pipeline<'_, 'a> {
         let started = Instant::now();
         // RMPC and FMPC do not read it.
         let mac_cfg = cfg.mac_config(method).unwrap_or(&cfg.mac);
-        let mpc = match method {
-            Method::Rmpc => Some(&cfg.rmpc),
-            Method::Fmpc => Some(&cfg.fmpc),
-            Method::Mac | Method::MacPaper => None,
-        };
+        let mpc = cfg.mpc_config(method);
         let mpc_key = mpc.map(|m| m.planner(m.seed));
         let planner_key = match &mpc_key {
             Some(MpcPlanner::Shooting(s)) => PlannerKey::Shooting(s),
@@ -1457,22 +1458,10 @@ impl<'a> Pipeline<'_, 'a> {
                 )));
             };
             let mt = &spec.family.test[t];
-            let planner_seed = derive_seed(
-                match method {
-                    Method::Rmpc => cfg.rmpc.seed,
-                    Method::Fmpc => cfg.fmpc.seed,
-                    Method::Mac | Method::MacPaper => mac_cfg.seed,
-                },
-                &[t as u64, seed],
-            );
+            let planner_seed = derive_seed(mpc.map_or(mac_cfg.seed, |m| m.seed), &[t as u64, seed]);
             let mut planner: Box<dyn Planner> = match method {
                 Method::Rmpc | Method::Fmpc => {
-                    let base = if method == Method::Rmpc {
-                        &cfg.rmpc
-                    } else {
-                        &cfg.fmpc
-                    };
-                    base.build(planner_seed, spec.task.clone())?
+                    mpc_of(cfg, method)?.build(planner_seed, spec.task.clone())?
                 }
                 Method::Mac | Method::MacPaper => {
                     let Some((Some(policy), _)) = reference else {
