@@ -36,11 +36,25 @@ pub enum Method {
     /// FAMLE ENN + our Meta Adaptation Controller (`[mac]`: delta similarity, reward weight,
     /// reference-centred candidates, std floor; README "Deviations from the paper").
     Mac,
+    /// The family's reference policy acting alone on the test tasks: no model, no planner, no
+    /// adaptation. Not a method of the paper: the bar MAC, which follows the reference, has to
+    /// clear. Off by default (`test.methods`).
+    Reference,
 }
 
 impl Method {
-    /// The methods in the table's column order.
-    pub const ALL: [Method; 4] = [Method::Rmpc, Method::Fmpc, Method::MacPaper, Method::Mac];
+    /// The methods of the paper's Table I in the table's column order (the default
+    /// `test.methods`).
+    pub const TABLE: [Method; 4] = [Method::Rmpc, Method::Fmpc, Method::MacPaper, Method::Mac];
+
+    /// Every method in column order: Table I's, then the reference alone.
+    pub const ALL: [Method; 5] = [
+        Method::Rmpc,
+        Method::Fmpc,
+        Method::MacPaper,
+        Method::Mac,
+        Method::Reference,
+    ];
 
     /// Lower-case name used in files and configs ("rmpc").
     pub fn as_str(self) -> &'static str {
@@ -49,6 +63,7 @@ impl Method {
             Method::Fmpc => "fmpc",
             Method::MacPaper => "mac_paper",
             Method::Mac => "mac",
+            Method::Reference => "reference",
         }
     }
 
@@ -59,16 +74,28 @@ impl Method {
             Method::Fmpc => "FMPC",
             Method::MacPaper => "MAC (paper)",
             Method::Mac => "MAC",
+            Method::Reference => "Reference alone",
         }
     }
 
-    /// Whether the method runs on the ENN (otherwise the plain MLP).
+    /// Whether the method runs on the ENN.
     pub fn uses_enn(self) -> bool {
-        !matches!(self, Method::Rmpc)
+        matches!(self, Method::Fmpc | Method::MacPaper | Method::Mac)
+    }
+
+    /// Whether the method runs on the plain MLP.
+    pub fn uses_mlp(self) -> bool {
+        matches!(self, Method::Rmpc)
     }
 
     /// Whether the method needs the family's reference policy (the reference stage).
     pub fn uses_reference(self) -> bool {
+        matches!(self, Method::Mac | Method::MacPaper | Method::Reference)
+    }
+
+    /// Whether the method starts from the reference task's embedding (the MAC methods), so the
+    /// reference task must be a training task.
+    pub fn uses_reference_embedding(self) -> bool {
         matches!(self, Method::Mac | Method::MacPaper)
     }
 }
@@ -223,7 +250,8 @@ pub struct TestConfig {
     pub seeds: usize,
     /// Seed of the first run; run `k` uses environment seed `seed + k`. Default 0.
     pub seed: u64,
-    /// Methods to run, in column order. Default `["rmpc", "fmpc", "mac_paper", "mac"]`.
+    /// Methods to run, in column order. Default `["rmpc", "fmpc", "mac_paper", "mac"]`; add
+    /// `"reference"` for the reference policy alone.
     pub methods: Vec<Method>,
     /// Indices of the test tasks to run; empty runs all of them. Default empty.
     pub tasks: Vec<usize>,
@@ -235,7 +263,7 @@ impl Default for TestConfig {
             steps_per_task: 500,
             seeds: 5,
             seed: 0,
-            methods: Method::ALL.to_vec(),
+            methods: Method::TABLE.to_vec(),
             tasks: Vec::new(),
         }
     }
@@ -503,21 +531,21 @@ impl<'de> Deserialize<'de> for MacPaperConfig {
 }
 
 impl FamilyConfig {
-    /// The planner settings of an MPC method (`None` for the MAC methods).
+    /// The planner settings of an MPC method (`None` for the others).
     pub fn mpc_config(&self, method: Method) -> Option<&MpcConfig> {
         match method {
             Method::Rmpc => Some(&self.rmpc),
             Method::Fmpc => Some(&self.fmpc),
-            Method::Mac | Method::MacPaper => None,
+            Method::Mac | Method::MacPaper | Method::Reference => None,
         }
     }
 
-    /// The MAC settings of a MAC method (`None` for RMPC and FMPC).
+    /// The MAC settings of a MAC method (`None` for the others).
     pub fn mac_config(&self, method: Method) -> Option<&MacConfig> {
         match method {
             Method::Mac => Some(&self.mac),
             Method::MacPaper => Some(&self.mac_paper.0),
-            Method::Rmpc | Method::Fmpc => None,
+            Method::Rmpc | Method::Fmpc | Method::Reference => None,
         }
     }
 }

@@ -98,7 +98,7 @@ struct RunArgs {
     /// The family of --stage.
     #[arg(long, requires = "stage")]
     family: Option<String>,
-    /// Meta-test shards: only this method (`rmpc`, `fmpc`, `mac_paper`, `mac`).
+    /// Meta-test shards: only this method (`rmpc`, `fmpc`, `mac_paper`, `mac`, `reference`).
     #[arg(long, requires = "stage")]
     method: Option<Method>,
     /// Meta-test shards: only this test task index.

@@ -5,8 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResult};
 use mac_rl::agent::{Agent, AgentError};
+use mac_rl::env::{EnvError, Step};
 use mac_rl::model::{Context, DynamicsModel, ModelError};
 use mac_rl::planner::Planner;
+use mac_rl::policy::Policy;
 use mac_rl::task::Task;
 
 /// The record of one meta-test episode, saved as one JSON file so an interruption loses at most
@@ -233,23 +235,7 @@ pub fn run_episode(
     let mut obs = env
         .reset(Some(spec.seed))
         .map_err(|e| fail(AgentError::Env(e)))?;
-    let mut out = EpisodeResult {
-        family: spec.family.to_string(),
-        method: spec.method,
-        task: spec.task.0,
-        task_name: spec.task.1.to_string(),
-        seed: spec.seed,
-        planner_seed: spec.planner_seed,
-        model_hash: format!("{model_hash:016x}"),
-        rewards: Vec::with_capacity(spec.steps),
-        resets: Vec::new(),
-        terminations: 0,
-        up_z: Vec::new(),
-        tilt_rate: Vec::new(),
-        likely_task: Vec::with_capacity(spec.steps),
-        predicted_rewards: Vec::with_capacity(spec.steps),
-        seconds: 0.0,
-    };
+    let mut out = EpisodeResult::empty(spec, model_hash);
     for t in 0..spec.steps {
         let (action, ctx) = agent.act(&obs).map_err(fail)?;
         let step = env.step(&action).map_err(|e| fail(AgentError::Env(e)))?;
@@ -257,29 +243,108 @@ pub fn run_episode(
             .map_err(|e| fail(AgentError::Model(e)))?;
         out.predicted_rewards.push(promised);
         agent.observe(&obs, &action, &step.obs);
-        out.rewards.push(step.reward);
         out.likely_task
             .push(ctx.likely_task.map_or(-1, |i| i as i32));
-        if let Some(p) = factory.posture(spec.family, &step.obs) {
-            out.up_z.push(p.up_z as f32);
-            out.tilt_rate.push(p.tilt_rate as f32);
-        }
         on_step(t, step.reward);
-        out.terminations += usize::from(step.terminated);
-        if step.done() && t + 1 < spec.steps {
-            out.resets.push(t);
-            obs = env.reset(None).map_err(|e| fail(AgentError::Env(e)))?;
-        } else {
-            obs = step.obs;
+        obs = match out.book(factory, spec, t, step) {
+            Some(next) => next,
+            None => env.reset(None).map_err(|e| fail(AgentError::Env(e)))?,
+        };
+    }
+    out.finish(start);
+    Ok(out)
+}
+
+/// Runs one episode of `policy` alone ([`Method::Reference`]): no model, no planner, no
+/// adaptation, the same resets and bookkeeping as [`run_episode`] (no predictions, no
+/// embedding choice).
+pub fn run_reference_episode(
+    spec: &EpisodeSpec<'_>,
+    built: BuiltEnv,
+    factory: &dyn EnvFactory,
+    policy: &dyn Policy,
+    mut on_step: impl FnMut(usize, f64),
+) -> RunnerResult<EpisodeResult> {
+    let start = std::time::Instant::now();
+    let BuiltEnv {
+        mut env,
+        model_hash,
+    } = built;
+    let fail = |source: EnvError| RunnerError::Agent {
+        family: spec.family.to_string(),
+        method: spec.method,
+        task: spec.task.0,
+        seed: spec.seed,
+        source: Box::new(AgentError::Env(source)),
+    };
+    let mut obs = env.reset(Some(spec.seed)).map_err(fail)?;
+    let mut out = EpisodeResult::empty(spec, model_hash);
+    for t in 0..spec.steps {
+        let step = env.step(&policy.act(&obs)).map_err(fail)?;
+        on_step(t, step.reward);
+        obs = match out.book(factory, spec, t, step) {
+            Some(next) => next,
+            None => env.reset(None).map_err(fail)?,
+        };
+    }
+    out.finish(start);
+    Ok(out)
+}
+
+impl EpisodeResult {
+    /// The record of `spec` before its first step.
+    fn empty(spec: &EpisodeSpec<'_>, model_hash: u64) -> Self {
+        EpisodeResult {
+            family: spec.family.to_string(),
+            method: spec.method,
+            task: spec.task.0,
+            task_name: spec.task.1.to_string(),
+            seed: spec.seed,
+            planner_seed: spec.planner_seed,
+            model_hash: format!("{model_hash:016x}"),
+            rewards: Vec::with_capacity(spec.steps),
+            resets: Vec::new(),
+            terminations: 0,
+            up_z: Vec::new(),
+            tilt_rate: Vec::new(),
+            likely_task: Vec::with_capacity(spec.steps),
+            predicted_rewards: Vec::with_capacity(spec.steps),
+            seconds: 0.0,
         }
     }
-    if !out.up_z.is_empty() && out.up_z.len() != out.rewards.len() {
-        // A probe that answers only sometimes would misalign the counts; drop it.
-        out.up_z.clear();
-        out.tilt_rate.clear();
+
+    /// Books step `t`'s reward, posture and termination; the next observation, or `None` when
+    /// the environment's episode ended before the last step and must be reset.
+    fn book(
+        &mut self,
+        factory: &dyn EnvFactory,
+        spec: &EpisodeSpec<'_>,
+        t: usize,
+        step: Step,
+    ) -> Option<Vec<f64>> {
+        self.rewards.push(step.reward);
+        if let Some(p) = factory.posture(spec.family, &step.obs) {
+            self.up_z.push(p.up_z as f32);
+            self.tilt_rate.push(p.tilt_rate as f32);
+        }
+        self.terminations += usize::from(step.terminated);
+        if step.done() && t + 1 < spec.steps {
+            self.resets.push(t);
+            None
+        } else {
+            Some(step.obs)
+        }
     }
-    out.seconds = start.elapsed().as_secs_f64();
-    Ok(out)
+
+    /// Closes the record: drops a posture probe that did not answer every step, sets the time.
+    fn finish(&mut self, start: std::time::Instant) {
+        if !self.up_z.is_empty() && self.up_z.len() != self.rewards.len() {
+            // A probe that answers only sometimes would misalign the counts; drop it.
+            self.up_z.clear();
+            self.tilt_rate.clear();
+        }
+        self.seconds = start.elapsed().as_secs_f64();
+    }
 }
 
 #[cfg(test)]

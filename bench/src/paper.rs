@@ -156,12 +156,14 @@ pub struct PaperRow {
 }
 
 impl PaperRow {
-    /// The paper's total for `method` (its MAC for both MAC columns).
-    pub fn total(&self, method: Method) -> f64 {
+    /// The paper's total for `method` (its MAC for both MAC columns; `None` for the reference
+    /// alone, which the paper does not report).
+    pub fn total(&self, method: Method) -> Option<f64> {
         match method {
-            Method::Rmpc => self.totals[0],
-            Method::Fmpc => self.totals[1],
-            Method::Mac | Method::MacPaper => self.totals[2],
+            Method::Rmpc => Some(self.totals[0]),
+            Method::Fmpc => Some(self.totals[1]),
+            Method::Mac | Method::MacPaper => Some(self.totals[2]),
+            Method::Reference => None,
         }
     }
 }

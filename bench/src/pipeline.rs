@@ -12,7 +12,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::metatest::{EpisodeSpec, run_episode};
+use super::metatest::{EpisodeSpec, run_episode, run_reference_episode};
 use super::report::{self, FamilyOutcome, TaskRecord};
 use super::shard::{Scope, Shard, StageKind};
 use super::store::{
@@ -470,7 +470,7 @@ impl<'a> Pipeline<'_, 'a> {
         }
         let reference_index = fam.reference_index();
         let methods = cfg.test.methods.clone();
-        if methods.iter().any(|m| m.uses_reference()) && reference_index.is_none() {
+        if methods.iter().any(|m| m.uses_reference_embedding()) && reference_index.is_none() {
             return Err(RunnerError::Config(format!(
                 "family {name}: MAC needs the reference task `{}` among the training tasks (its \
                  embedding predicts the reference behaviour)",
@@ -524,9 +524,10 @@ impl<'a> Pipeline<'_, 'a> {
                 return Ok(models);
             };
             let train = |kind: ModelKind| -> RunnerResult<Trained> {
-                let needed = methods
-                    .iter()
-                    .any(|m| m.uses_enn() == (kind == ModelKind::Enn));
+                let needed = methods.iter().any(|m| match kind {
+                    ModelKind::Mlp => m.uses_mlp(),
+                    ModelKind::Enn => m.uses_enn(),
+                });
                 if !(needed && scope.visits(kind.stage(), &methods)) {
                     return Ok(None);
                 }
@@ -565,23 +566,30 @@ impl<'a> Pipeline<'_, 'a> {
             if !scope.visits(StageKind::Metatest, &methods) || !scope.covers_episode_of(method) {
                 continue;
             }
-            let kind = if method.uses_enn() {
-                ModelKind::Enn
+            // The reference alone runs without a model; its episodes are keyed by the
+            // reference's own key (in the planner part).
+            let (model, model_key) = if method.uses_enn() || method.uses_mlp() {
+                let kind = if method.uses_enn() {
+                    ModelKind::Enn
+                } else {
+                    ModelKind::Mlp
+                };
+                let Some((model, model_key)) = models.get(kind.name()) else {
+                    return Err(RunnerError::Config(format!(
+                        "internal: no {} model for {method}",
+                        kind.name()
+                    )));
+                };
+                (model.as_ref(), model_key.as_str())
             } else {
-                ModelKind::Mlp
-            };
-            let Some((model, model_key)) = models.get(kind.name()) else {
-                return Err(RunnerError::Config(format!(
-                    "internal: no {} model for {method}",
-                    kind.name()
-                )));
+                (None, "")
             };
             let eps = self.metatest_stage(
                 name,
                 &spec,
                 &cfg,
                 method,
-                model.as_ref(),
+                model,
                 model_key,
                 reference_policy.as_ref(),
                 reference_index.unwrap_or(0),
@@ -1366,23 +1374,28 @@ impl<'a> Pipeline<'_, 'a> {
             Shooting(&'a ShootingConfig),
             Mac(&'a MacConfig, &'a str),
             Cem(&'a CemConfig),
+            Reference(&'a str),
         }
         let started = Instant::now();
         // RMPC and FMPC do not read it.
         let mac_cfg = cfg.mac_config(method).unwrap_or(&cfg.mac);
         let mpc = cfg.mpc_config(method);
         let mpc_key = mpc.map(|m| m.planner(m.seed));
+        let reference_key = reference.map(|r| r.1.as_str()).unwrap_or_default();
         let planner_key = match &mpc_key {
             Some(MpcPlanner::Shooting(s)) => PlannerKey::Shooting(s),
             Some(MpcPlanner::Cem(c)) => PlannerKey::Cem(c),
-            None => PlannerKey::Mac(mac_cfg, reference.map(|r| r.1.as_str()).unwrap_or_default()),
+            None if method == Method::Reference => PlannerKey::Reference(reference_key),
+            None => PlannerKey::Mac(mac_cfg, reference_key),
         };
+        // The reference alone does not adapt: the adaptation settings do not shape it.
+        let adapt = (method != Method::Reference).then_some(&cfg.adapt);
         let key = stage_key(&(
             "metatest",
             method,
             model_key,
             planner_key,
-            &cfg.adapt,
+            adapt,
             cfg.test.steps_per_task,
             test,
             (
@@ -1452,34 +1465,13 @@ impl<'a> Pipeline<'_, 'a> {
         let this = self;
         let episode = |&(_, t, seed, ref path): &(usize, usize, u64, PathBuf)| {
             this.check_interrupt()?;
-            let Some(model) = model else {
-                return Err(RunnerError::Config(format!(
-                    "internal: no model for {method}"
-                )));
-            };
             let mt = &spec.family.test[t];
             let planner_seed = derive_seed(mpc.map_or(mac_cfg.seed, |m| m.seed), &[t as u64, seed]);
-            let mut planner: Box<dyn Planner> = match method {
-                Method::Rmpc | Method::Fmpc => {
-                    mpc_of(cfg, method)?.build(planner_seed, spec.task.clone())?
-                }
-                Method::Mac | Method::MacPaper => {
-                    let Some((Some(policy), _)) = reference else {
-                        return Err(RunnerError::Config(
-                            "internal: MAC without a reference policy".into(),
-                        ));
-                    };
-                    Box::new(Mac::for_model(
-                        MacConfig {
-                            seed: planner_seed,
-                            ..mac_cfg.clone()
-                        },
-                        spec.task.clone(),
-                        policy.clone(),
-                        model,
-                        reference_index,
-                    )?)
-                }
+            let policy = || match reference {
+                Some((Some(policy), _)) => Ok(policy),
+                _ => Err(RunnerError::Config(format!(
+                    "internal: {method} without a reference policy"
+                ))),
             };
             let built = this.run.factory.make(name, &mt.params)?;
             bar.message(&format!("task {t} ({}) seed {seed}", mt.name));
@@ -1493,6 +1485,46 @@ impl<'a> Pipeline<'_, 'a> {
                 window: cfg.adapt.window,
             };
             let mut running = 0.0;
+            let on_step = |i: usize, r: f64| {
+                running += r;
+                let pos = done_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                bar.set(pos);
+                if i % 25 == 24 {
+                    bar.message(&format!(
+                        "task {t} seed {seed}: step {} reward so far {running:.1}",
+                        i + 1
+                    ));
+                }
+            };
+            if method == Method::Reference {
+                let ep = run_reference_episode(
+                    &ep_spec,
+                    built,
+                    this.run.factory,
+                    policy()?.as_ref(),
+                    on_step,
+                )?;
+                write_json(path, &ep)?;
+                return Ok(ep);
+            }
+            let Some(model) = model else {
+                return Err(RunnerError::Config(format!(
+                    "internal: no model for {method}"
+                )));
+            };
+            let mut planner: Box<dyn Planner> = match method {
+                Method::Mac | Method::MacPaper => Box::new(Mac::for_model(
+                    MacConfig {
+                        seed: planner_seed,
+                        ..mac_cfg.clone()
+                    },
+                    spec.task.clone(),
+                    policy()?.clone(),
+                    model,
+                    reference_index,
+                )?),
+                _ => mpc_of(cfg, method)?.build(planner_seed, spec.task.clone())?,
+            };
             let ep = run_episode(
                 &ep_spec,
                 built,
@@ -1500,17 +1532,7 @@ impl<'a> Pipeline<'_, 'a> {
                 model,
                 spec.task.as_ref(),
                 planner.as_mut(),
-                |i, r| {
-                    running += r;
-                    let pos = done_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                    bar.set(pos);
-                    if i % 25 == 24 {
-                        bar.message(&format!(
-                            "task {t} seed {seed}: step {} reward so far {running:.1}",
-                            i + 1
-                        ));
-                    }
-                },
+                on_step,
             )?;
             write_json(path, &ep)?;
             Ok(ep)

@@ -28,6 +28,7 @@ fn color(m: Method) -> RGBColor {
         Method::Fmpc => RGBColor(0xff, 0x7f, 0x0e),
         Method::MacPaper => RGBColor(0xd6, 0x27, 0x28),
         Method::Mac => RGBColor(0x2c, 0xa0, 0x2c),
+        Method::Reference => RGBColor(0x7f, 0x7f, 0x7f),
     }
 }
 

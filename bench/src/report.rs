@@ -206,7 +206,7 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
             per_seed_std: sd,
             per_seed,
             per_step: total / steps.max(1) as f64,
-            paper: paper.map(|p| p.total(method)),
+            paper: paper.and_then(|p| p.total(method)),
             episodes: eps.len(),
             resets: eps.iter().map(|e| e.resets.len()).sum(),
             terminations: eps.iter().map(|e| e.terminations).sum(),
@@ -290,6 +290,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         .iter()
         .copied()
         .filter(|m| *m != Method::MacPaper || !methods.contains(&Method::Mac))
+        .filter(|m| *m != Method::Reference)
         .collect();
     let _ = write!(s, "| Environment | tasks | env steps |");
     for m in &methods {
@@ -329,7 +330,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
                 .iter()
                 .find(|x| x.method == *m)
                 .and_then(|x| x.paper)
-                .or_else(|| paper_row(&r.family).map(|p| p.total(*m)));
+                .or_else(|| paper_row(&r.family).and_then(|p| p.total(*m)));
             let _ = write!(s, " {} |", p.map_or("–".into(), fmt_num));
         }
         let _ = writeln!(s);
@@ -440,6 +441,36 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
                     ordering_cell(r, ge_fmpc, m, Method::Fmpc),
                     ordering_cell(r, gt_rmpc, m, Method::Rmpc)
                 );
+            }
+            let _ = writeln!(s);
+        }
+    }
+
+    // MAC follows its reference: what the reference earns alone is the bar MAC has to clear.
+    if methods.contains(&Method::Reference) && !macs.is_empty() {
+        let _ = write!(
+            s,
+            "\n## MAC against its reference alone\n\n| Environment | reference alone |"
+        );
+        for m in &macs {
+            let _ = write!(s, " {m} | {m} / reference alone |");
+        }
+        let _ = writeln!(s, "\n|{}", "---|".repeat(2 + 2 * macs.len()));
+        for r in rows {
+            let total = |m: Method| r.methods.iter().find(|x| x.method == m).map(|x| x.total);
+            let reference = total(Method::Reference);
+            let _ = write!(
+                s,
+                "| {} | {} |",
+                r.title,
+                reference.map_or("–".into(), fmt_num)
+            );
+            for &m in &macs {
+                let ratio = match (total(m), reference) {
+                    (Some(a), Some(b)) if b.abs() > 0.0 => format!("{:.0} %", 100.0 * a / b),
+                    _ => "–".into(),
+                };
+                let _ = write!(s, " {} | {ratio} |", total(m).map_or("–".into(), fmt_num));
             }
             let _ = writeln!(s);
         }
@@ -804,6 +835,31 @@ mod tests {
         let text = markdown(&[with_mac], &[]);
         assert!(text.contains("## The paper's ordering"), "{text}");
         assert!(text.contains("MAC ≥ FMPC"), "{text}");
+    }
+
+    #[test]
+    fn the_reference_alone_has_a_column_but_no_paper_figure() {
+        let row = row_of(vec![
+            stats(Method::Fmpc, 2029.0, 137.0),
+            stats(Method::Mac, 9000.0, 500.0),
+            stats(Method::Reference, 12000.0, 300.0),
+        ]);
+        let text = markdown(&[row], &[]);
+        let header = text
+            .lines()
+            .find(|l| l.starts_with("| Environment | tasks"))
+            .unwrap();
+        assert!(header.contains("| Reference alone |"), "{header}");
+        assert!(!header.contains("paper Reference"), "{header}");
+        assert!(text.contains("12000 ± 300"), "{text}");
+        assert!(
+            text.contains("## MAC against its reference alone"),
+            "{text}"
+        );
+        assert!(text.contains("| F | 12000 | 9000 | 75 % |"), "{text}");
+        // Without a MAC column there is nothing to compare with it.
+        let alone = row_of(vec![stats(Method::Reference, 12000.0, 300.0)]);
+        assert!(!markdown(&[alone], &[]).contains("against its reference"));
     }
 
     #[test]

@@ -213,7 +213,7 @@ impl Scope<'_> {
                     .iter()
                     .filter(|m| s.method.is_none_or(|x| x == **m))
                     .any(|m| match kind {
-                        StageKind::Mlp => !m.uses_enn(),
+                        StageKind::Mlp => m.uses_mlp(),
                         StageKind::Enn => m.uses_enn(),
                         _ => m.uses_reference(),
                     })
@@ -264,6 +264,15 @@ mod tests {
         assert!(!scope.visits(StageKind::Mlp, &all));
         assert!(scope.covers_episode(Method::Mac, 1, 4));
         assert!(!scope.covers_episode(Method::Rmpc, 1, 4));
+        // The reference alone needs its policy and no model.
+        let alone = Shard {
+            method: Some(Method::Reference),
+            ..Shard::stage(StageKind::Metatest, "toy")
+        };
+        let alone = Scope::Shard(&alone);
+        assert!(alone.visits(StageKind::Reference, &all));
+        assert!(!alone.visits(StageKind::Mlp, &all));
+        assert!(!alone.visits(StageKind::Enn, &all));
         let reference = Shard::stage(StageKind::Reference, "toy");
         assert!(!Scope::Shard(&reference).visits(StageKind::Data, &all));
         assert!(!Scope::Shard(&reference).visits(StageKind::Metatest, &all));

@@ -27,7 +27,7 @@ fn presets_resolve_for_every_family() {
                 fc.test.steps_per_task,
                 if name == "toy" { 200 } else { 500 }
             );
-            assert_eq!(fc.test.methods, Method::ALL.to_vec());
+            assert_eq!(fc.test.methods, Method::TABLE.to_vec());
         }
     }
 }

@@ -274,11 +274,11 @@ fn pipeline_writes_the_table_and_resumes() {
 
 /// The MLP's REPTILE stage folder in the toy run's cache.
 fn mlp_stage(out: &Path) -> PathBuf {
-    model_stage(out, "model-mlp-")
+    stage_dir(out, "model-mlp-")
 }
 
 /// The cache folder of the toy stage whose name starts with `prefix` in run folder `out`.
-fn model_stage(out: &Path, prefix: &str) -> PathBuf {
+fn stage_dir(out: &Path, prefix: &str) -> PathBuf {
     std::fs::read_dir(out.join("cache/toy"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -374,6 +374,48 @@ fn the_sac_reference_stage_trains_resumes_and_is_reused() {
 }
 
 #[test]
+fn the_reference_alone_runs_without_a_model_and_ignores_the_adaptation() {
+    let with = |extra: &[&str]| {
+        let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+        l.set("test.methods=[\"mac\", \"reference\"]").unwrap();
+        for s in extra {
+            l.set(s).unwrap();
+        }
+        l.build().unwrap()
+    };
+    let out = temp_dir("reference-alone");
+    let s = go(&with(&[]), &out, &Silent).unwrap();
+    assert_eq!(status(&s, "meta-test reference"), StageStatus::Computed);
+    assert!(
+        s.stages.iter().all(|st| st.stage != "model mlp"),
+        "{:?}",
+        s.stages
+    );
+    assert_eq!(s.episodes_computed, 2 * 2 * 2);
+    let dir = stage_dir(&out, "metatest-reference-");
+    let ep: serde_json::Value = serde_json::from_str(&read(&dir.join("task1-seed0.json"))).unwrap();
+    assert_eq!(ep["rewards"].as_array().unwrap().len(), 20);
+    // No model: nothing was predicted, no embedding chosen.
+    assert!(ep["predicted_rewards"].as_array().unwrap().is_empty());
+    assert!(ep["likely_task"].as_array().unwrap().is_empty());
+    let md = read(&out.join("table.md"));
+    assert!(md.contains("| Reference alone |"), "{md}");
+    assert!(md.contains("## MAC against its reference alone"), "{md}");
+    let table: serde_json::Value = serde_json::from_str(&read(&out.join("table.json"))).unwrap();
+    let methods = table["rows"][0]["methods"].as_array().unwrap();
+    let (mac, alone) = (&methods[0], &methods[1]);
+    assert_eq!(alone["method"], "reference");
+    assert!(alone["paper"].is_null());
+    // The same policy, one with a model that adapts and a planner around it: other rewards.
+    assert_ne!(mac["total"], alone["total"]);
+    // The adaptation shapes MAC's episodes, not the reference's.
+    let s = go(&with(&["adapt.steps=3"]), &out, &Silent).unwrap();
+    assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
+    assert_eq!(status(&s, "meta-test reference"), StageStatus::Reused);
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
 fn parallel_episodes_give_the_results_of_a_sequential_run() {
     let cfg = config();
     let (one, two) = (temp_dir("one-thread"), temp_dir("two-threads"));
@@ -396,7 +438,7 @@ fn parallel_episodes_give_the_results_of_a_sequential_run() {
 
 /// The files of the ENN stage of run folder `out`, sorted.
 fn enn_files(out: &Path) -> (PathBuf, Vec<String>) {
-    let dir = model_stage(out, "model-enn-");
+    let dir = stage_dir(out, "model-enn-");
     let mut files: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
