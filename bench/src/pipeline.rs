@@ -509,7 +509,9 @@ impl<'a> Pipeline<'_, 'a> {
             }
         }
         let scope = self.scope;
-        let data = if scope.visits(StageKind::Data, &methods) {
+        // Only the models read the data (the reference alone needs none).
+        let needs_data = methods.iter().any(|m| m.uses_enn() || m.uses_mlp());
+        let data = if needs_data && scope.visits(StageKind::Data, &methods) {
             Some(self.data_stage(name, &spec, &cfg, &train)?)
         } else {
             None

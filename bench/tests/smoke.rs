@@ -412,6 +412,11 @@ fn the_reference_alone_runs_without_a_model_and_ignores_the_adaptation() {
     let s = go(&with(&["adapt.steps=3"]), &out, &Silent).unwrap();
     assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
     assert_eq!(status(&s, "meta-test reference"), StageStatus::Reused);
+    // The reference alone on its own needs neither data nor a model.
+    let s = go(&with(&["test.methods=[\"reference\"]"]), &out, &Silent).unwrap();
+    let stages: Vec<&str> = s.stages.iter().map(|st| st.stage.as_str()).collect();
+    assert_eq!(stages, ["reference", "meta-test reference"]);
+    assert_eq!(status(&s, "meta-test reference"), StageStatus::Reused);
     std::fs::remove_dir_all(&out).ok();
 }
 
