@@ -1,7 +1,8 @@
 //! # mac-bench
 //!
 //! The paper benchmark runner of mac-rl: reproduces the paper's Table I (meta-test total reward
-//! of RMPC, FMPC and MAC) on any backend, stage by stage, with checkpoints, and writes our numbers
+//! of RMPC, FMPC and MAC, ours and the paper's MAC side by side, and optionally the reference
+//! policy alone) on any backend, stage by stage, with checkpoints, and writes our numbers
 //! beside the paper's. The `mac-bench` program (`src/main.rs`) is its command line.
 //!
 //! The pipeline is physics-agnostic: a backend plugs in through [`EnvFactory`] (build the
@@ -12,9 +13,11 @@
 //! ## Stages
 //! For every family of [`RunConfig::families`]:
 //! 1. **data**: random-action rollouts in every meta-training task ([`mac_rl::data::collect_random`]);
-//! 2. **models**: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC);
+//! 2. **models**: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC), then
+//!    optional rounds on the planners' own rollouts ([`AggregateConfig`]);
 //! 3. **reference**: the reference policy of the reference task (SAC trained there, a saved SAC
-//!    folder, or the backend's hand-written controller), only when MAC is run;
+//!    folder, or the backend's hand-written controller), only when MAC or the reference alone
+//!    ([`Method::Reference`]) is run;
 //! 4. **meta-test**: every method × test task × seed, [`TestConfig::steps_per_task`] control steps
 //!    with online adaptation every step ([`mac_rl::agent::Agent`]).
 //!

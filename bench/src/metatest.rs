@@ -188,6 +188,19 @@ pub struct EpisodeSpec<'a> {
     pub window: usize,
 }
 
+impl EpisodeSpec<'_> {
+    /// `source`, as the error of this episode.
+    fn error(&self, source: AgentError) -> RunnerError {
+        RunnerError::Agent {
+            family: self.family.to_string(),
+            method: self.method,
+            task: self.task.0,
+            seed: self.seed,
+            source: Box::new(source),
+        }
+    }
+}
+
 /// The next state `model` predicts under `ctx` for `action` in `obs`, and the reward `task`
 /// gives that transition: what the planner was promised for the step.
 pub fn predicted_step(
@@ -224,13 +237,7 @@ pub fn run_episode(
         mut env,
         model_hash,
     } = built;
-    let fail = |source: AgentError| RunnerError::Agent {
-        family: spec.family.to_string(),
-        method: spec.method,
-        task: spec.task.0,
-        seed: spec.seed,
-        source: Box::new(source),
-    };
+    let fail = |source: AgentError| spec.error(source);
     let mut agent = Agent::new(model, planner, spec.window);
     let mut obs = env
         .reset(Some(spec.seed))
@@ -270,13 +277,7 @@ pub fn run_reference_episode(
         mut env,
         model_hash,
     } = built;
-    let fail = |source: EnvError| RunnerError::Agent {
-        family: spec.family.to_string(),
-        method: spec.method,
-        task: spec.task.0,
-        seed: spec.seed,
-        source: Box::new(AgentError::Env(source)),
-    };
+    let fail = |source: EnvError| spec.error(AgentError::Env(source));
     let mut obs = env.reset(Some(spec.seed)).map_err(fail)?;
     let mut out = EpisodeResult::empty(spec, model_hash);
     for t in 0..spec.steps {

@@ -27,7 +27,37 @@ fn presets_resolve_for_every_family() {
                 fc.test.steps_per_task,
                 if name == "toy" { 200 } else { 500 }
             );
-            assert_eq!(fc.test.methods, Method::TABLE.to_vec());
+            let mut methods = Method::TABLE.to_vec();
+            if name == "cpu" {
+                methods.push(Method::Reference);
+            }
+            assert_eq!(fc.test.methods, methods, "{name} {f}");
+        }
+    }
+}
+
+/// Only the `cpu` preset aggregates the planners' own rollouts, and only on the two cheetahs
+/// (the Ants' budget is spent): five rounds of 500 planner steps per training task on
+/// HalfCheetah-disabled (5 tasks) and six of 250 on the pier (9 tasks), each weighted as 5000
+/// transitions of the task's 100 000.
+#[test]
+fn only_the_cpu_preset_aggregates_and_only_on_the_cheetahs() {
+    for name in ["quick", "cpu", "paper"] {
+        let cfg = preset(name);
+        for f in &cfg.families {
+            let ag = cfg.resolve(f).unwrap().aggregate;
+            let on = name == "cpu" && f.starts_with("half_cheetah");
+            let rounds = match (on, f.as_str()) {
+                (false, _) => 0,
+                (true, "half_cheetah_pier") => 6,
+                (true, _) => 5,
+            };
+            assert_eq!(ag.rounds, rounds, "{name} {f}");
+            if on {
+                let steps = ag.rollouts * ag.rollout_len;
+                assert_eq!(steps, if f == "half_cheetah_pier" { 250 } else { 500 });
+                assert_eq!((steps * ag.repeat, ag.iterations), (5000, 2000), "{f}");
+            }
         }
     }
 }
