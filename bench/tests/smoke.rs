@@ -53,6 +53,15 @@ fn config() -> RunConfig {
     RunConfig::from_toml(TINY, "tiny").unwrap()
 }
 
+/// The tiny configuration with `sets` applied in order (`--set` syntax).
+fn tiny(sets: &[&str]) -> RunConfig {
+    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
+    for s in sets {
+        l.set(s).unwrap();
+    }
+    l.build().unwrap()
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("mac-rl-smoke-{name}-{}", std::process::id()));
     std::fs::remove_dir_all(&d).ok();
@@ -251,17 +260,13 @@ fn pipeline_writes_the_table_and_resumes() {
     assert_eq!(read(&resumed.join("table.csv")), csv);
 
     // A changed MAC setting reruns only MAC's meta-test.
-    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-    l.set("mac.horizon=2").unwrap();
-    let s = go(&l.build().unwrap(), &fresh, &Silent).unwrap();
+    let s = go(&tiny(&["mac.horizon=2"]), &fresh, &Silent).unwrap();
     assert_eq!(status(&s, "meta-test fmpc"), StageStatus::Reused);
     assert_eq!(status(&s, "meta-test mac"), StageStatus::Computed);
     assert_eq!(s.episodes_computed, 4);
 
     // CEM for FMPC is a new planner: only FMPC's meta-test reruns, to other numbers.
-    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-    l.set("fmpc.cem.iterations=2").unwrap();
-    let s = go(&l.build().unwrap(), &fresh, &Silent).unwrap();
+    let s = go(&tiny(&["fmpc.cem.iterations=2"]), &fresh, &Silent).unwrap();
     assert_eq!(status(&s, "meta-test rmpc"), StageStatus::Reused);
     assert_eq!(status(&s, "meta-test fmpc"), StageStatus::Computed);
     assert_eq!(status(&s, "meta-test mac"), StageStatus::Reused);
@@ -300,9 +305,7 @@ fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
         .filter(|n| n.starts_with("partial-") && n.ends_with(".safetensors"))
         .collect();
     assert_eq!(partial, vec!["partial-000000015.safetensors".to_string()]);
-    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-    l.set("test.methods=[\"rmpc\"]").unwrap();
-    let s = go(&l.build().unwrap(), &out, &Silent).unwrap();
+    let s = go(&tiny(&["test.methods=[\"rmpc\"]"]), &out, &Silent).unwrap();
     assert_eq!(status(&s, "model mlp"), StageStatus::Resumed);
     assert!(s.stages.iter().all(|st| st.stage != "model enn"));
     std::fs::remove_dir_all(&out).ok();
@@ -310,11 +313,9 @@ fn an_interrupted_reptile_run_resumes_from_its_checkpoint() {
 
 #[test]
 fn keep_reptile_leaves_every_checkpoint_beside_the_final_model() {
-    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-    l.set("test.methods=[\"rmpc\"]").unwrap();
-    l.set("checkpoints.keep_reptile=true").unwrap();
+    let cfg = tiny(&["test.methods=[\"rmpc\"]", "checkpoints.keep_reptile=true"]);
     let out = temp_dir("keep");
-    let s = go(&l.build().unwrap(), &out, &Silent).unwrap();
+    let s = go(&cfg, &out, &Silent).unwrap();
     assert_eq!(status(&s, "model mlp"), StageStatus::Computed);
     let mlp = mlp_stage(&out);
     let mut files: Vec<String> = std::fs::read_dir(&mlp)
@@ -337,8 +338,7 @@ fn keep_reptile_leaves_every_checkpoint_beside_the_final_model() {
 
 #[test]
 fn the_sac_reference_stage_trains_resumes_and_is_reused() {
-    let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-    for s in [
+    let cfg = tiny(&[
         "reference.kind=\"sac\"",
         "reference.steps=300",
         "reference.eval_episodes=1",
@@ -350,10 +350,7 @@ fn the_sac_reference_stage_trains_resumes_and_is_reused() {
         "checkpoints.sac_every=100",
         "test.methods=[\"mac\"]",
         "test.seeds=1",
-    ] {
-        l.set(s).unwrap();
-    }
-    let cfg = l.build().unwrap();
+    ]);
     let out = temp_dir("sac");
     let err = go(&cfg, &out, &StopIn::new("SAC reference", 150)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted), "{err}");
@@ -376,12 +373,9 @@ fn the_sac_reference_stage_trains_resumes_and_is_reused() {
 #[test]
 fn the_reference_alone_runs_without_a_model_and_ignores_the_adaptation() {
     let with = |extra: &[&str]| {
-        let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-        l.set("test.methods=[\"mac\", \"reference\"]").unwrap();
-        for s in extra {
-            l.set(s).unwrap();
-        }
-        l.build().unwrap()
+        let mut sets = vec!["test.methods=[\"mac\", \"reference\"]"];
+        sets.extend_from_slice(extra);
+        tiny(&sets)
     };
     let out = temp_dir("reference-alone");
     let s = go(&with(&[]), &out, &Silent).unwrap();
@@ -454,13 +448,10 @@ fn enn_files(out: &Path) -> (PathBuf, Vec<String>) {
 
 #[test]
 fn aggregation_trains_on_planner_rollouts_and_resumes_after_an_interruption() {
-    let tiny = |sets: &[&str]| {
-        let mut l = ConfigLoader::from_toml(TINY, "tiny").unwrap();
-        l.set("test.methods=[\"fmpc\"]").unwrap();
-        for s in sets {
-            l.set(s).unwrap();
-        }
-        l.build().unwrap()
+    let with = |extra: &[&str]| {
+        let mut sets = vec!["test.methods=[\"fmpc\"]"];
+        sets.extend_from_slice(extra);
+        tiny(&sets)
     };
     let agg = [
         "aggregate.rounds=2",
@@ -470,11 +461,11 @@ fn aggregation_trains_on_planner_rollouts_and_resumes_after_an_interruption() {
         "aggregate.iterations=5",
     ];
     let plain_out = temp_dir("agg-plain");
-    go(&tiny(&[]), &plain_out, &Silent).unwrap();
+    go(&with(&[]), &plain_out, &Silent).unwrap();
     let (plain_dir, _) = enn_files(&plain_out);
 
     let whole = temp_dir("agg-whole");
-    let s = go(&tiny(&agg), &whole, &Silent).unwrap();
+    let s = go(&with(&agg), &whole, &Silent).unwrap();
     assert_eq!(status(&s, "model enn"), StageStatus::Computed);
     let (dir, files) = enn_files(&whole);
     assert_ne!(
@@ -506,7 +497,7 @@ fn aggregation_trains_on_planner_rollouts_and_resumes_after_an_interruption() {
     // Stopped in round 1's training (after its six collections), then resumed: the same model
     // and the same table as the uninterrupted run.
     let cut = temp_dir("agg-cut");
-    let err = go(&tiny(&agg), &cut, &StopIn::own_thread("aggregate ENN", 8)).unwrap_err();
+    let err = go(&with(&agg), &cut, &StopIn::own_thread("aggregate ENN", 8)).unwrap_err();
     assert!(matches!(err, RunnerError::Interrupted), "{err:?}");
     let (_, partial) = enn_files(&cut);
     assert!(
@@ -521,7 +512,7 @@ fn aggregation_trains_on_planner_rollouts_and_resumes_after_an_interruption() {
         !partial.contains(&"round-0001.safetensors".to_string()),
         "{partial:?}"
     );
-    let s = go(&tiny(&agg), &cut, &Silent).unwrap();
+    let s = go(&with(&agg), &cut, &Silent).unwrap();
     assert_eq!(status(&s, "model enn"), StageStatus::Resumed);
     let (cut_dir, _) = enn_files(&cut);
     assert_eq!(
