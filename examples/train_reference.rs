@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! cargo run --release --example train_reference -- [ENV] [--steps N] [--seed S]
-//!     [--out DIR] [--config FILE.toml] [--threads N]
+//!     [--out DIR] [--config FILE.toml] [--threads N] [--shaping task|gym]
+//!     [--tasks reference|training]
 //! ```
 //! `ENV` is one or more of:
 //! - `half_cheetah`: the HalfCheetah on flat ground, nominal (the reference task of
@@ -35,6 +36,16 @@
 //! needs a reference that walks, not the authors' reward (the paper allows any controller), so
 //! this is a training choice; the run ends with a deterministic evaluation under the task's own
 //! reward, the one the benchmark scores.
+//!
+//! `--tasks training` trains on the family's meta-training tasks instead of its reference task
+//! alone: each episode runs on one of them, drawn from the episode's reset seed (so a resumed
+//! run draws the same ones). The learner goes to `DIR/ENV-mix/` (`DIR/ENV-gym-mix/` with
+//! `--shaping gym`). The test tasks stay held out; the run ends with a deterministic evaluation
+//! on every task of the family, test tasks included, under the task's own reward (ten
+//! episodes each, seeded 1 000 000 on). Why: the
+//! nominal Ant reference is upside down in 62 % of its steps on Ant-disabled's held-out task,
+//! and MAC follows it there. Starting from a saved learner is a resume: copy its folder to the
+//! learner's (a save without its replay buffer resumes with an empty one).
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -44,10 +55,12 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use mac_mujoco::MujocoPhysics;
 use mac_mujoco::robots;
-use mac_rl::env::{BoxSpace, EnvError, Environment, Step};
+use mac_rl::env::{BoxSpace, ControlEnv, EnvError, Environment, Step};
 use mac_rl::physics::TaskParams;
 use mac_rl::policy::{History, Sac, SacConfig, TrainConfig, TrainEvent, evaluate};
+use mac_rl::task::MetaTask;
 use mac_rl::task::ant::{CTRL_COST, SURVIVE_REWARD};
 use mac_rl::task::paper::Benchmark;
 use mac_rl::testing::{ToyReach, toy_env};
@@ -110,6 +123,18 @@ struct Args {
     /// Reward the reference learns under: the task's own, or Gym's Ant constants (Ant only).
     #[arg(long, value_enum, default_value_t = Shaping::Task)]
     shaping: Shaping,
+    /// The tasks SAC trains on: the family's reference task, or its meta-training tasks.
+    #[arg(long, value_enum, default_value_t = Tasks::Reference)]
+    tasks: Tasks,
+}
+
+/// The tasks a MuJoCo reference trains on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Tasks {
+    /// The family's reference task (the paper's choice).
+    Reference,
+    /// Every meta-training task of the family, one per episode.
+    Training,
 }
 
 /// The reward and termination SAC trains under.
@@ -125,13 +150,17 @@ enum Shaping {
 const GYM_SURVIVE: f64 = 1.0;
 const GYM_CTRL_COST: f64 = 0.5;
 
-/// An Ant environment whose rewards use Gym's constants and whose episodes also end when the
-/// torso turns upside down (see the crate doc); everything else is the inner environment's.
-struct GymAnt<E> {
-    inner: E,
+/// The environment SAC trains on: each episode runs on one of `tasks`, picked by the reset seed
+/// (without a seed, in turn), and under [`Shaping::Gym`] the rewards use Gym's Ant constants
+/// and an episode also ends when the torso turns upside down (see the crate doc).
+struct TrainEnv {
+    inner: ControlEnv<MujocoPhysics>,
+    tasks: Vec<MetaTask>,
+    shaping: Shaping,
+    unseeded: usize,
 }
 
-impl<E: Environment> Environment for GymAnt<E> {
+impl Environment for TrainEnv {
     fn observation_dim(&self) -> usize {
         self.inner.observation_dim()
     }
@@ -142,10 +171,22 @@ impl<E: Environment> Environment for GymAnt<E> {
         self.inner.control_dt()
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f64>, EnvError> {
+        let pick = match seed {
+            // The reset seeds are hashed already (SAC derives them), so their residue is uniform.
+            Some(s) => (s % self.tasks.len() as u64) as usize,
+            None => {
+                self.unseeded += 1;
+                self.unseeded % self.tasks.len()
+            }
+        };
+        self.inner.set_params(self.tasks[pick].params.clone())?;
         self.inner.reset(seed)
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
         let mut st = self.inner.step(action)?;
+        if self.shaping == Shaping::Task {
+            return Ok(st);
+        }
         let sq: f64 = action.iter().map(|a| a * a).sum();
         st.reward += (GYM_SURVIVE - SURVIVE_REWARD) - (GYM_CTRL_COST - CTRL_COST) * sq;
         // qpos[3..7] is the torso's quaternion (w, x, y, z); the world z of its body z axis is
@@ -231,33 +272,74 @@ fn main() -> anyhow::Result<()> {
             vec![0]
         };
         let preset = configure(mujoco_preset(masked), &args)?;
-        let mut env = robots::benchmark_env(&bench, &bench.family.reference.params)?;
+        let family = &bench.family;
+        let env = robots::benchmark_env(&bench, &family.reference.params)?;
+        let tasks = match args.tasks {
+            Tasks::Reference => vec![family.reference.clone()],
+            Tasks::Training => family.train.clone(),
+        };
+        let names: Vec<&str> = tasks.iter().map(|t| t.name.as_str()).collect();
         println!(
-            "{name}: reference task `{}` of {} on robot {}",
-            bench.family.reference.name, bench.name, bench.robot
+            "{name}: {} of {} on robot {}: {}",
+            if args.tasks == Tasks::Reference {
+                "reference task"
+            } else {
+                "meta-training tasks"
+            },
+            bench.name,
+            bench.robot,
+            names.join(", ")
         );
-        if args.shaping == Shaping::Task {
-            train_reference(name, &mut env, &preset, &dir)?;
-            continue;
-        }
-        if bench.robot != "ant" {
+        if args.shaping == Shaping::Gym && bench.robot != "ant" {
             bail!(
                 "--shaping gym is for the Ant only, not {name} (robot {})",
                 bench.robot
             );
         }
-        let dir = args.out.join(format!("{name}-gym"));
-        let mut shaped = GymAnt { inner: env };
-        let sac = train_reference(name, &mut shaped, &preset, &dir)?;
+        let mut env = TrainEnv {
+            inner: env,
+            tasks,
+            shaping: args.shaping,
+            unseeded: 0,
+        };
+        let suffix = match (args.shaping, args.tasks) {
+            (Shaping::Task, Tasks::Reference) => "",
+            (Shaping::Task, Tasks::Training) => "-mix",
+            (Shaping::Gym, Tasks::Reference) => "-gym",
+            (Shaping::Gym, Tasks::Training) => "-gym-mix",
+        };
+        let dir = args.out.join(format!("{name}{suffix}"));
+        let sac = train_reference(name, &mut env, &preset, &dir)?;
+        if args.shaping == Shaping::Task && args.tasks == Tasks::Reference {
+            continue;
+        }
+        // Every task of the family, under the task's own reward: what the benchmark scores.
+        let policy = sac.policy()?;
         let max_steps = preset.train.eval_max_steps;
-        let returns = evaluate(&sac.policy()?, &mut shaped.inner, 10, 1_000_000, max_steps)?;
-        let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-        let each: Vec<String> = returns.iter().map(|r| format!("{r:.1}")).collect();
-        println!(
-            "{name}: deterministic return under the task's own reward, 10 episodes: {mean:.1} \
-             ({})",
-            each.join(", ")
-        );
+        let in_train = family.train.iter().any(|t| t.name == family.reference.name);
+        let all = std::iter::once(("reference", &family.reference))
+            .filter(|_| !in_train)
+            .chain(family.train.iter().map(|t| {
+                let role = if t.name == family.reference.name {
+                    "reference (training)"
+                } else {
+                    "training"
+                };
+                (role, t)
+            }))
+            .chain(family.test.iter().map(|t| ("test", t)));
+        env.shaping = Shaping::Task;
+        for (role, task) in all {
+            env.tasks = vec![task.clone()];
+            let returns = evaluate(&policy, &mut env, 10, 1_000_000, max_steps)?;
+            let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+            let each: Vec<String> = returns.iter().map(|r| format!("{r:.1}")).collect();
+            println!(
+                "{name}: {role} task `{}`: deterministic return, 10 episodes: {mean:.1} ({})",
+                task.name,
+                each.join(", ")
+            );
+        }
     }
     Ok(())
 }
