@@ -42,9 +42,8 @@
 //! run draws the same ones). The learner goes to `DIR/ENV-mix/` (`DIR/ENV-gym-mix/` with
 //! `--shaping gym`). The test tasks stay held out; the run ends with a deterministic evaluation
 //! on every task of the family, test tasks included, under the task's own reward (ten
-//! episodes each, seeded 1 000 000 on). Why: the
-//! nominal Ant reference is upside down in 62 % of its steps on Ant-disabled's held-out task,
-//! and MAC follows it there. Starting from a saved learner is a resume: copy its folder to the
+//! episodes each, seeded 1 000 000 on). Why: the nominal Ant reference is upside down in 62 %
+//! of its steps on Ant-disabled's held-out task, and MAC follows it there. Starting from a saved learner is a resume: copy its folder to the
 //! learner's (a save without its replay buffer resumes with an empty one).
 
 use std::ops::ControlFlow;
@@ -156,6 +155,8 @@ const GYM_CTRL_COST: f64 = 0.5;
 struct TrainEnv {
     inner: ControlEnv<MujocoPhysics>,
     tasks: Vec<MetaTask>,
+    /// The index in `tasks` whose parameters `inner` has, if any (`None` after `tasks` changed).
+    current: Option<usize>,
     shaping: Shaping,
     unseeded: usize,
 }
@@ -172,14 +173,19 @@ impl Environment for TrainEnv {
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f64>, EnvError> {
         let pick = match seed {
-            // The reset seeds are hashed already (SAC derives them), so their residue is uniform.
+            // SAC's reset seeds are hashed, so their residue is uniform; the evaluations'
+            // consecutive seeds take the tasks in turn.
             Some(s) => (s % self.tasks.len() as u64) as usize,
             None => {
                 self.unseeded += 1;
                 self.unseeded % self.tasks.len()
             }
         };
-        self.inner.set_params(self.tasks[pick].params.clone())?;
+        // Only a change of task touches the physics: one task trains as it always did.
+        if self.current != Some(pick) {
+            self.inner.set_params(self.tasks[pick].params.clone())?;
+            self.current = Some(pick);
+        }
         self.inner.reset(seed)
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
@@ -273,11 +279,11 @@ fn main() -> anyhow::Result<()> {
         };
         let preset = configure(mujoco_preset(masked), &args)?;
         let family = &bench.family;
-        let env = robots::benchmark_env(&bench, &family.reference.params)?;
         let tasks = match args.tasks {
             Tasks::Reference => vec![family.reference.clone()],
             Tasks::Training => family.train.clone(),
         };
+        let env = robots::benchmark_env(&bench, &tasks[0].params)?;
         let names: Vec<&str> = tasks.iter().map(|t| t.name.as_str()).collect();
         println!(
             "{name}: {} of {} on robot {}: {}",
@@ -299,6 +305,7 @@ fn main() -> anyhow::Result<()> {
         let mut env = TrainEnv {
             inner: env,
             tasks,
+            current: Some(0),
             shaping: args.shaping,
             unseeded: 0,
         };
@@ -331,6 +338,7 @@ fn main() -> anyhow::Result<()> {
         env.shaping = Shaping::Task;
         for (role, task) in all {
             env.tasks = vec![task.clone()];
+            env.current = None;
             let returns = evaluate(&policy, &mut env, 10, 1_000_000, max_steps)?;
             let mean = returns.iter().sum::<f64>() / returns.len() as f64;
             let each: Vec<String> = returns.iter().map(|r| format!("{r:.1}")).collect();
