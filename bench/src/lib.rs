@@ -71,6 +71,7 @@ mod shard;
 pub mod slurm;
 /// Hashes of the source files each stage depends on (shared with the build script).
 pub mod source_hash;
+pub mod stats;
 mod store;
 mod toy;
 
