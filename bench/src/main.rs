@@ -24,6 +24,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mac_bench::deviations::{self, Reasons};
 use mac_bench::slurm::{SbatchOptions, SlurmConfig, SlurmPlan};
 use mac_bench::{
     ConfigLoader, EnvFactory, Method, Observer, Provenance, Run, RunConfig, Shard, Silent,
@@ -50,6 +51,9 @@ enum Cmd {
     Report(ReportArgs),
     /// Write Slurm job arrays for what a run folder still lacks (and submit them with --submit).
     Slurm(SlurmArgs),
+    /// Print every field in which a preset differs from the authors' settings
+    /// (`presets/paper.toml`), per family, with its reason from `presets/reasons.toml`.
+    Deviations(ConfigArgs),
 }
 
 /// Which configuration.
@@ -287,6 +291,7 @@ fn main() -> Result<()> {
         Some(Cmd::Run(a)) => cmd_run(&a),
         Some(Cmd::Report(a)) => cmd_report(&a),
         Some(Cmd::Slurm(a)) => cmd_slurm(&a),
+        Some(Cmd::Deviations(a)) => cmd_deviations(&a),
     }
 }
 
@@ -476,6 +481,36 @@ fn cmd_report(args: &ReportArgs) -> Result<()> {
         eprintln!("  {l}");
     }
     std::process::exit(2);
+}
+
+fn cmd_deviations(args: &ConfigArgs) -> Result<()> {
+    let (loader, path, factory) = preset(args)?;
+    let cfg = configure(loader, factory.as_ref(), args, &[])?;
+    let paper_path = preset_path("paper");
+    let paper = ConfigLoader::from_file(&paper_path)?.build()?;
+    let reasons_path = root().join("presets/reasons.toml");
+    let text = std::fs::read_to_string(&reasons_path)
+        .with_context(|| format!("reading {}", reasons_path.display()))?;
+    let reasons = Reasons::from_toml(&text, &reasons_path.display().to_string())?;
+    let name = path
+        .file_stem()
+        .map_or_else(|| args.preset.clone(), |s| s.to_string_lossy().into_owned());
+    let rows = deviations::deviations(&name, &cfg, &paper, &reasons)?;
+    let families: Vec<String> = cfg
+        .families
+        .iter()
+        .filter(|f| paper.families.contains(f))
+        .cloned()
+        .collect();
+    print!("{}", deviations::markdown(&rows, &families));
+    let missing = rows.iter().filter(|r| r.reason.is_none()).count();
+    if missing > 0 {
+        bail!(
+            "{missing} differing fields have no reason in {}",
+            reasons_path.display()
+        );
+    }
+    Ok(())
 }
 
 /// `--cpus-per-task`, `--time` and `--mem` as `--set slurm.<stage>.<field>=…` assignments.
