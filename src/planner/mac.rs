@@ -18,7 +18,7 @@
 //!   kept at every step and the final pick by summed similarity with the predicted reward breaking
 //!   ties ([`Ranking::Similarity`]), candidates from a PERT distribution on the action range
 //!   around a moving average of the mean reference action ([`Sampler::Pert`]), as the released
-//!   code does (REFERENCE.md).
+//!   code does (docs/paper.md).
 //!
 //! In both, a row the task declares terminated ranks below the rows that live longer, and a NaN
 //! prediction ranks last ([`Standing`]).
@@ -162,7 +162,7 @@ impl Default for MacConfig {
 }
 
 impl MacConfig {
-    /// The paper's MAC as the released code runs it (REFERENCE.md): raw-state cosine, PERT
+    /// The paper's MAC as the released code runs it (docs/paper.md): raw-state cosine, PERT
     /// candidates (λ 4) around a moving average (keep 0.1) of the mean reference action, the ε
     /// most similar rows kept, the final pick by summed similarity then predicted reward; the
     /// other fields at their defaults (population, horizon and elites are set per preset).
