@@ -28,6 +28,8 @@ test: setup setup-slurm
 bench: setup
 	$(CARGO) bench --workspace
 
+# Formatting, clippy and rustdoc, each with warnings as errors (broken intra-doc links included).
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
