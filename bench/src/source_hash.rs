@@ -59,7 +59,7 @@ pub const SOURCE_GROUPS: [(&str, &[&str]); 4] = [
             "robots",
             "bench/src/backends.rs",
             "bench/src/toy.rs",
-            "bench/src/pipeline.rs",
+            "bench/src/pipeline",
         ],
     ),
     (
@@ -70,7 +70,7 @@ pub const SOURCE_GROUPS: [(&str, &[&str]); 4] = [
             "src/nn",
             "src/model",
             "src/meta",
-            "bench/src/pipeline.rs",
+            "bench/src/pipeline",
         ],
     ),
     (
@@ -87,7 +87,7 @@ pub const SOURCE_GROUPS: [(&str, &[&str]); 4] = [
             "backends/rapier/src",
             "bench/src/backends.rs",
             "bench/src/toy.rs",
-            "bench/src/pipeline.rs",
+            "bench/src/pipeline",
         ],
     ),
     (
@@ -101,7 +101,7 @@ pub const SOURCE_GROUPS: [(&str, &[&str]); 4] = [
             "bench/src/toy.rs",
             "bench/src/lib.rs",
             "bench/src/metatest.rs",
-            "bench/src/pipeline.rs",
+            "bench/src/pipeline",
         ],
     ),
 ];

@@ -1,0 +1,196 @@
+//! A family's pass: its checks, then its stages in order (data, the two models beside the
+//! reference policy, the meta-tests), into the outcome the reports read.
+
+use std::collections::BTreeMap;
+
+use super::model::ModelKind;
+use super::{Pipeline, poisoned};
+use crate::report::FamilyOutcome;
+use crate::shard::{Scope, StageKind};
+use crate::{EpisodeResult, Method, RunnerError, RunnerResult};
+use mac_rl::model::NeuralModel;
+
+impl Pipeline<'_, '_> {
+    /// Runs (or surveys) every stage of family `name` within the pass's scope.
+    pub(super) fn family(&self, name: &str) -> RunnerResult<FamilyOutcome> {
+        let cfg = self.run.config.resolve(name)?;
+        let spec = self.run.factory.family(name)?;
+        let fam = &spec.family;
+        let n_train = fam.train.len();
+        if n_train == 0 || fam.test.is_empty() {
+            return Err(RunnerError::Config(format!(
+                "family {name} has {n_train} training and {} test tasks; it needs at least one of each",
+                fam.test.len()
+            )));
+        }
+        if let Some(&bad) = cfg.test.tasks.iter().find(|&&t| t >= fam.test.len()) {
+            return Err(RunnerError::Config(format!(
+                "family {name}: test.tasks lists task {bad} but the family has {} test tasks (0..{})",
+                fam.test.len(),
+                fam.test.len()
+            )));
+        }
+        if cfg.adapt.default_task >= n_train {
+            return Err(RunnerError::Config(format!(
+                "family {name}: adapt.default_task = {} but there are {n_train} training tasks",
+                cfg.adapt.default_task
+            )));
+        }
+        let reference_index = fam.reference_index();
+        let methods = cfg.test.methods.clone();
+        if methods.iter().any(|m| m.uses_reference_embedding()) && reference_index.is_none() {
+            return Err(RunnerError::Config(format!(
+                "family {name}: MAC needs the reference task `{}` among the training tasks (its \
+                 embedding predicts the reference behaviour)",
+                fam.reference.name
+            )));
+        }
+        let train = self.task_records(name, &fam.train)?;
+        let test = self.task_records(name, &fam.test)?;
+        let reference = self
+            .task_records(name, std::slice::from_ref(&fam.reference))?
+            .remove(0);
+
+        if let Scope::Shard(s) = self.scope {
+            if let Some(m) = s.method.filter(|m| !methods.contains(m)) {
+                return Err(RunnerError::Config(format!(
+                    "--method {}: family {name} runs {}",
+                    m.as_str(),
+                    methods
+                        .iter()
+                        .map(|m| m.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+            if let Some(t) = s.task.filter(|t| *t >= fam.test.len()) {
+                return Err(RunnerError::Config(format!(
+                    "--task {t}: family {name} has {} test tasks",
+                    fam.test.len()
+                )));
+            }
+            if let Some(seed) = s.seed.filter(|x| !cfg.test.env_seeds().contains(x)) {
+                return Err(RunnerError::Config(format!(
+                    "--seed {seed}: family {name} runs seeds {:?}",
+                    cfg.test.env_seeds()
+                )));
+            }
+        }
+        let scope = self.scope;
+        // Only the models read the data (the reference alone needs none).
+        let needs_data = methods.iter().any(|m| m.uses_enn() || m.uses_mlp());
+        let data = if needs_data && scope.visits(StageKind::Data, &methods) {
+            Some(self.data_stage(name, &spec, &cfg, &train)?)
+        } else {
+            None
+        };
+        // The two REPTILE models and the SAC reference do not depend on each other: all three
+        // train side by side on rayon's pool (results do not depend on the thread count).
+        type Models = BTreeMap<&'static str, (Option<NeuralModel>, String)>;
+        type Trained = Option<(&'static str, (Option<NeuralModel>, String))>;
+        let train_models = || -> RunnerResult<Models> {
+            let mut models = BTreeMap::new();
+            let Some((data, data_key)) = &data else {
+                return Ok(models);
+            };
+            let train = |kind: ModelKind| -> RunnerResult<Trained> {
+                let needed = methods.iter().any(|m| match kind {
+                    ModelKind::Mlp => m.uses_mlp(),
+                    ModelKind::Enn => m.uses_enn(),
+                });
+                if !(needed && scope.visits(kind.stage(), &methods)) {
+                    return Ok(None);
+                }
+                let (mut model, key) = self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
+                if let Some(model) = &mut model {
+                    *model.adapt_config_mut() = cfg.adapt.clone();
+                }
+                Ok(Some((kind.name(), (model, key))))
+            };
+            let (mlp, enn) = rayon::join(|| train(ModelKind::Mlp), || train(ModelKind::Enn));
+            for (kind, trained) in [mlp?, enn?].into_iter().flatten() {
+                models.insert(kind, trained);
+            }
+            Ok(models)
+        };
+        let train_reference = || {
+            if methods.iter().any(|m| m.uses_reference())
+                && scope.visits(StageKind::Reference, &methods)
+            {
+                self.reference_stage(name, &spec, &cfg, &reference)
+                    .map(Some)
+            } else {
+                Ok(None)
+            }
+        };
+        let (models, reference_policy) = rayon::join(train_models, train_reference);
+        let (models, reference_policy) = (models?, reference_policy?);
+        drop(data);
+        let tasks: Vec<usize> = if cfg.test.tasks.is_empty() {
+            (0..fam.test.len()).collect()
+        } else {
+            cfg.test.tasks.clone()
+        };
+        let mut episodes: BTreeMap<Method, Vec<EpisodeResult>> = BTreeMap::new();
+        for &method in &methods {
+            if !scope.visits(StageKind::Metatest, &methods) || !scope.covers_episode_of(method) {
+                continue;
+            }
+            // The reference alone runs without a model; its episodes are keyed by the
+            // reference's own key (in the planner part).
+            let (model, model_key) = if method.uses_enn() || method.uses_mlp() {
+                let kind = if method.uses_enn() {
+                    ModelKind::Enn
+                } else {
+                    ModelKind::Mlp
+                };
+                let Some((model, model_key)) = models.get(kind.name()) else {
+                    return Err(RunnerError::Config(format!(
+                        "internal: no {} model for {method}",
+                        kind.name()
+                    )));
+                };
+                (model.as_ref(), model_key.as_str())
+            } else {
+                (None, "")
+            };
+            let eps = self.metatest_stage(
+                name,
+                &spec,
+                &cfg,
+                method,
+                model,
+                model_key,
+                reference_policy.as_ref(),
+                reference_index.unwrap_or(0),
+                &tasks,
+                &test,
+            )?;
+            if !eps.is_empty() {
+                episodes.insert(method, eps);
+            }
+        }
+        let stage_keys = self
+            .stages
+            .lock()
+            .map_err(|_| poisoned())?
+            .iter()
+            .filter(|s| s.family == name)
+            .map(|s| (s.stage.clone(), s.key.clone()))
+            .collect();
+        Ok(FamilyOutcome {
+            name: name.to_string(),
+            config: cfg,
+            task_name: spec.task.name().to_string(),
+            train,
+            test,
+            reference,
+            reference_index,
+            tasks,
+            episodes,
+            has_posture: false,
+            stage_keys,
+        }
+        .with_posture_flag())
+    }
+}
