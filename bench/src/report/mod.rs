@@ -1,0 +1,251 @@
+//! The reports: Table I beside the paper's numbers (Markdown, CSV, JSON), per-step rewards,
+//! plots and the provenance manifest.
+//!
+//! # How the table counts
+//! The paper's Table I gives, per environment, the number of test tasks `j`, the environment
+//! steps `j × 500 × 5` and one "total reward during meta-testing" per method. We read that figure
+//! as the sum of the rewards of **all** those steps: every test task, every one of the 5 seeds,
+//! 500 control steps each. Our headline number is computed the same way. For the spread we take,
+//! for every seed `k`, the total `T_k` over all test tasks' steps run with that seed, scale it to
+//! the table (`seeds × T_k`, what the table would show if every seed behaved like seed `k`) and
+//! report the mean ± sample standard deviation of those: the mean equals the sum over all steps,
+//! and the deviation is `seeds × std(T_k)`. The CSV and JSON also give the per-seed figures.
+//!
+//! This file holds the figures ([`table_row`]: a family's outcome into one row of the table);
+//! `markdown` writes `table.md`, `csv` the CSV files and `write` the run folder's reports and
+//! manifest.
+
+mod csv;
+mod markdown;
+mod write;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::metatest::{PostureCounts, Promises};
+use super::paper::{paper_row, title};
+use super::{EpisodeResult, FamilyConfig, Method};
+use mac_rl::physics::TaskParams;
+
+pub use csv::{rewards_csv, table_csv};
+pub use markdown::{INTERPRETATION, markdown};
+pub use write::write_reports;
+
+/// Format version of `table.json` and `manifest.json`.
+pub const REPORT_FORMAT: u32 = 1;
+
+/// A meta-task as run: name, perturbation and the hash of the compiled model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskRecord {
+    /// Meta-task name.
+    pub name: String,
+    /// Its perturbations.
+    pub params: TaskParams,
+    /// Hash of the robot model as compiled after the perturbation (hex).
+    pub model_hash: String,
+}
+
+/// Everything one family's run produced.
+#[derive(Debug, Clone)]
+pub struct FamilyOutcome {
+    /// Family name.
+    pub name: String,
+    /// Its resolved configuration.
+    pub config: FamilyConfig,
+    /// Task name.
+    pub task_name: String,
+    /// Training tasks.
+    pub train: Vec<TaskRecord>,
+    /// Test tasks.
+    pub test: Vec<TaskRecord>,
+    /// Reference task.
+    pub reference: TaskRecord,
+    /// Index of the reference task among the training tasks.
+    pub reference_index: Option<usize>,
+    /// Test tasks run (indices).
+    pub tasks: Vec<usize>,
+    /// Episodes per method.
+    pub episodes: BTreeMap<Method, Vec<EpisodeResult>>,
+    /// Whether the episodes carry posture data.
+    pub has_posture: bool,
+    /// Stage name → key.
+    pub stage_keys: BTreeMap<String, String>,
+}
+
+impl FamilyOutcome {
+    /// Sets [`FamilyOutcome::has_posture`] from the episodes.
+    pub fn with_posture_flag(mut self) -> Self {
+        self.has_posture = self.episodes.values().flatten().any(|e| !e.up_z.is_empty());
+        self
+    }
+
+    /// Environment steps per method: tasks × seeds × steps.
+    pub fn env_steps(&self) -> usize {
+        self.tasks.len() * self.config.test.seeds * self.config.test.steps_per_task
+    }
+}
+
+/// One method's figures in one family.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodStats {
+    /// Method.
+    pub method: Method,
+    /// Sum of the rewards of all steps (all tasks, seeds and steps): the table's figure.
+    pub total: f64,
+    /// `seeds × std` of the per-seed totals (the spread on the table's scale).
+    pub std: f64,
+    /// Per-seed totals over all test tasks, in seed order.
+    pub per_seed: Vec<f64>,
+    /// Mean per-seed total.
+    pub per_seed_mean: f64,
+    /// Sample standard deviation of the per-seed totals.
+    pub per_seed_std: f64,
+    /// Mean reward per step.
+    pub per_step: f64,
+    /// The paper's figure, if it has one.
+    pub paper: Option<f64>,
+    /// Episodes counted.
+    pub episodes: usize,
+    /// Environment resets inside the runs (falls or time limits).
+    pub resets: usize,
+    /// Of those, falls (terminations).
+    pub terminations: usize,
+    /// Upside-down / rolling steps, for robots with a posture probe.
+    pub posture: Option<PostureCounts>,
+    /// The adapted model's predicted reward of the executed steps against the obtained one,
+    /// when every episode recorded its predictions.
+    #[serde(default)]
+    pub promises: Option<Promises>,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TableRow {
+    /// Family name.
+    pub family: String,
+    /// Display name.
+    pub title: String,
+    /// Test tasks run.
+    pub tasks: usize,
+    /// Environment steps per method.
+    pub env_steps: usize,
+    /// The paper's environment steps, if it has the row.
+    pub paper_env_steps: Option<usize>,
+    /// Per method, in column order.
+    pub methods: Vec<MethodStats>,
+    /// MAC ≥ FMPC (the paper: everywhere), when both ran.
+    pub mac_ge_fmpc: Option<bool>,
+    /// MAC > RMPC (the paper: everywhere except Ant-gravity), when both ran.
+    pub mac_gt_rmpc: Option<bool>,
+    /// MAC (paper) ≥ FMPC, when both ran.
+    pub mac_paper_ge_fmpc: Option<bool>,
+    /// MAC (paper) > RMPC, when both ran.
+    pub mac_paper_gt_rmpc: Option<bool>,
+}
+
+impl TableRow {
+    /// The paper's two orderings (≥ FMPC, > RMPC) for a MAC method.
+    pub fn orderings(&self, mac: Method) -> (Option<bool>, Option<bool>) {
+        match mac {
+            Method::MacPaper => (self.mac_paper_ge_fmpc, self.mac_paper_gt_rmpc),
+            _ => (self.mac_ge_fmpc, self.mac_gt_rmpc),
+        }
+    }
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    if xs.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = xs.iter().sum::<f64>() / n;
+    let v = if xs.len() > 1 {
+        xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, v.sqrt())
+}
+
+/// The table row of a family.
+pub fn table_row(o: &FamilyOutcome) -> TableRow {
+    let seeds = o.config.test.env_seeds();
+    let paper = paper_row(&o.name);
+    let mut methods = Vec::new();
+    for (&method, eps) in &o.episodes {
+        let per_seed: Vec<f64> = seeds
+            .iter()
+            .map(|s| {
+                eps.iter()
+                    .filter(|e| e.seed == *s)
+                    .map(EpisodeResult::total)
+                    .sum()
+            })
+            .collect();
+        let (m, sd) = mean_std(&per_seed);
+        let n = per_seed.len() as f64;
+        let steps: usize = eps.iter().map(|e| e.rewards.len()).sum();
+        let total: f64 = eps.iter().map(EpisodeResult::total).sum();
+        let posture = if o.has_posture {
+            let mut c = PostureCounts::default();
+            for e in eps {
+                if let Some(p) = e.posture_counts(&o.config.posture) {
+                    c.upside_down += p.upside_down;
+                    c.rolling += p.rolling;
+                    c.either += p.either;
+                }
+            }
+            Some(c)
+        } else {
+            None
+        };
+        let promises = eps.iter().try_fold(Promises::default(), |mut acc, e| {
+            acc.merge(&e.promises(&o.config.posture)?);
+            Some(acc)
+        });
+        methods.push(MethodStats {
+            method,
+            total,
+            std: n * sd,
+            per_seed_mean: m,
+            per_seed_std: sd,
+            per_seed,
+            per_step: total / steps.max(1) as f64,
+            paper: paper.and_then(|p| p.total(method)),
+            episodes: eps.len(),
+            resets: eps.iter().map(|e| e.resets.len()).sum(),
+            terminations: eps.iter().map(|e| e.terminations).sum(),
+            posture,
+            promises,
+        });
+    }
+    methods.sort_by_key(|m| m.method);
+    let get = |m: Method| methods.iter().find(|s| s.method == m).map(|s| s.total);
+    let (r, f, mac) = (get(Method::Rmpc), get(Method::Fmpc), get(Method::Mac));
+    let paper_mac = get(Method::MacPaper);
+    TableRow {
+        family: o.name.clone(),
+        title: title(&o.name),
+        tasks: o.tasks.len(),
+        env_steps: o.env_steps(),
+        paper_env_steps: paper.map(|p| p.env_steps),
+        mac_ge_fmpc: mac.zip(f).map(|(a, b)| a >= b),
+        mac_gt_rmpc: mac.zip(r).map(|(a, b)| a > b),
+        mac_paper_ge_fmpc: paper_mac.zip(f).map(|(a, b)| a >= b),
+        mac_paper_gt_rmpc: paper_mac.zip(r).map(|(a, b)| a > b),
+        methods,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_std_of_seeds() {
+        let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
+        assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
+        assert_eq!(mean_std(&[4.0]), (4.0, 0.0));
+    }
+}

@@ -1,0 +1,194 @@
+//! Writing a run folder's reports: the tables, per-step rewards, plots and the provenance
+//! manifest.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{
+    FamilyOutcome, INTERPRETATION, REPORT_FORMAT, TableRow, TaskRecord, markdown, rewards_csv,
+    table_csv, table_row,
+};
+use crate::paper::title;
+use crate::pipeline::StageRecord;
+use crate::plot::plot_rewards;
+use crate::store::{derive_seed, ensure_dir, write_json, write_text};
+use crate::{EnvFactory, EpisodeResult, FamilyConfig, Method, Provenance, RunConfig, RunnerResult};
+
+/// Every seed a family's run used.
+#[derive(Debug, Clone, Serialize)]
+struct SeedRecord {
+    data_base: u64,
+    data_per_task: Vec<u64>,
+    model_init: u64,
+    reptile: u64,
+    planner_base: BTreeMap<String, u64>,
+    env: Vec<u64>,
+    episodes: Vec<(String, usize, u64, u64)>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct FamilyManifest<'a> {
+    name: &'a str,
+    title: String,
+    task: &'a str,
+    config: &'a FamilyConfig,
+    reference_index: Option<usize>,
+    seeds: SeedRecord,
+    /// Hashes of the robot models as compiled after each task's perturbation.
+    train: &'a [TaskRecord],
+    test: &'a [TaskRecord],
+    reference: &'a TaskRecord,
+    stage_keys: &'a BTreeMap<String, String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct Manifest<'a> {
+    format: u32,
+    created_unix_seconds: u64,
+    mac_rl_version: &'static str,
+    backend: &'a str,
+    backend_versions: Vec<(String, String)>,
+    provenance: &'a Provenance,
+    available_parallelism: usize,
+    config_toml: String,
+    interpretation: &'static str,
+    families: Vec<FamilyManifest<'a>>,
+    stages: &'a [StageRecord],
+    outputs: Vec<String>,
+}
+
+/// Writes tables, per-step rewards, plots and the manifest into `out`; returns the Markdown table.
+pub fn write_reports(
+    out: &Path,
+    outcomes: &[FamilyOutcome],
+    stages: &[StageRecord],
+    factory: &dyn EnvFactory,
+    provenance: &Provenance,
+    cfg: &RunConfig,
+) -> RunnerResult<String> {
+    let rows: Vec<TableRow> = outcomes.iter().map(table_row).collect();
+    let md = markdown(&rows, stages);
+    let mut outputs = vec![
+        "table.md".to_string(),
+        "table.csv".into(),
+        "table.json".into(),
+        "config.toml".into(),
+    ];
+    write_text(&out.join("table.md"), &md)?;
+    write_text(&out.join("table.csv"), &table_csv(&rows))?;
+    #[derive(Serialize)]
+    struct TableJson<'a> {
+        format: u32,
+        interpretation: &'static str,
+        rows: &'a [TableRow],
+        stages: &'a [StageRecord],
+    }
+    write_json(
+        &out.join("table.json"),
+        &TableJson {
+            format: REPORT_FORMAT,
+            interpretation: INTERPRETATION,
+            rows: &rows,
+            stages,
+        },
+    )?;
+    ensure_dir(&out.join("rewards"))?;
+    ensure_dir(&out.join("plots"))?;
+    let mut families = Vec::new();
+    for o in outcomes {
+        let rel = format!("rewards/{}.csv", o.name);
+        write_text(&out.join(&rel), &rewards_csv(o))?;
+        outputs.push(rel);
+        for &t in &o.tasks {
+            let rel = format!("plots/{}-task{t}.svg", o.name);
+            let name = o.test.get(t).map_or("", |r| r.name.as_str());
+            let caption = format!(
+                "{} — test task {t} ({name}): reward per step, mean over {} seeds, {}-step moving average",
+                title(&o.name),
+                o.config.test.seeds,
+                o.config.plot.smooth
+            );
+            let series: Vec<(Method, Vec<f64>)> = o
+                .episodes
+                .iter()
+                .map(|(m, eps)| (*m, seed_mean(eps, t, o.config.test.steps_per_task)))
+                .collect();
+            plot_rewards(&out.join(&rel), &caption, &series, o.config.plot.smooth)?;
+            outputs.push(rel);
+        }
+        let c = &o.config;
+        let mut planner_base = BTreeMap::new();
+        planner_base.insert("rmpc".to_string(), c.rmpc.seed);
+        planner_base.insert("fmpc".to_string(), c.fmpc.seed);
+        planner_base.insert("mac".to_string(), c.mac.seed);
+        families.push(FamilyManifest {
+            name: &o.name,
+            title: title(&o.name),
+            task: &o.task_name,
+            config: c,
+            reference_index: o.reference_index,
+            seeds: SeedRecord {
+                data_base: c.data.seed,
+                data_per_task: (0..o.train.len() as u64)
+                    .map(|i| derive_seed(c.data.seed, &[i]))
+                    .collect(),
+                model_init: c.model.seed,
+                reptile: c.reptile.seed,
+                planner_base,
+                env: c.test.env_seeds(),
+                episodes: o
+                    .episodes
+                    .values()
+                    .flatten()
+                    .map(|e| {
+                        (
+                            e.method.as_str().to_string(),
+                            e.task,
+                            e.seed,
+                            e.planner_seed,
+                        )
+                    })
+                    .collect(),
+            },
+            train: &o.train,
+            test: &o.test,
+            reference: &o.reference,
+            stage_keys: &o.stage_keys,
+        });
+    }
+    outputs.push("manifest.json".into());
+    let manifest = Manifest {
+        format: REPORT_FORMAT,
+        created_unix_seconds: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+        mac_rl_version: env!("CARGO_PKG_VERSION"),
+        backend: factory.backend(),
+        backend_versions: factory.versions(),
+        provenance,
+        available_parallelism: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        config_toml: cfg.to_toml()?,
+        interpretation: INTERPRETATION,
+        families,
+        stages,
+        outputs,
+    };
+    write_json(&out.join("manifest.json"), &manifest)?;
+    Ok(md)
+}
+
+/// Mean over seeds of the per-step reward of test task `task`.
+fn seed_mean(eps: &[EpisodeResult], task: usize, steps: usize) -> Vec<f64> {
+    let runs: Vec<&EpisodeResult> = eps.iter().filter(|e| e.task == task).collect();
+    (0..steps)
+        .map(|t| {
+            let v: Vec<f64> = runs
+                .iter()
+                .filter_map(|e| e.rewards.get(t).copied())
+                .collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        })
+        .collect()
+}
