@@ -78,7 +78,8 @@ mod toy;
 
 pub use config::{
     AggregateConfig, CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig,
-    MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, RunConfig, TestConfig,
+    MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, RunConfig, Split,
+    TestConfig, VALIDATION_SEED_OFFSET,
 };
 pub use metatest::{EpisodeResult, predicted_step};
 pub use pipeline::{
@@ -244,6 +245,11 @@ pub struct FamilySpec {
     pub task: Arc<dyn Task>,
     /// Train / test / reference meta-tasks.
     pub family: TaskFamily,
+    /// Validation tasks outside both the training and the test set, run after the test tasks
+    /// by the validation split ([`Split::Validation`]); empty where the family's task
+    /// distribution has none to spare (a disabled joint or leg: every one is already train or
+    /// test).
+    pub validation: Vec<mac_rl::task::MetaTask>,
 }
 
 /// What the runner needs from a physics backend.

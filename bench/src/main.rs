@@ -27,7 +27,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mac_bench::deviations::{self, Reasons};
 use mac_bench::slurm::{SbatchOptions, SlurmConfig, SlurmPlan};
 use mac_bench::{
-    ConfigLoader, EnvFactory, Method, Observer, Provenance, Run, RunConfig, Shard, Silent,
+    ConfigLoader, EnvFactory, Method, Observer, Provenance, Run, RunConfig, Shard, Silent, Split,
     StageKind, StageProgress, backends, missing_work, report_folder, run, run_shard, slurm,
 };
 
@@ -74,6 +74,11 @@ struct ConfigArgs {
     /// `--set overrides.ant_gravity.mac.horizon=17` (values are TOML). Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// `test` (the published episodes, default) or `validation`: the test tasks under other
+    /// seeds plus the family's validation tasks, for choosing settings. A validation run's
+    /// reports go to `<out>/validation/`; it shares `<out>/cache` with the test run.
+    #[arg(long)]
+    split: Option<Split>,
 }
 
 #[derive(Debug, Args)]
@@ -323,6 +328,9 @@ fn configure(
         let list: Vec<String> = families.iter().map(|f| format!("{f:?}")).collect();
         loader.set(&format!("families=[{}]", list.join(", ")))?;
     }
+    if let Some(split) = args.split {
+        loader.set(&format!("test.split={:?}", split.as_str()))?;
+    }
     for s in args.set.iter().chain(extra) {
         loader.set(s)?;
     }
@@ -385,12 +393,13 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-{}", cfg.backend)));
+    let (out, cache) = split_folders(&cfg, out, args.cache.clone())?;
     let observer = observer(args.quiet);
     let run_spec = Run {
         config: &cfg,
         factory: factory.as_ref(),
         out_dir: out.clone(),
-        cache_dir: args.cache.clone(),
+        cache_dir: cache,
         observer: &observer,
         provenance: provenance(),
     };
@@ -444,15 +453,54 @@ fn folder_config(dir: &Path) -> Result<RunConfig> {
     Ok(ConfigLoader::from_file(&path)?.build()?)
 }
 
+/// The split every family of `cfg` runs; mixing splits in one run is refused, since each
+/// split's reports have their own folder.
+fn split_of(cfg: &RunConfig) -> Result<Split> {
+    let mut splits = Vec::new();
+    for f in &cfg.families {
+        let s = cfg.resolve(f)?.test.split;
+        if !splits.contains(&s) {
+            splits.push(s);
+        }
+    }
+    match splits.as_slice() {
+        [] => Ok(Split::Test),
+        [one] => Ok(*one),
+        _ => bail!("the families mix the test and validation splits; run each split on its own"),
+    }
+}
+
+/// The report folder and stage cache of a run into `out`: the validation split writes its
+/// reports to `<out>/validation/` and shares the test split's cache `<out>/cache`, so it reuses
+/// the data, models and reference and computes only its own episodes.
+fn split_folders(
+    cfg: &RunConfig,
+    out: PathBuf,
+    cache: Option<PathBuf>,
+) -> Result<(PathBuf, Option<PathBuf>)> {
+    Ok(match split_of(cfg)? {
+        Split::Test => (out, cache),
+        Split::Validation => {
+            let cache = cache.unwrap_or_else(|| out.join("cache"));
+            (out.join(Split::Validation.as_str()), Some(cache))
+        }
+    })
+}
+
 fn cmd_report(args: &ReportArgs) -> Result<()> {
     let cfg = folder_config(&args.dir)?;
     let factory = backends::factory(&cfg.backend)?;
     let observer = observer(true);
+    // A validation folder (`<run>/validation`) reads the stages of its run's cache.
+    let cache = match (&args.cache, split_of(&cfg)?) {
+        (None, Split::Validation) => args.dir.parent().map(|p| p.join("cache")),
+        (c, _) => c.clone(),
+    };
     let report = report_folder(&Run {
         config: &cfg,
         factory: factory.as_ref(),
         out_dir: args.dir.clone(),
-        cache_dir: args.cache.clone(),
+        cache_dir: cache,
         observer: &observer,
         provenance: provenance(),
     })?;
@@ -573,6 +621,7 @@ fn cmd_slurm(args: &SlurmArgs) -> Result<()> {
         Some(c) => Some(std::path::absolute(c).with_context(|| c.display().to_string())?),
         None => None,
     };
+    let (out, cache) = split_folders(&cfg, out, cache)?;
     if out.join("config.toml").is_file() {
         let old = folder_config(&out)?;
         if !same_results(&old, &cfg)? {

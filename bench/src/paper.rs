@@ -106,9 +106,15 @@ impl<P: Physics + 'static> EnvFactory for PaperFactory<P> {
 
     fn family(&self, name: &str) -> RunnerResult<FamilySpec> {
         let b = self.benchmark(name)?;
+        let validation = match name {
+            "half_cheetah_pier" => mac_rl::task::cheetah::pier_validation_tasks(),
+            "ant_gravity" => mac_rl::task::ant::gravity_validation_tasks(),
+            _ => Vec::new(),
+        };
         Ok(FamilySpec {
             task: b.task,
             family: b.family,
+            validation,
         })
     }
 

@@ -42,6 +42,7 @@ impl EnvFactory for ToyFactory {
     fn family(&self, name: &str) -> RunnerResult<FamilySpec> {
         self.check(name)?;
         Ok(FamilySpec {
+            validation: Vec::new(),
             task: Arc::new(ToyRun),
             family: toy_family(),
         })

@@ -194,6 +194,18 @@ pub const GRAVITY_TRAIN: [f64; 17] = [
 /// Test z-gravities of Ant-gravity (m/s²).
 pub const GRAVITY_TEST: [f64; 8] = [-3.0, -4.0, -5.0, -10.0, -12.0, -18.0, -25.0, -30.0];
 
+/// Validation gravities of Ant-gravity: in neither [`GRAVITY_TRAIN`] nor [`GRAVITY_TEST`], spread
+/// over the test set's range, for choosing settings without looking at the test tasks.
+pub const GRAVITY_VALIDATION: [f64; 3] = [-3.5, -11.5, -20.0];
+
+/// Ant-gravity's validation tasks ([`GRAVITY_VALIDATION`]), named as its other tasks.
+pub fn gravity_validation_tasks() -> Vec<MetaTask> {
+    GRAVITY_VALIDATION
+        .iter()
+        .map(|g| MetaTask::new(format!("g = {g}"), gravity(*g)))
+        .collect()
+}
+
 /// A task with world gravity `(0, 0, gz)`.
 pub fn gravity(gz: f64) -> TaskParams {
     TaskParams::nominal().with(Perturbation::Gravity {
@@ -217,6 +229,17 @@ pub fn gravity_family() -> TaskFamily {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn validation_gravities_are_neither_training_nor_test_tasks() {
+        for g in GRAVITY_VALIDATION {
+            assert!(
+                !GRAVITY_TRAIN.contains(&g) && !GRAVITY_TEST.contains(&g),
+                "{g}"
+            );
+        }
+        assert_eq!(gravity_validation_tasks().len(), GRAVITY_VALIDATION.len());
+    }
 
     #[test]
     fn reward_and_termination_follow_the_published_formulas() {

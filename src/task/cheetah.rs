@@ -231,6 +231,22 @@ pub const PIER_TEST_DAMPINGS: [[f64; 6]; 2] = [
     [7.2, 6.2, 9.9, 6.0, 9.2, 3.9],
 ];
 
+/// Validation damping vectors of HalfCheetah-pier: in neither the training nor the test set,
+/// within the range of the released code's vectors (about 1.5-10), for choosing settings
+/// without looking at the test tasks.
+pub const PIER_VALIDATION_DAMPINGS: [[f64; 6]; 2] = [
+    [4.1, 8.2, 2.6, 7.3, 5.9, 2.4],
+    [9.0, 3.6, 5.2, 2.2, 6.8, 7.7],
+];
+
+/// HalfCheetah-pier's validation tasks ([`PIER_VALIDATION_DAMPINGS`]).
+pub fn pier_validation_tasks() -> Vec<MetaTask> {
+    PIER_VALIDATION_DAMPINGS
+        .iter()
+        .map(|d| damping_task(*d))
+        .collect()
+}
+
 fn damping_task(d: [f64; 6]) -> MetaTask {
     MetaTask::new(format!("joint damping {d:?}"), joint_dampings(d))
 }
@@ -289,6 +305,15 @@ pub fn pier_blocks_family() -> TaskFamily {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pier_validation_dampings_are_neither_training_nor_test_tasks() {
+        for d in PIER_VALIDATION_DAMPINGS {
+            assert!(!PIER_TRAIN_DAMPINGS.contains(&d) && !PIER_TEST_DAMPINGS.contains(&d));
+            assert!(d.iter().all(|x| (1.0..=10.0).contains(x)), "{d:?}");
+        }
+        assert_eq!(pier_validation_tasks().len(), 2);
+    }
 
     #[test]
     fn reward_is_forward_speed_minus_action_cost() {

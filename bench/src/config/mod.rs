@@ -30,7 +30,7 @@ pub use loader::ConfigLoader;
 pub use method::Method;
 pub use stages::{
     AggregateConfig, CheckpointConfig, FamilyConfig, MpcCem, MpcConfig, MpcPlanner, PlotConfig,
-    PostureConfig, ReferenceConfig, ReferenceKind, TestConfig,
+    PostureConfig, ReferenceConfig, ReferenceKind, Split, TestConfig, VALIDATION_SEED_OFFSET,
 };
 
 /// The four families of the paper's Table I, in its row order.

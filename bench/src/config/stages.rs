@@ -131,6 +131,33 @@ impl Default for AggregateConfig {
     }
 }
 
+/// Which episodes a meta-test runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    /// The published episodes: the family's test tasks under seeds `seed + k`.
+    #[default]
+    Test,
+    /// Episodes for choosing settings, never published as results: the test tasks under seeds
+    /// disjoint from the test split's (`VALIDATION_SEED_OFFSET + seed + k`), then the family's
+    /// own validation tasks where its task distribution has some.
+    Validation,
+}
+
+impl Split {
+    /// Its name in configurations and folder names.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Test => "test",
+            Split::Validation => "validation",
+        }
+    }
+}
+
+/// Added to the environment seeds of the validation split: far above any seed a test split
+/// uses (validation refuses `test.seed` values that would reach it).
+pub const VALIDATION_SEED_OFFSET: u64 = 1 << 32;
+
 /// The meta-test protocol.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -144,8 +171,11 @@ pub struct TestConfig {
     /// Methods to run, in column order. Default `["rmpc", "fmpc", "mac_paper", "mac"]`; add
     /// `"reference"` for the reference policy alone.
     pub methods: Vec<Method>,
-    /// Indices of the test tasks to run; empty runs all of them. Default empty.
+    /// Indices of the test tasks to run; empty runs all of them. Default empty. Under the
+    /// validation split the family's validation tasks follow its test tasks in this numbering.
     pub tasks: Vec<usize>,
+    /// `test` (the published episodes) or `validation` (for choosing settings). Default `test`.
+    pub split: Split,
 }
 
 impl Default for TestConfig {
@@ -156,6 +186,7 @@ impl Default for TestConfig {
             seed: 0,
             methods: Method::TABLE.to_vec(),
             tasks: Vec::new(),
+            split: Split::Test,
         }
     }
 }
@@ -163,8 +194,12 @@ impl Default for TestConfig {
 impl TestConfig {
     /// The environment seeds of the runs.
     pub fn env_seeds(&self) -> Vec<u64> {
+        let base = match self.split {
+            Split::Test => self.seed,
+            Split::Validation => self.seed.wrapping_add(VALIDATION_SEED_OFFSET),
+        };
         (0..self.seeds as u64)
-            .map(|k| self.seed.wrapping_add(k))
+            .map(|k| base.wrapping_add(k))
             .collect()
     }
 }
@@ -216,17 +251,22 @@ impl Default for PostureConfig {
     }
 }
 
-/// Plot settings.
+/// How the reports draw and summarise (no stage depends on it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlotConfig {
     /// Width of the centred moving average drawn over the seed-mean reward (1 = raw). Default 10.
     pub smooth: usize,
+    /// Seed of the bootstrap resampling behind the tables' intervals. Default 0.
+    pub bootstrap_seed: u64,
 }
 
 impl Default for PlotConfig {
     fn default() -> Self {
-        Self { smooth: 10 }
+        Self {
+            smooth: 10,
+            bootstrap_seed: 0,
+        }
     }
 }
 

@@ -197,6 +197,11 @@ impl FamilyConfig {
         )?;
         check(t.seeds > 0, "test.seeds", "must be at least 1")?;
         check(
+            t.seed.saturating_add(t.seeds as u64) <= super::stages::VALIDATION_SEED_OFFSET,
+            "test.seed",
+            "with test.seeds must stay below 2^32, where the validation split's seeds begin",
+        )?;
+        check(
             !t.methods.is_empty(),
             "test.methods",
             "needs at least one method",

@@ -7,14 +7,19 @@ use super::model::ModelKind;
 use super::{Pipeline, poisoned};
 use crate::report::FamilyOutcome;
 use crate::shard::{Scope, StageKind};
-use crate::{EpisodeResult, Method, RunnerError, RunnerResult};
+use crate::{EpisodeResult, Method, RunnerError, RunnerResult, Split};
 use mac_rl::model::NeuralModel;
 
 impl Pipeline<'_, '_> {
     /// Runs (or surveys) every stage of family `name` within the pass's scope.
     pub(super) fn family(&self, name: &str) -> RunnerResult<FamilyOutcome> {
         let cfg = self.run.config.resolve(name)?;
-        let spec = self.run.factory.family(name)?;
+        let mut spec = self.run.factory.family(name)?;
+        if cfg.test.split == Split::Validation {
+            // Validation tasks follow the test tasks: episodes and reports index them as such.
+            let extra = std::mem::take(&mut spec.validation);
+            spec.family.test.extend(extra);
+        }
         let fam = &spec.family;
         let n_train = fam.train.len();
         if n_train == 0 || fam.test.is_empty() {

@@ -18,7 +18,7 @@ pub fn table_csv(rows: &[TableRow]) -> String {
     let mut s = String::from(
         "family,title,tasks,env_steps,method,total,std,per_seed_mean,per_seed_std,per_step,\
          paper_total,paper_env_steps,episodes,resets,terminations,upside_down_steps,\
-         rolling_steps,upside_down_or_rolling_steps\n",
+         rolling_steps,upside_down_or_rolling_steps,interval_lo,interval_hi\n",
     );
     let opt = |x: Option<String>| x.unwrap_or_default();
     for r in rows {
@@ -26,7 +26,7 @@ pub fn table_csv(rows: &[TableRow]) -> String {
             let p = m.posture;
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.family,
                 csv_field(&r.title),
                 r.tasks,
@@ -45,6 +45,8 @@ pub fn table_csv(rows: &[TableRow]) -> String {
                 opt(p.map(|p| p.upside_down.to_string())),
                 opt(p.map(|p| p.rolling.to_string())),
                 opt(p.map(|p| p.either.to_string())),
+                opt(m.interval.map(|i| i.lo.to_string())),
+                opt(m.interval.map(|i| i.hi.to_string())),
             );
         }
     }

@@ -3,12 +3,13 @@
 
 use std::fmt::Write as _;
 
-use super::{MethodStats, TableRow};
-use crate::Method;
+use super::{MethodStats, PAIRS, TableRow};
 use crate::config::PAPER_FAMILIES;
 use crate::metatest::Promises;
 use crate::paper::{paper_row, title};
 use crate::pipeline::StageRecord;
+use crate::stats::{Interval, Verdict};
+use crate::{Method, Split};
 
 fn fmt_num(x: f64) -> String {
     if x.is_finite() {
@@ -18,36 +19,45 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
-fn yes_no(b: Option<bool>) -> &'static str {
-    match b {
-        Some(true) => "yes",
-        Some(false) => "no",
-        None => "–",
+/// A total with its interval: `13314 [12688, 13921]`, or the total alone without one.
+fn with_interval(total: f64, interval: Option<Interval>) -> String {
+    match interval {
+        Some(i) => format!("{} [{}, {}]", fmt_num(total), fmt_num(i.lo), fmt_num(i.hi)),
+        None => fmt_num(total),
     }
 }
 
-/// One cell of the ordering table: yes / no, marked when the MAC method `mac` and `other` differ
-/// by less than the larger of their spreads, so a reader does not take noise for an ordering.
-fn ordering_cell(row: &TableRow, holds: Option<bool>, mac: Method, other: Method) -> String {
-    let stats = |m: Method| row.methods.iter().find(|s| s.method == m);
-    let close = stats(mac)
-        .zip(stats(other))
-        .is_some_and(|(a, b)| (a.total - b.total).abs() < a.std.max(b.std));
-    let word = yes_no(holds);
-    if close && holds.is_some() {
-        format!("{word} (within the spread)")
-    } else {
-        word.to_string()
+/// One cell of the ordering table: the verdict of the paired interval, or, without one (too
+/// few seeds), the plain comparison of the totals, marked as such.
+fn ordering_cell(row: &TableRow, a: Method, b: Method, strict: bool) -> String {
+    let Some(d) = row.paired(a, b) else {
+        return "–".into();
+    };
+    match d.verdict {
+        Verdict::NoInterval => {
+            let holds = if strict {
+                d.total > 0.0
+            } else {
+                d.total >= 0.0
+            };
+            format!(
+                "{} (totals only: {} seeds, no interval)",
+                if holds { "yes" } else { "no" },
+                d.seeds
+            )
+        }
+        v => v.word().to_string(),
     }
 }
 
 /// The interpretation note printed under every table.
 pub const INTERPRETATION: &str = "Total reward during meta-testing, summed over every step of \
-every test task and seed (the paper's reading: env steps = tasks × steps × seeds). Ours: that \
-sum ± the standard deviation over seeds of the per-seed totals scaled by the number of seeds \
-(the spread of what the table would show if every seed behaved like that one). A new task every \
-`steps_per_task` control steps, online adaptation every step; when the robot falls the \
-environment is reset and the run continues until all steps are done.";
+every test task and seed (the paper's reading: env steps = tasks × steps × seeds). In brackets, \
+its 95 % interval: a percentile bootstrap over seeds, the independent unit (10 000 resamples of \
+the per-seed totals, seeded by `plot.bootstrap_seed`); with 5 seeds it is coarse, and with fewer \
+no interval is given. A new task every `steps_per_task` control steps, online adaptation every \
+step; when the robot falls the environment is reset and the run continues until all steps are \
+done.";
 
 /// The table as Markdown.
 pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
@@ -56,6 +66,14 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         s,
         "# Table I — total reward during meta-testing (ours, then the paper's)\n"
     );
+    if rows.iter().any(|r| r.split == Split::Validation) {
+        let _ = writeln!(
+            s,
+            "**The validation split**: the test tasks under seeds the published tables never \
+             use, then the families' own validation tasks. For choosing settings, not for \
+             publication.\n"
+        );
+    }
     let methods: Vec<Method> = Method::ALL
         .into_iter()
         .filter(|m| {
@@ -97,7 +115,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         for m in &methods {
             match r.methods.iter().find(|x| x.method == *m) {
                 Some(x) => {
-                    let _ = write!(s, " {} ± {} |", fmt_num(x.total), fmt_num(x.std));
+                    let _ = write!(s, " {} |", with_interval(x.total, x.interval));
                 }
                 None => s.push_str(" – |"),
             }
@@ -202,9 +220,15 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         .into_iter()
         .filter(|m| methods.contains(m))
         .collect();
+    paired_section(&mut s, rows);
     // Without a MAC column there is no ordering to check (a run of the baselines alone).
     if !macs.is_empty() {
-        let _ = write!(s, "\n## The paper's ordering\n\n| Environment |");
+        let _ = write!(
+            s,
+            "\n## The paper's ordering\n\nFrom the paired intervals above: *holds* when the \
+             interval of the difference lies above zero, *fails* when below, *not resolved* \
+             when it contains zero.\n\n| Environment |"
+        );
         for m in &macs {
             let _ = write!(s, " {m} ≥ FMPC | {m} > RMPC (paper: not on Ant-gravity) |");
         }
@@ -212,17 +236,18 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         for r in rows {
             let _ = write!(s, "| {} |", r.title);
             for &m in &macs {
-                let (ge_fmpc, gt_rmpc) = r.orderings(m);
                 let _ = write!(
                     s,
                     " {} | {} |",
-                    ordering_cell(r, ge_fmpc, m, Method::Fmpc),
-                    ordering_cell(r, gt_rmpc, m, Method::Rmpc)
+                    ordering_cell(r, m, Method::Fmpc, false),
+                    ordering_cell(r, m, Method::Rmpc, true)
                 );
             }
             let _ = writeln!(s);
         }
     }
+    ratio_section(&mut s, rows, &methods);
+    per_task_section(&mut s, rows, &methods);
 
     // MAC follows its reference: what the reference earns alone is the bar MAC has to clear.
     if methods.contains(&Method::Reference) && !macs.is_empty() {
@@ -275,17 +300,144 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
     s
 }
 
+/// The paired differences of [`PAIRS`] that ran, one column each.
+fn paired_section(s: &mut String, rows: &[TableRow]) {
+    let pairs: Vec<(Method, Method)> = PAIRS
+        .into_iter()
+        .filter(|(a, b)| rows.iter().any(|r| r.paired(*a, *b).is_some()))
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let _ = write!(
+        s,
+        "\n## Paired differences (same tasks and seeds)\n\nThe difference of two methods' \
+         totals over the same (task, seed) episodes, with the 95 % bootstrap interval of the \
+         per-seed differences and its verdict.\n\n| Environment | seeds |"
+    );
+    for (a, b) in &pairs {
+        let _ = write!(s, " {a} − {b} |");
+    }
+    let _ = writeln!(s, "\n|{}", "---|".repeat(2 + pairs.len()));
+    for r in rows {
+        let _ = write!(s, "| {} | {} |", r.title, r.seeds);
+        for (a, b) in &pairs {
+            match r.paired(*a, *b) {
+                Some(d) => {
+                    let _ = write!(
+                        s,
+                        " {} ({}) |",
+                        with_interval(d.total, d.interval),
+                        d.verdict.word()
+                    );
+                }
+                None => s.push_str(" – |"),
+            }
+        }
+        let _ = writeln!(s);
+    }
+}
+
+/// Ours as a share of the paper's figure, per method the paper has.
+fn ratio_section(s: &mut String, rows: &[TableRow], methods: &[Method]) {
+    let with_paper: Vec<Method> = methods
+        .iter()
+        .copied()
+        .filter(|m| {
+            rows.iter().any(|r| {
+                r.methods
+                    .iter()
+                    .any(|x| x.method == *m && x.paper.is_some())
+            })
+        })
+        .collect();
+    if with_paper.is_empty() {
+        return;
+    }
+    let _ = write!(s, "\n## Ours / paper\n\n| Environment |");
+    for m in &with_paper {
+        let _ = write!(s, " {m} |");
+    }
+    let _ = writeln!(s, "\n|{}", "---|".repeat(1 + with_paper.len()));
+    for r in rows {
+        let _ = write!(s, "| {} |", r.title);
+        for m in &with_paper {
+            let cell = r
+                .methods
+                .iter()
+                .find(|x| x.method == *m)
+                .and_then(|x| Some((x.total, x.paper?)))
+                .filter(|(_, p)| p.abs() > 0.0)
+                .map_or("–".into(), |(t, p)| {
+                    let scale = match r.paper_env_steps {
+                        Some(n) if n != r.env_steps && r.env_steps > 0 => {
+                            n as f64 / r.env_steps as f64
+                        }
+                        _ => 1.0,
+                    };
+                    format!("{:.2}", t * scale / p)
+                });
+            let _ = write!(s, " {cell} |");
+        }
+        let _ = writeln!(s);
+    }
+    if rows
+        .iter()
+        .any(|r| r.paper_env_steps.is_some_and(|n| n != r.env_steps))
+    {
+        let _ = writeln!(
+            s,
+            "\nWhere a row runs fewer episodes than the paper, its total is scaled to the \
+             paper's env steps before the ratio."
+        );
+    }
+}
+
+/// Each method's total per test task (all seeds), so a reader sees where a method wins or loses.
+fn per_task_section(s: &mut String, rows: &[TableRow], methods: &[Method]) {
+    if !rows.iter().any(|r| r.task_names.len() > 1) {
+        return;
+    }
+    let _ = write!(
+        s,
+        "\n## Per test task (total over seeds)\n\n| Environment | task |"
+    );
+    for m in methods {
+        let _ = write!(s, " {m} |");
+    }
+    let _ = writeln!(s, "\n|{}", "---|".repeat(2 + methods.len()));
+    for r in rows {
+        for (i, name) in r.task_names.iter().enumerate() {
+            let _ = write!(s, "| {} | {name} |", r.title);
+            for m in methods {
+                let v = r
+                    .methods
+                    .iter()
+                    .find(|x| x.method == *m)
+                    .and_then(|x| x.per_task.get(i).copied());
+                let _ = write!(s, " {} |", v.map_or("–".into(), fmt_num));
+            }
+            let _ = writeln!(s);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::Paired;
+    use crate::stats::paired_difference;
 
-    /// A method's figures with only the total and its spread set.
-    fn stats(method: Method, total: f64, std: f64) -> MethodStats {
+    /// A method's figures with only the total and the per-seed totals set (the interval follows
+    /// from those when there are enough seeds).
+    fn stats(method: Method, per_seed: &[f64]) -> MethodStats {
         MethodStats {
             method,
-            total,
-            std,
-            per_seed: Vec::new(),
+            total: per_seed.iter().sum(),
+            std: 0.0,
+            interval: crate::stats::bootstrap_sum(per_seed, 0),
+            per_task: Vec::new(),
+            per_seed: per_seed.to_vec(),
             per_seed_mean: 0.0,
             per_seed_std: 0.0,
             per_step: 0.0,
@@ -298,14 +450,26 @@ mod tests {
         }
     }
 
-    /// A row of one environment with the given methods and no ordering computed.
+    /// A row of one environment with the given methods and their paired differences.
     fn row_of(methods: Vec<MethodStats>) -> TableRow {
+        let paired = PAIRS
+            .iter()
+            .filter_map(|&(a, b)| {
+                let find = |m: Method| methods.iter().find(|x| x.method == m);
+                let difference = paired_difference(&find(a)?.per_seed, &find(b)?.per_seed, 0)?;
+                Some(Paired { a, b, difference })
+            })
+            .collect();
         TableRow {
             family: "f".into(),
             title: "F".into(),
             tasks: 1,
             env_steps: 2500,
             paper_env_steps: None,
+            split: Split::Test,
+            task_names: vec!["t".into()],
+            seeds: methods.first().map_or(0, |m| m.per_seed.len()),
+            paired,
             methods,
             mac_ge_fmpc: None,
             mac_gt_rmpc: None,
@@ -315,46 +479,65 @@ mod tests {
     }
 
     #[test]
-    fn orderings_within_the_spread_are_marked() {
-        let row = TableRow {
-            mac_ge_fmpc: Some(true),
-            mac_gt_rmpc: Some(true),
-            ..row_of(vec![
-                stats(Method::Rmpc, 114.0, 80.0),
-                stats(Method::Fmpc, -400.0, 100.0),
-                stats(Method::Mac, 134.0, 61.0),
-            ])
-        };
-        let cell = |holds, other| ordering_cell(&row, holds, Method::Mac, other);
+    fn orderings_come_from_the_paired_intervals() {
+        let row = row_of(vec![
+            stats(Method::Rmpc, &[20.0, 30.0, 25.0, 22.0, 28.0]),
+            stats(Method::Fmpc, &[-80.0, -90.0, -70.0, -85.0, -75.0]),
+            stats(Method::Mac, &[21.0, 29.0, 90.0, -40.0, 31.0]),
+        ]);
         assert_eq!(
-            cell(row.mac_gt_rmpc, Method::Rmpc),
-            "yes (within the spread)"
+            ordering_cell(&row, Method::Mac, Method::Fmpc, false),
+            "holds"
         );
-        assert_eq!(cell(row.mac_ge_fmpc, Method::Fmpc), "yes");
-        assert_eq!(cell(None, Method::Fmpc), "–");
+        assert_eq!(
+            ordering_cell(&row, Method::Mac, Method::Rmpc, true),
+            "not resolved"
+        );
+        assert_eq!(
+            ordering_cell(&row, Method::Fmpc, Method::Rmpc, true),
+            "fails"
+        );
+        assert_eq!(
+            ordering_cell(&row, Method::MacPaper, Method::Rmpc, true),
+            "–"
+        );
+        let two = row_of(vec![
+            stats(Method::Rmpc, &[1.0, 2.0]),
+            stats(Method::Mac, &[3.0, 4.0]),
+        ]);
+        assert_eq!(
+            ordering_cell(&two, Method::Mac, Method::Rmpc, true),
+            "yes (totals only: 2 seeds, no interval)"
+        );
     }
 
     #[test]
-    fn the_ordering_section_needs_a_mac_column() {
-        let baselines = row_of(vec![stats(Method::Fmpc, 2029.0, 137.0)]);
-        let text = markdown(&[baselines], &[]);
-        assert!(text.contains("2029 ± 137"), "{text}");
+    fn the_table_prints_intervals_and_the_ordering_section_needs_a_mac_column() {
+        let fmpc = [400.0, 420.0, 380.0, 410.0, 419.0];
+        let text = markdown(&[row_of(vec![stats(Method::Fmpc, &fmpc)])], &[]);
+        let i = crate::stats::bootstrap_sum(&fmpc, 0).expect("interval");
+        assert!(
+            text.contains(&format!("| 2029 [{:.0}, {:.0}] |", i.lo, i.hi)),
+            "{text}"
+        );
         assert!(!text.contains("The paper's ordering"), "{text}");
         let with_mac = row_of(vec![
-            stats(Method::Fmpc, 2029.0, 137.0),
-            stats(Method::Mac, 9000.0, 500.0),
+            stats(Method::Fmpc, &fmpc),
+            stats(Method::Mac, &[1800.0; 5]),
         ]);
         let text = markdown(&[with_mac], &[]);
         assert!(text.contains("## The paper's ordering"), "{text}");
         assert!(text.contains("MAC ≥ FMPC"), "{text}");
+        assert!(text.contains("## Paired differences"), "{text}");
+        assert!(text.contains("(holds)"), "{text}");
     }
 
     #[test]
     fn the_reference_alone_has_a_column_but_no_paper_figure() {
         let row = row_of(vec![
-            stats(Method::Fmpc, 2029.0, 137.0),
-            stats(Method::Mac, 9000.0, 500.0),
-            stats(Method::Reference, 12000.0, 300.0),
+            stats(Method::Fmpc, &[2029.0]),
+            stats(Method::Mac, &[9000.0]),
+            stats(Method::Reference, &[12000.0]),
         ]);
         let text = markdown(&[row], &[]);
         let header = text
@@ -363,14 +546,22 @@ mod tests {
             .unwrap();
         assert!(header.contains("| Reference alone |"), "{header}");
         assert!(!header.contains("paper Reference"), "{header}");
-        assert!(text.contains("12000 ± 300"), "{text}");
+        assert!(text.contains("| 12000 |"), "{text}");
         assert!(
             text.contains("## MAC against its reference alone"),
             "{text}"
         );
         assert!(text.contains("| F | 12000 | 9000 | 75 % |"), "{text}");
         // Without a MAC column there is nothing to compare with it.
-        let alone = row_of(vec![stats(Method::Reference, 12000.0, 300.0)]);
+        let alone = row_of(vec![stats(Method::Reference, &[12000.0])]);
         assert!(!markdown(&[alone], &[]).contains("against its reference"));
+    }
+
+    #[test]
+    fn a_validation_table_says_so() {
+        let mut row = row_of(vec![stats(Method::Mac, &[1.0])]);
+        assert!(!markdown(std::slice::from_ref(&row), &[]).contains("validation split"));
+        row.split = Split::Validation;
+        assert!(markdown(&[row], &[]).contains("The validation split"));
     }
 }

@@ -25,7 +25,9 @@ use serde::{Deserialize, Serialize};
 
 use super::metatest::{PostureCounts, Promises};
 use super::paper::{paper_row, title};
-use super::{EpisodeResult, FamilyConfig, Method};
+use super::stats::{Interval, PairedDifference, bootstrap_sum, paired_difference};
+use super::store::derive_seed;
+use super::{EpisodeResult, FamilyConfig, Method, Split};
 use mac_rl::physics::TaskParams;
 
 pub use csv::{rewards_csv, table_csv};
@@ -93,8 +95,16 @@ pub struct MethodStats {
     pub method: Method,
     /// Sum of the rewards of all steps (all tasks, seeds and steps): the table's figure.
     pub total: f64,
-    /// `seeds × std` of the per-seed totals (the spread on the table's scale).
+    /// `seeds × std` of the per-seed totals (the older spread on the table's scale; kept in the
+    /// files for comparison, no longer printed: [`MethodStats::interval`] is the statistic).
     pub std: f64,
+    /// 95 % percentile-bootstrap interval of the total over seeds ([`crate::stats`]); `None`
+    /// with fewer than [`crate::stats::MIN_SEEDS_FOR_INTERVAL`] seeds.
+    #[serde(default)]
+    pub interval: Option<Interval>,
+    /// Total per test task run (all seeds), in the order of [`TableRow::task_names`].
+    #[serde(default)]
+    pub per_task: Vec<f64>,
     /// Per-seed totals over all test tasks, in seed order.
     pub per_seed: Vec<f64>,
     /// Mean per-seed total.
@@ -134,6 +144,18 @@ pub struct TableRow {
     pub paper_env_steps: Option<usize>,
     /// Per method, in column order.
     pub methods: Vec<MethodStats>,
+    /// Which episodes: the published test split or the validation split.
+    #[serde(default)]
+    pub split: Split,
+    /// Names of the test tasks run, in the order of [`MethodStats::per_task`].
+    #[serde(default)]
+    pub task_names: Vec<String>,
+    /// Seeds behind every interval of the row.
+    #[serde(default)]
+    pub seeds: usize,
+    /// Paired differences of methods on the same (task, seed) episodes ([`PAIRS`]).
+    #[serde(default)]
+    pub paired: Vec<Paired>,
     /// MAC ≥ FMPC (the paper: everywhere), when both ran.
     pub mac_ge_fmpc: Option<bool>,
     /// MAC > RMPC (the paper: everywhere except Ant-gravity), when both ran.
@@ -144,7 +166,39 @@ pub struct TableRow {
     pub mac_paper_gt_rmpc: Option<bool>,
 }
 
+/// A paired difference `a − b` of two methods of a row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Paired {
+    /// The method whose total comes first.
+    pub a: Method,
+    /// The method subtracted.
+    pub b: Method,
+    /// The difference, its interval and verdict.
+    pub difference: PairedDifference,
+}
+
+/// The paired differences every table gives, when both methods ran: the paper's claims (MAC
+/// over both baselines, FMPC over RMPC), the paper's MAC likewise, and each MAC against the
+/// reference it follows.
+pub const PAIRS: [(Method, Method); 7] = [
+    (Method::Mac, Method::Fmpc),
+    (Method::Mac, Method::Rmpc),
+    (Method::MacPaper, Method::Fmpc),
+    (Method::MacPaper, Method::Rmpc),
+    (Method::Fmpc, Method::Rmpc),
+    (Method::Mac, Method::Reference),
+    (Method::MacPaper, Method::Reference),
+];
+
 impl TableRow {
+    /// The paired difference `a − b`, when both ran.
+    pub fn paired(&self, a: Method, b: Method) -> Option<&PairedDifference> {
+        self.paired
+            .iter()
+            .find(|p| p.a == a && p.b == b)
+            .map(|p| &p.difference)
+    }
+
     /// The paper's two orderings (≥ FMPC, > RMPC) for a MAC method.
     pub fn orderings(&self, mac: Method) -> (Option<bool>, Option<bool>) {
         match mac {
@@ -184,6 +238,20 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
             })
             .collect();
         let (m, sd) = mean_std(&per_seed);
+        let per_task: Vec<f64> = o
+            .tasks
+            .iter()
+            .map(|t| {
+                eps.iter()
+                    .filter(|e| e.task == *t)
+                    .map(EpisodeResult::total)
+                    .sum()
+            })
+            .collect();
+        let interval = bootstrap_sum(
+            &per_seed,
+            derive_seed(o.config.plot.bootstrap_seed, &[method as u64]),
+        );
         let n = per_seed.len() as f64;
         let steps: usize = eps.iter().map(|e| e.rewards.len()).sum();
         let total: f64 = eps.iter().map(EpisodeResult::total).sum();
@@ -208,6 +276,8 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
             method,
             total,
             std: n * sd,
+            interval,
+            per_task,
             per_seed_mean: m,
             per_seed_std: sd,
             per_seed,
@@ -224,7 +294,29 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
     let get = |m: Method| methods.iter().find(|s| s.method == m).map(|s| s.total);
     let (r, f, mac) = (get(Method::Rmpc), get(Method::Fmpc), get(Method::Mac));
     let paper_mac = get(Method::MacPaper);
+    let seeds_of = |m: Method| methods.iter().find(|s| s.method == m).map(|s| &s.per_seed);
+    let paired = PAIRS
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &(a, b))| {
+            let seed = derive_seed(o.config.plot.bootstrap_seed, &[100 + i as u64]);
+            let difference = paired_difference(seeds_of(a)?, seeds_of(b)?, seed)?;
+            Some(Paired { a, b, difference })
+        })
+        .collect();
     TableRow {
+        split: o.config.test.split,
+        task_names: o
+            .tasks
+            .iter()
+            .map(|t| {
+                o.test
+                    .get(*t)
+                    .map_or_else(|| format!("task {t}"), |r| r.name.clone())
+            })
+            .collect(),
+        seeds: seeds.len(),
+        paired,
         family: o.name.clone(),
         title: title(&o.name),
         tasks: o.tasks.len(),
