@@ -68,6 +68,7 @@ pub mod paper;
 mod pipeline;
 mod plot;
 pub mod report;
+pub mod results;
 mod shard;
 pub mod slurm;
 /// Hashes of the source files each stage depends on (shared with the build script).
@@ -334,6 +335,53 @@ pub struct Provenance {
     pub command: Vec<String>,
     /// Fingerprints of the code each stage runs; part of the stage keys. Default: this build's.
     pub code: CodeFingerprints,
+    /// The CPU's model name (`/proc/cpuinfo`), if known.
+    #[serde(default)]
+    pub cpu_model: Option<String>,
+    /// The widest vector instruction set this CPU offers the matrix kernels (`avx512f`,
+    /// `avx2+fma`, …): results are bit-identical across them by design, wall times are not.
+    #[serde(default)]
+    pub isa: Option<String>,
+    /// Threads of the pool the stages ran on.
+    #[serde(default)]
+    pub threads: Option<usize>,
+    /// FNV-1a hash of the preset file as read (hex), so a summary names the exact preset.
+    #[serde(default)]
+    pub preset_hash: Option<String>,
+}
+
+impl Provenance {
+    /// This machine's CPU model, vector instruction set and thread count, for the manifest.
+    pub fn with_machine(mut self) -> Self {
+        self.cpu_model = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        });
+        self.isa = Some(vector_isa().to_string());
+        self.threads = Some(rayon::current_num_threads());
+        self
+    }
+}
+
+/// The widest vector instruction set of this CPU that the matrix kernels can use.
+fn vector_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512f";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return "avx2+fma";
+        }
+        "sse2"
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
 }
 
 /// Fingerprints of the code each stage runs, hashed from the workspace sources when this crate

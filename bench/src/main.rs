@@ -54,6 +54,31 @@ enum Cmd {
     /// Print every field in which a preset differs from the authors' settings
     /// (`presets/paper.toml`), per family, with its reason from `presets/reasons.toml`.
     Deviations(ConfigArgs),
+    /// Copy a finished run folder's summary (tables, per-seed figures, manifest; no models) into
+    /// `results/<name>/<split>/<family>/`, the source of every published figure.
+    Publish(PublishArgs),
+    /// Regenerate the README's headline table, docs/results.md and docs/deviations.md from
+    /// `results/` and the presets (`--check`: only report whether they are up to date).
+    Docs(DocsArgs),
+}
+
+#[derive(Debug, Args)]
+struct PublishArgs {
+    /// The finished run folder (`runs/quick`, or a validation folder `runs/quick/validation`).
+    dir: PathBuf,
+    /// The name to publish it under, usually the preset's (`quick`, `cpu`).
+    #[arg(long = "as", value_name = "NAME")]
+    name: String,
+    /// The results folder. Default `results/` of the repository.
+    #[arg(long)]
+    results: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct DocsArgs {
+    /// Write nothing; exit with status 1 when a page differs from what would be generated.
+    #[arg(long)]
+    check: bool,
 }
 
 /// Which configuration.
@@ -297,6 +322,8 @@ fn main() -> Result<()> {
         Some(Cmd::Report(a)) => cmd_report(&a),
         Some(Cmd::Slurm(a)) => cmd_slurm(&a),
         Some(Cmd::Deviations(a)) => cmd_deviations(&a),
+        Some(Cmd::Publish(a)) => cmd_publish(&a),
+        Some(Cmd::Docs(a)) => cmd_docs(&a),
     }
 }
 
@@ -358,15 +385,26 @@ fn observer(quiet: bool) -> Bars {
     Bars { multi, quiet }
 }
 
-fn provenance() -> Provenance {
+fn provenance(preset: Option<&Path>) -> Provenance {
+    let preset_hash = preset
+        .and_then(|p| Some((p.parent()?, p.file_name()?.to_str()?)))
+        .map(|(dir, name)| {
+            format!(
+                "{:016x}",
+                mac_bench::source_hash::hash_sources(dir, &[name])
+            )
+        });
     Provenance {
+        preset_hash,
         git_commit: git(&["rev-parse", "HEAD"]),
         git_dirty: git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
         rustc: rustc_version(),
         crates: crate_versions(),
         command: std::env::args().collect(),
         code: mac_bench::CodeFingerprints::built(),
+        ..Provenance::default()
     }
+    .with_machine()
 }
 
 fn cmd_run(args: &RunArgs) -> Result<()> {
@@ -401,7 +439,7 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         out_dir: out.clone(),
         cache_dir: cache,
         observer: &observer,
-        provenance: provenance(),
+        provenance: provenance(Some(&path)),
     };
     if let Some(stage) = args.stage {
         let shard = Shard {
@@ -502,7 +540,7 @@ fn cmd_report(args: &ReportArgs) -> Result<()> {
         out_dir: args.dir.clone(),
         cache_dir: cache,
         observer: &observer,
-        provenance: provenance(),
+        provenance: provenance(None),
     })?;
     println!("{}", report.summary.table_markdown);
     let missing_file = args.dir.join("missing.txt");
@@ -529,6 +567,44 @@ fn cmd_report(args: &ReportArgs) -> Result<()> {
         eprintln!("  {l}");
     }
     std::process::exit(2);
+}
+
+fn cmd_publish(args: &PublishArgs) -> Result<()> {
+    let results = args
+        .results
+        .clone()
+        .unwrap_or_else(|| root().join("results"));
+    for dir in mac_bench::results::publish(&args.dir, &results, &args.name)? {
+        println!("published {}", dir.display());
+    }
+    println!("now run `mac-bench docs` to regenerate the pages");
+    Ok(())
+}
+
+fn cmd_docs(args: &DocsArgs) -> Result<()> {
+    if args.check {
+        let stale: Vec<String> = mac_bench::results::generated_pages(root())?
+            .into_iter()
+            .filter(|(rel, text)| {
+                std::fs::read_to_string(root().join(rel)).ok().as_deref() != Some(text.as_str())
+            })
+            .map(|(rel, _)| rel.display().to_string())
+            .collect();
+        if stale.is_empty() {
+            println!("generated pages are up to date");
+            return Ok(());
+        }
+        eprintln!("out of date (run `mac-bench docs`): {}", stale.join(", "));
+        std::process::exit(1);
+    }
+    let changed = mac_bench::results::write_pages(root())?;
+    if changed.is_empty() {
+        println!("generated pages are up to date");
+    }
+    for rel in changed {
+        println!("wrote {}", rel.display());
+    }
+    Ok(())
 }
 
 fn cmd_deviations(args: &ConfigArgs) -> Result<()> {

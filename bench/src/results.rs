@@ -1,0 +1,422 @@
+//! The committed run summaries (`results/`) and the pages generated from them.
+//!
+//! Every figure the README and `docs/` publish comes from here, never typed by hand:
+//! - [`publish`] copies the small summary of a finished run folder — `table.json` (the rows with
+//!   their per-seed figures, intervals and paired differences, and the stages' wall times) and
+//!   `manifest.json` (commit, CPU, threads, command, preset hash, seeds, configuration) — into
+//!   `results/<preset>/<split>/<family>/`, one folder per family, no model files;
+//! - [`load`] reads that tree back;
+//! - [`generated_pages`] renders the blocks between `<!-- generated:NAME begin -->` and
+//!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`), `docs/results.md`
+//!   (`results`) and `docs/deviations.md` (`deviations`); `mac-bench docs` writes them, and a
+//!   test fails when the committed pages differ from what this renders.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::report::{INTERPRETATION, TableRow, markdown};
+use super::store::{self, ensure_dir, write_json, write_text};
+use super::{Method, RunnerError, RunnerResult, StageRecord};
+
+/// `table.json` as the reports write it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TableFile {
+    /// Format version.
+    pub format: u32,
+    /// How the figures count (the report's interpretation note).
+    #[serde(default)]
+    pub interpretation: String,
+    /// One row per family.
+    pub rows: Vec<TableRow>,
+    /// Every stage, with its wall time.
+    #[serde(default)]
+    pub stages: Vec<StageRecord>,
+}
+
+/// One published summary: a preset's run of one family on one split.
+#[derive(Debug, Clone)]
+pub struct Published {
+    /// Preset name (`quick`, `cpu`).
+    pub preset: String,
+    /// `test` or `validation`.
+    pub split: String,
+    /// Family name.
+    pub family: String,
+    /// Its table (one row) and stages.
+    pub table: TableFile,
+    /// The run's manifest.
+    pub manifest: serde_json::Value,
+}
+
+impl Published {
+    /// The summary's folder under the results root.
+    pub fn folder(&self, root: &Path) -> PathBuf {
+        root.join(&self.preset).join(&self.split).join(&self.family)
+    }
+
+    /// A manifest field by JSON pointer (`/provenance/git_commit`), as text.
+    fn field(&self, pointer: &str) -> Option<String> {
+        let v = self.manifest.pointer(pointer)?;
+        Some(v.as_str().map_or_else(|| v.to_string(), str::to_string))
+    }
+
+    /// One line saying where the figures come from: commit, date, CPU, threads, command.
+    pub fn provenance_line(&self) -> String {
+        let commit = self
+            .field("/provenance/git_commit")
+            .map_or("unknown commit".into(), |c| {
+                format!("`{}`", &c[..c.len().min(7)])
+            });
+        let dirty = match self.manifest.pointer("/provenance/git_dirty") {
+            Some(serde_json::Value::Bool(true)) => " (with uncommitted changes)",
+            _ => "",
+        };
+        let date = self
+            .manifest
+            .get("created_unix_seconds")
+            .and_then(serde_json::Value::as_u64)
+            .map_or("unknown date".into(), date_of);
+        let cpu = self
+            .field("/provenance/cpu_model")
+            .unwrap_or_else(|| "unknown CPU".into());
+        let isa = self
+            .field("/provenance/isa")
+            .map_or(String::new(), |i| format!(", {i}"));
+        let threads = self
+            .field("/provenance/threads")
+            .or_else(|| self.field("/available_parallelism"))
+            .unwrap_or_else(|| "?".into());
+        let work: f64 = self.table.stages.iter().map(|s| s.work_seconds).sum();
+        let command = self
+            .manifest
+            .pointer("/provenance/command")
+            .and_then(serde_json::Value::as_array)
+            .map(|a| {
+                let args: Vec<String> = a
+                    .iter()
+                    .skip(1)
+                    .filter_map(|x| x.as_str().map(str::to_string))
+                    .collect();
+                format!("`mac-bench {}`", args.join(" "))
+            })
+            .unwrap_or_default();
+        format!(
+            "Commit {commit}{dirty}, {date}, {cpu}{isa}, {threads} threads; {:.1} min of stage \
+             work; {command}.",
+            work / 60.0
+        )
+    }
+}
+
+/// Copies the summary of the finished run folder `run` into `results_root/<name>/<split>/<family>/`
+/// for each of its families; returns the folders written. Refuses a folder whose report is
+/// missing or that lists missing work.
+pub fn publish(run: &Path, results_root: &Path, name: &str) -> RunnerResult<Vec<PathBuf>> {
+    if run.join("missing.txt").is_file() {
+        return Err(RunnerError::Config(format!(
+            "{}: the run is incomplete (missing.txt); finish it before publishing",
+            run.display()
+        )));
+    }
+    let table: TableFile = read_json(&run.join("table.json"))?;
+    let manifest: serde_json::Value = read_json(&run.join("manifest.json"))?;
+    let mut written = Vec::new();
+    for row in &table.rows {
+        let one = Published {
+            preset: name.to_string(),
+            split: row.split.as_str().to_string(),
+            family: row.family.clone(),
+            table: TableFile {
+                format: table.format,
+                interpretation: table.interpretation.clone(),
+                rows: vec![row.clone()],
+                stages: table
+                    .stages
+                    .iter()
+                    .filter(|s| s.family == row.family)
+                    .cloned()
+                    .collect(),
+            },
+            manifest: manifest.clone(),
+        };
+        let dir = one.folder(results_root);
+        ensure_dir(&dir)?;
+        write_json(&dir.join("table.json"), &one.table)?;
+        write_json(&dir.join("manifest.json"), &one.manifest)?;
+        written.push(dir);
+    }
+    Ok(written)
+}
+
+/// A JSON file that must exist.
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> RunnerResult<T> {
+    store::read_json(path)?.ok_or_else(|| RunnerError::File {
+        path: path.to_path_buf(),
+        message: "missing (is this a finished run folder?)".into(),
+    })
+}
+
+/// Every summary under `results_root` (`<preset>/<split>/<family>/table.json`), ordered by
+/// preset (`quick`, `cpu`, then by name), split (test first) and the paper's family order.
+pub fn load(results_root: &Path) -> RunnerResult<Vec<Published>> {
+    let mut out = Vec::new();
+    for preset in sorted_dirs(results_root)? {
+        for split in sorted_dirs(&results_root.join(&preset))? {
+            for family in sorted_dirs(&results_root.join(&preset).join(&split))? {
+                let dir = results_root.join(&preset).join(&split).join(&family);
+                out.push(Published {
+                    table: read_json(&dir.join("table.json"))?,
+                    manifest: read_json(&dir.join("manifest.json"))?,
+                    preset: preset.clone(),
+                    split: split.clone(),
+                    family,
+                });
+            }
+        }
+    }
+    let preset_rank = |p: &str| match p {
+        "quick" => (0, String::new()),
+        "cpu" => (1, String::new()),
+        other => (2, other.to_string()),
+    };
+    let family_rank = |f: &str| {
+        super::config::PAPER_FAMILIES
+            .iter()
+            .position(|x| *x == f)
+            .unwrap_or(usize::MAX)
+    };
+    out.sort_by(|a, b| {
+        (
+            preset_rank(&a.preset),
+            a.split != "test",
+            family_rank(&a.family),
+            &a.family,
+        )
+            .cmp(&(
+                preset_rank(&b.preset),
+                b.split != "test",
+                family_rank(&b.family),
+                &b.family,
+            ))
+    });
+    Ok(out)
+}
+
+fn sorted_dirs(dir: &Path) -> RunnerResult<Vec<String>> {
+    if !dir.is_dir() {
+        return Ok(Vec::new());
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| RunnerError::File {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let mut names: Vec<String> = entries
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// `YYYY-MM-DD` of a Unix time (UTC), by the days-from-civil inverse.
+fn date_of(secs: u64) -> String {
+    let days = (secs / 86_400) as i64 + 719_468;
+    let era = days.div_euclid(146_097);
+    let doe = days.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+/// The README's headline: the published test-split rows of the `quick` and `cpu` presets, each
+/// total with its interval, the ordering verdicts and where the figures come from.
+pub fn headline(all: &[Published]) -> String {
+    let shown: Vec<&Published> = all
+        .iter()
+        .filter(|p| p.split == "test" && (p.preset == "quick" || p.preset == "cpu"))
+        .collect();
+    if shown.is_empty() {
+        return "No run summary is published yet (`results/` is empty).\n".into();
+    }
+    let mut s = String::from(
+        "Total reward during meta-testing (every test task × seed × 500 steps), ours with its 95 % \
+         bootstrap interval over seeds, beside the paper's Table I:\n\n\
+         | preset | Environment | RMPC | FMPC | MAC (paper) | MAC | reference alone | paper RMPC / FMPC / MAC | MAC > both baselines |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in &shown {
+        for r in &p.table.rows {
+            let cell = |m: Method| {
+                r.methods
+                    .iter()
+                    .find(|x| x.method == m)
+                    .map_or("–".into(), |x| match x.interval {
+                        Some(i) => format!("{:.0} [{:.0}, {:.0}]", x.total, i.lo, i.hi),
+                        None => format!("{:.0}", x.total),
+                    })
+            };
+            let paper = super::paper::paper_row(&r.family).map_or("–".into(), |q| {
+                let f = |m: Method| q.total(m).map_or("–".into(), |x| format!("{x:.0}"));
+                format!(
+                    "{} / {} / {}",
+                    f(Method::Rmpc),
+                    f(Method::Fmpc),
+                    f(Method::Mac)
+                )
+            });
+            let verdict = |a: Method| {
+                let v = |b: Method| r.paired(a, b).map(|d| d.verdict.word());
+                match (v(Method::Fmpc), v(Method::Rmpc)) {
+                    (Some(f), Some(g)) if f == g => f.to_string(),
+                    (Some(f), Some(g)) => format!("FMPC: {f}, RMPC: {g}"),
+                    _ => "–".into(),
+                }
+            };
+            let _ = writeln!(
+                s,
+                "| `{}` | {} ({} seeds) | {} | {} | {} | {} | {} | {paper} | MAC: {}; MAC (paper): {} |",
+                p.preset,
+                r.title,
+                r.seeds,
+                cell(Method::Rmpc),
+                cell(Method::Fmpc),
+                cell(Method::MacPaper),
+                cell(Method::Mac),
+                cell(Method::Reference),
+                verdict(Method::Mac),
+                verdict(Method::MacPaper),
+            );
+        }
+    }
+    let _ = writeln!(s);
+    for p in &shown {
+        let _ = writeln!(s, "- `{}`, {}: {}", p.preset, p.family, p.provenance_line());
+    }
+    s
+}
+
+/// The results page: every published summary, preset by preset, with its full report.
+pub fn results_page(all: &[Published]) -> String {
+    let mut s = String::new();
+    if all.is_empty() {
+        s.push_str("No run summary is published yet.\n");
+        return s;
+    }
+    let _ = writeln!(s, "How the figures count: {INTERPRETATION}\n");
+    for p in all {
+        let _ = writeln!(
+            s,
+            "## `{}` preset, {} split: {}\n\n{}\n\nSummary: `results/{}/{}/{}/`.\n",
+            p.preset,
+            p.split,
+            p.table
+                .rows
+                .first()
+                .map_or(p.family.as_str(), |r| r.title.as_str()),
+            p.provenance_line(),
+            p.preset,
+            p.split,
+            p.family
+        );
+        let md = markdown(&p.table.rows, &p.table.stages);
+        // The report's own title and interpretation are said once above: demote its headings
+        // under this section and drop the repeated note.
+        for line in md.lines().skip(1) {
+            if line == INTERPRETATION {
+                continue;
+            }
+            if let Some(rest) = line.strip_prefix("## ") {
+                let _ = writeln!(s, "### {rest}");
+            } else {
+                let _ = writeln!(s, "{line}");
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// `text` with the block between `<!-- generated:NAME begin -->` and
+/// `<!-- generated:NAME end -->` replaced by `body`; an error names the page and the marker
+/// when either is missing.
+pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerResult<String> {
+    let begin = format!("<!-- generated:{name} begin -->");
+    let end = format!("<!-- generated:{name} end -->");
+    let missing = |m: &str| RunnerError::Config(format!("{page}: no `{m}` marker"));
+    let b = text.find(&begin).ok_or_else(|| missing(&begin))? + begin.len();
+    let e = text[b..].find(&end).ok_or_else(|| missing(&end))? + b;
+    let body = body.trim_end();
+    Ok(format!("{}\n{body}\n{}", &text[..b], &text[e..]))
+}
+
+/// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
+/// `(path relative to repo, new text)` for `README.md`, `docs/results.md` and
+/// `docs/deviations.md`.
+pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
+    let all = load(&repo.join("results"))?;
+    let read = |rel: &str| {
+        std::fs::read_to_string(repo.join(rel)).map_err(|e| RunnerError::File {
+            path: repo.join(rel),
+            message: e.to_string(),
+        })
+    };
+    let mut pages = Vec::new();
+    for (rel, name, body) in [
+        ("README.md", "headline", headline(&all)),
+        ("docs/results.md", "results", results_page(&all)),
+        (
+            "docs/deviations.md",
+            "deviations",
+            super::deviations::shipped_presets_block(repo)?,
+        ),
+    ] {
+        let text = replace_block(&read(rel)?, name, &body, rel)?;
+        pages.push((PathBuf::from(rel), text));
+    }
+    Ok(pages)
+}
+
+/// Writes the generated pages into `repo`; returns those that changed.
+pub fn write_pages(repo: &Path) -> RunnerResult<Vec<PathBuf>> {
+    let mut changed = Vec::new();
+    for (rel, text) in generated_pages(repo)? {
+        let path = repo.join(&rel);
+        if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
+            write_text(&path, &text)?;
+            changed.push(rel);
+        }
+    }
+    Ok(changed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dates_are_civil_dates() {
+        assert_eq!(date_of(0), "1970-01-01");
+        assert_eq!(date_of(951_782_400), "2000-02-29");
+        assert_eq!(date_of(1_797_638_400), "2026-12-19");
+    }
+
+    #[test]
+    fn a_block_is_replaced_between_its_markers_only() {
+        let page = "a\n<!-- generated:x begin -->\nold\n<!-- generated:x end -->\nb\n";
+        let new = replace_block(page, "x", "new\n", "p").expect("markers");
+        assert_eq!(
+            new,
+            "a\n<!-- generated:x begin -->\nnew\n<!-- generated:x end -->\nb\n"
+        );
+        assert_eq!(replace_block(&new, "x", "new", "p").expect("again"), new);
+        let err = replace_block("no markers", "x", "y", "page.md").unwrap_err();
+        assert!(err.to_string().contains("page.md"), "{err}");
+    }
+}
