@@ -28,6 +28,9 @@ test: setup setup-slurm
 bench: setup
 	$(CARGO) bench --workspace
 
+# tools/ is a workspace of its own (kept out of `make test`): linted here so it keeps building.
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) fmt --manifest-path tools/Cargo.toml -- --check
+	$(CARGO) clippy --manifest-path tools/Cargo.toml --all-targets -- -D warnings

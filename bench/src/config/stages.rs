@@ -180,7 +180,7 @@ pub struct CheckpointConfig {
     pub sac_every: usize,
     /// Keeps every REPTILE checkpoint (`partial-<iteration>.safetensors` with its `.json`), also
     /// once the stage is done, instead of the latest only, so that a model can be probed over
-    /// its training (the `flip_probe` example takes such a file). Default false.
+    /// its training (`tools/`'s `flip_probe` takes such a file). Default false.
     pub keep_reptile: bool,
 }
 

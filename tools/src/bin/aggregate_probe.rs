@@ -1,20 +1,23 @@
 //! Aggregation probe (issue 11): does data from the planner's own rollouts teach a model the
 //! states random actions rarely visit (a cheetah on its back)? The paper samples meta-training
-//! data "with roll-outs from f_θ or by taking random actions"; the runner only takes random
-//! actions (and, on the cheetahs, reference rollouts). This probe takes a run's cached model and
-//! data, then for each round: runs the preset's planner for that model (RMPC's for the MLP,
+//! data "with roll-outs from f_θ or by taking random actions". This probe takes a run's cached
+//! model and data, then for each round: runs the preset's planner for that model (RMPC's for the MLP,
 //! FMPC's for the ENN, with online adaptation as in a meta-test) on every training task,
 //! appends those transitions to the task's data (repeated `dup` times, so that they are not
 //! lost among the random ones), continues REPTILE for `iterations` more iterations, and scores
 //! the planner with the new model on every test task, five seeds of the preset's steps (the
 //! runner's protocol; the table's figure is the sum over seeds).
 //!
-//! `cargo run --release -p mac-bench --example aggregate_probe -- <cache> <family> <mlp|enn>
-//! <out folder> [preset] [key=value ...]`, with `rounds=`, `rollouts=`, `len=`, `dup=`,
-//! `iterations=`, `eval0=true` (also score the cached model first) and `eval_from=k` (score
-//! only from round k on) among the `key=value`
-//! arguments; the others override the preset as `--set` does. Defaults: 1 round of 4 rollouts
-//! × 250 steps per training task, dup 5, 3000 iterations.
+//! The runner's `[aggregate]` stage now runs these rounds itself (`aggregate.rounds`,
+//! `rollouts`, `rollout_len`, `repeat`, `iterations`), with its own seeds, and meta-tests the
+//! last round's model only; what the probe adds is the score after every round in one pass.
+//!
+//! `cargo run --release --manifest-path tools/Cargo.toml --bin aggregate_probe -- <cache>
+//! <family> <mlp|enn> <out folder> [preset] [key=value ...]`, with `rounds=`, `rollouts=`,
+//! `len=`, `dup=`, `iterations=`, `eval0=true` (also score the cached model first) and
+//! `eval_from=k` (score only from round k on) among the `key=value` arguments; the others
+//! override the preset as `--set` does. Defaults: 1 round of 4 rollouts × 250 steps per
+//! training task, dup 5, 3000 iterations.
 
 use std::path::{Path, PathBuf};
 

@@ -9,9 +9,9 @@
 //! for the same ENN without the gradient steps (the chosen embedding on the meta weights, which
 //! is what the released code's planner uses).
 //!
-//! `cargo run --release -p mac-bench --example flip_probe -- <run folder's cache> [steps]
-//! [preset] [key=value ...] [model.safetensors]` (the cache of a HalfCheetah-disabled run of
-//! that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
+//! `cargo run --release --manifest-path tools/Cargo.toml --bin flip_probe -- <run folder's
+//! cache> [steps] [preset] [key=value ...] [model.safetensors]` (the cache of a
+//! HalfCheetah-disabled run of that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
 //! example `fmpc.population=1000`); a `.safetensors` argument is the ENN to probe instead of the
 //! cache's, such as a REPTILE checkpoint (`partial-*.safetensors`), to follow the ranking over
 //! training. The word `oracle` (or `oracle:<family>`, for example `oracle:ant_disabled`)
