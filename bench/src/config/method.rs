@@ -13,7 +13,7 @@ pub enum Method {
     /// FAMLE ENN + random-shooting MPC.
     Fmpc,
     /// FAMLE ENN + the paper's Meta Adaptation Controller as the released code runs it
-    /// ([`MacConfig::paper`], configured by `[mac_paper]`).
+    /// ([`MacConfig::paper`](mac_rl::planner::MacConfig::paper), configured by `[mac_paper]`).
     MacPaper,
     /// FAMLE ENN + our Meta Adaptation Controller (`[mac]`: delta similarity, reward weight,
     /// reference-centred candidates, std floor; README "Deviations from the paper").

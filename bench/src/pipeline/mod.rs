@@ -4,8 +4,8 @@
 //! This file holds the public entry points, the pass context ([`Pipeline`]) and the stage
 //! records; each stage lives in its own child module as methods of [`Pipeline`]: [`family`]
 //! (the order of a family's stages), [`data`], [`model`] (REPTILE, with [`aggregate`] rounds),
-//! [`reference`] (the reference policy), [`metatest`] (the episodes) and [`checkpoints`] (the
-//! REPTILE checkpoint files).
+//! [`reference`](mod@reference) (the reference policy), [`metatest`] (the episodes) and
+//! [`checkpoints`] (the REPTILE checkpoint files).
 
 mod aggregate;
 mod checkpoints;

@@ -1,12 +1,12 @@
-//! Aggregation probe (issue 11): does data from the planner's own rollouts teach a model the
-//! states random actions rarely visit (a cheetah on its back)? The paper samples meta-training
-//! data "with roll-outs from f_θ or by taking random actions". This probe takes a run's cached
-//! model and data, then for each round: runs the preset's planner for that model (RMPC's for the MLP,
-//! FMPC's for the ENN, with online adaptation as in a meta-test) on every training task,
-//! appends those transitions to the task's data (repeated `dup` times, so that they are not
-//! lost among the random ones), continues REPTILE for `iterations` more iterations, and scores
-//! the planner with the new model on every test task, five seeds of the preset's steps (the
-//! runner's protocol; the table's figure is the sum over seeds).
+//! Aggregation probe (issue 11): does data from the planner's own rollouts teach a model the states
+//! random actions rarely visit (a cheetah on its back)? The paper samples meta-training data "with
+//! roll-outs from f_θ or by taking random actions". This probe takes a run's cached model and data,
+//! then for each round: runs the preset's planner for that model (RMPC's for the MLP, FMPC's for
+//! the ENN, with online adaptation as in a meta-test) on every training task, appends those
+//! transitions to the task's data (repeated `dup` times, so that they are not lost among the random
+//! ones), continues REPTILE for `iterations` more iterations, and scores the planner with the new
+//! model on every test task, five seeds of the preset's steps (the runner's protocol; the table's
+//! figure is the sum over seeds).
 //!
 //! The runner's `[aggregate]` stage now runs these rounds itself (`aggregate.rounds`,
 //! `rollouts`, `rollout_len`, `repeat`, `iterations`), with its own seeds, and meta-tests the

@@ -9,21 +9,20 @@
 //! for the same ENN without the gradient steps (the chosen embedding on the meta weights, which
 //! is what the released code's planner uses).
 //!
-//! `cargo run --release --manifest-path tools/Cargo.toml --bin flip_probe -- <run folder's
-//! cache> [steps] [preset] [key=value ...] [model.safetensors]` (the cache of a
-//! HalfCheetah-disabled run of that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
+//! `cargo run --release --manifest-path tools/Cargo.toml --bin flip_probe -- <run folder's cache>
+//! [steps] [preset] [key=value ...] [model.safetensors]` (the cache of a HalfCheetah-disabled run
+//! of that preset, default `quick`). Arguments with `=` override the preset as `--set` does (for
 //! example `fmpc.population=1000`); a `.safetensors` argument is the ENN to probe instead of the
 //! cache's, such as a REPTILE checkpoint (`partial-*.safetensors`), to follow the ranking over
-//! training. The word `oracle` (or `oracle:<family>`, for example `oracle:ant_disabled`)
-//! instead runs the preset's FMPC planner on the true dynamics ([`PhysicsOracle`]) for `steps`
-//! steps on each test task and reports when the torso first turns over and what the robot earns
-//! upright and on its back (no model, so the cache is not read: pass `-`). It separates what
-//! the planner does from what a learned model adds. FMPC's planner is the preset's, so
-//! `fmpc.cem.iterations=5` (with `fmpc.population` the rows per iteration) probes CEM instead
-//! of random shooting. The word `reference:<family>` runs the family's reference policy (the
-//! preset's `reference.load`) alone, five seeds of `steps` steps on the reference task and on
-//! each test task, and reports its return and how often the torso is upside down: what MAC
-//! follows on each task.
+//! training. The word `oracle` (or `oracle:<family>`, for example `oracle:ant_disabled`) instead
+//! runs the preset's FMPC planner on the true dynamics ([`PhysicsOracle`]) for `steps` steps on
+//! each test task and reports when the torso first turns over and what the robot earns upright and
+//! on its back (no model, so the cache is not read: pass `-`). It separates what the planner does
+//! from what a learned model adds. FMPC's planner is the preset's, so `fmpc.cem.iterations=5` (with
+//! `fmpc.population` the rows per iteration) probes CEM instead of random shooting. The word
+//! `reference:<family>` runs the family's reference policy (the preset's `reference.load`) alone,
+//! five seeds of `steps` steps on the reference task and on each test task, and reports its return
+//! and how often the torso is upside down: what MAC follows on each task.
 
 use std::path::{Path, PathBuf};
 
