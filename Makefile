@@ -28,8 +28,12 @@ test: setup setup-slurm
 bench: setup
 	$(CARGO) bench --workspace
 
-# Formatting, clippy and rustdoc, each with warnings as errors (broken intra-doc links included).
+# Formatting, clippy and rustdoc, each with warnings as errors (broken intra-doc links
+# included); tools/ is a workspace of its own (kept out of `make test`): linted here so it
+# keeps building.
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --workspace --no-deps
+	$(CARGO) fmt --manifest-path tools/Cargo.toml -- --check
+	$(CARGO) clippy --manifest-path tools/Cargo.toml --all-targets -- -D warnings
