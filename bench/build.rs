@@ -2,20 +2,16 @@
 //!
 //! - The program and its tests run the MuJoCo backend, which links the MuJoCo library
 //!   dynamically: embed its folder (`MUJOCO_DYNAMIC_LINK_DIR`, set by `.cargo/config.toml`) as an
-//!   rpath so they run without `LD_LIBRARY_PATH`.
+//!   rpath so they run without `LD_LIBRARY_PATH` (`build/rpath.rs` at the workspace root).
 //! - Stage keys include a fingerprint of the code each stage runs (`src/source_hash.rs`): hash
 //!   the workspace sources per stage into `MAC_BENCH_CODE_<STAGE>`, so a code change recomputes.
 
+include!("../build/rpath.rs");
 include!("src/source_hash.rs");
 
 fn main() {
-    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    let target_os = std::env::var("CARGO_CFG_TARGET_OS").unwrap_or_default();
-    if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR")
-        && !dir.is_empty()
-        && target_os != "windows"
-    {
-        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+    if let Some(dir) = mujoco_dir() {
+        embed_rpath(&dir);
     }
     let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let root = std::path::Path::new(&manifest).join("..");

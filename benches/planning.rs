@@ -19,48 +19,28 @@ use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;
 
+mod common;
+
+use common::{print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
-use mac_rl::nn::gemm::{print_roofline, roofline_now};
 use mac_rl::nn::{Activation, Threads};
-use mac_rl::physics::{Physics, PhysicsResult};
 use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
 use mac_rl::policy::FnPolicy;
 use mac_rl::task::Task;
-use rand::rngs::StdRng;
-use rand::{Rng, RngCore, SeedableRng};
+use mac_rl::testing::ToyTask;
 
 const S: usize = 18;
 const A: usize = 6;
 const EMB: usize = 10;
 
 /// A HalfCheetah-sized task: reward = forward velocity − control cost, computed per row.
-struct BenchTask;
-
-impl Task for BenchTask {
-    fn name(&self) -> &str {
-        "bench"
-    }
-    fn observation_dim(&self) -> usize {
-        S
-    }
-    fn action_dim(&self) -> usize {
-        A
-    }
-    fn control_dt(&self) -> f64 {
-        0.05
-    }
-    fn initialize(&self, _: &mut dyn Physics, _: &mut dyn RngCore) -> PhysicsResult<()> {
-        Ok(())
-    }
-    fn observe(&self, p: &dyn Physics) -> PhysicsResult<Vec<f64>> {
-        Ok(p.qpos())
-    }
-    fn reward(&self, obs: &[f64], action: &[f64], next: &[f64]) -> f64 {
+fn bench_task() -> Arc<dyn Task> {
+    Arc::new(ToyTask::new("bench", S, A).rewarding(|obs, action, next| {
         (next[0] - obs[0]) / 0.05 - 0.05 * action.iter().map(|a| a * a).sum::<f64>()
-    }
+    }))
 }
 
 fn model() -> NeuralModel {
@@ -74,20 +54,8 @@ fn model_with(activation: Activation) -> NeuralModel {
         ..ModelConfig::default()
     };
     let mut m = NeuralModel::new(S, A, 5, cfg).expect("model");
-    m.update_normalizer(&[data(2000, 1)]);
+    m.update_normalizer(&[random_dataset(S, A, 2000, 1)]);
     m
-}
-
-fn data(n: usize, seed: u64) -> Dataset {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let mut d = Dataset::new(S, A);
-    for _ in 0..n {
-        let s: Vec<f64> = (0..S).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let a: Vec<f64> = (0..A).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let s2: Vec<f64> = s.iter().map(|v| v + rng.random_range(-0.1..0.1)).collect();
-        d.push(&s, &a, &s2);
-    }
-    d
 }
 
 fn summary(label: &str, flops: f64, rows: f64, torch: &str, mut f: impl FnMut()) {
@@ -115,7 +83,7 @@ fn benches(c: &mut Criterion) {
     let ctx = m.task_context(1).expect("context");
     let net = ctx.net.clone().expect("net");
     let fpr = net.flops_per_row() as f64;
-    let task: Arc<dyn Task> = Arc::new(BenchTask);
+    let task = bench_task();
     let policy = Arc::new(FnPolicy::new(S, A, |o: &[f64]| {
         o[..A].iter().map(|v| v.tanh()).collect()
     }));
@@ -238,7 +206,7 @@ fn benches(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("reptile");
     g.sample_size(10);
-    let datasets: Vec<Dataset> = (0..5).map(|i| data(1000, 10 + i)).collect();
+    let datasets: Vec<Dataset> = (0..5).map(|i| random_dataset(S, A, 1000, 10 + i)).collect();
     let inner = 20;
     g.throughput(Throughput::Elements(inner as u64));
     let mut it = 0usize;

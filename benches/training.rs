@@ -17,33 +17,23 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+mod common;
+
+use common::{print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel, Window};
-use mac_rl::nn::gemm::{print_roofline, roofline_now};
 use mac_rl::nn::{Activation, Threads, uniform};
 use mac_rl::policy::sac::{Minibatch, NetConfig, SacNets, UpdateSettings};
+use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
 
 const S: usize = 18;
 const A: usize = 6;
 const EMB: usize = 10;
 const TASKS: usize = 5;
 const K: usize = 194;
-
-fn data(n: usize, seed: u64) -> Dataset {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let mut d = Dataset::new(S, A);
-    for _ in 0..n {
-        let s: Vec<f64> = (0..S).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let a: Vec<f64> = (0..A).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let s2: Vec<f64> = s.iter().map(|v| v + rng.random_range(-0.1..0.1)).collect();
-        d.push(&s, &a, &s2);
-    }
-    d
-}
 
 fn model(steps: usize) -> NeuralModel {
     let mut cfg = ModelConfig {
@@ -54,12 +44,12 @@ fn model(steps: usize) -> NeuralModel {
     cfg.adapt.window = 16;
     cfg.adapt.steps = steps;
     let mut m = NeuralModel::new(S, A, TASKS, cfg).expect("model");
-    m.update_normalizer(&[data(2000, 1)]);
+    m.update_normalizer(&[random_dataset(S, A, 2000, 1)]);
     m
 }
 
 fn window() -> Window {
-    let d = data(16, 99);
+    let d = random_dataset(S, A, 16, 99);
     let mut w = Window::new(16);
     for i in 0..d.len() {
         let f = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
@@ -186,7 +176,9 @@ fn benches(c: &mut Criterion) {
     ]);
 
     println!("== summary (share of the 4096³ roofline measured right after each line) ==");
-    let sets: Vec<Dataset> = (0..TASKS).map(|i| data(2000, 10 + i as u64)).collect();
+    let sets: Vec<Dataset> = (0..TASKS)
+        .map(|i| random_dataset(S, A, 2000, 10 + i as u64))
+        .collect();
     let sizes = [S + A + EMB, 512, 512, 512, S];
     for (mb, torch) in [(1usize, "1.58 ms (2 threads), 2.11 ms (1)"), (2, "—")] {
         let mut m = model(5);

@@ -5,11 +5,11 @@
 use std::sync::Arc;
 
 use mac_rl::env::Environment;
-use mac_rl::model::{Context, DynamicsModel, ModelError, Window};
+use mac_rl::model::Context;
 use mac_rl::physics::{Perturbation, TaskParams};
 use mac_rl::planner::{Mac, MacConfig, Planner};
 use mac_rl::policy::{FnPolicy, Policy, evaluate};
-use mac_rl::testing::{ToyModel, ToyParams, ToyReach, toy_env};
+use mac_rl::testing::{Switch, ToyModel, ToyParams, ToyReach, toy_env};
 
 const GOAL: [f64; 2] = [1.0, 0.5];
 
@@ -33,50 +33,16 @@ impl Policy for Pd {
     }
 }
 
-/// Exact toy dynamics: the nominal robot for the reference context (`likely_task = Some(0)`),
-/// the perturbed one otherwise.
-struct TwoRobots {
-    reference: ToyModel,
-    current: ToyModel,
-}
-
-impl DynamicsModel for TwoRobots {
-    fn state_dim(&self) -> usize {
-        4
-    }
-    fn action_dim(&self) -> usize {
-        2
-    }
-    fn predict(
-        &self,
-        ctx: &Context,
-        states: &[f32],
-        actions: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), ModelError> {
-        let m = if ctx.likely_task == Some(0) {
-            &self.reference
-        } else {
-            &self.current
-        };
-        m.predict(ctx, states, actions, out)
-    }
-    fn adapt(&self, _window: &Window) -> Result<Context, ModelError> {
-        Ok(Context::default())
-    }
-}
-
 fn mac_return(policy: Arc<dyn Policy>, params: &TaskParams) -> f64 {
     let task = Arc::new(ToyReach::default());
     let mut env = toy_env(task.clone(), params).expect("env");
-    let model = TwoRobots {
+    // Exact toy dynamics: the nominal robot for the reference context, the perturbed one
+    // otherwise.
+    let model = Switch {
         reference: ToyModel::new(ToyParams::default(), 4),
         current: ToyModel::new(ToyParams::from_task(params).expect("params"), 4),
     };
-    let reference = Context {
-        likely_task: Some(0),
-        ..Context::default()
-    };
+    let reference = Switch::<ToyModel, ToyModel>::reference_context();
     let cfg = MacConfig {
         population: 256,
         elites: 32,

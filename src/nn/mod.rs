@@ -24,7 +24,7 @@
 //! Everything here runs on the CPU through the [`gemm`](https://docs.rs/gemm) crate, whose
 //! AVX-512 kernels are picked at run time where the CPU has them. The matrix products all go
 //! through one module ([`gemm`]): that is the seam where another device would plug in.
-//! [`gemm::measure`] times it, so benchmarks report shares of the machine's own roofline.
+//! The benchmarks (`benches/common`) time it, so they report shares of the machine's own roofline.
 //! With the `candle` feature, `candle` converts networks to and from candle tensors (the
 //! reference the trainer is tested against, and the way to a GPU device).
 
