@@ -160,17 +160,26 @@ impl TaskParams {
         })
     }
 
-    /// Per-actuator gains for `n` actuators (1.0 where the task sets none).
-    pub fn actuator_gains(&self, n: usize) -> Vec<f64> {
+    /// Per-actuator gains for `n` actuators (1.0 where the task sets none; the last setting
+    /// of an index wins). An index at or beyond `n` is [`PhysicsError::UnknownName`], the
+    /// answer [`Physics::apply`] gives for it.
+    pub fn actuator_gains(&self, n: usize) -> PhysicsResult<Vec<f64>> {
         let mut g = vec![1.0; n];
         for p in &self.perturbations {
-            if let Perturbation::ActuatorGain { index, gain } = p
-                && *index < n
-            {
-                g[*index] = *gain;
+            if let Perturbation::ActuatorGain { index, gain } = p {
+                *g.get_mut(*index)
+                    .ok_or_else(|| unknown_actuator(*index, n))? = *gain;
             }
         }
-        g
+        Ok(g)
+    }
+}
+
+/// The error for actuator `index` of a model with `n` actuators.
+pub fn unknown_actuator(index: usize, n: usize) -> PhysicsError {
+    PhysicsError::UnknownName {
+        kind: "actuator",
+        name: format!("index {index} (the model has {n} actuators)"),
     }
 }
 
@@ -180,19 +189,67 @@ impl TaskParams {
 /// free joints as position + unit quaternion `w, x, y, z` in `qpos` and linear + angular
 /// velocity in `qvel`). Tasks that should run on several backends use the same robot
 /// structure on each, so the layouts agree.
+///
+/// # Contract
+/// Every backend keeps these rules; [`crate::testing::check_physics`] checks them (one rule per
+/// point, each decided once for all backends):
+/// - **State.** The dynamic state is `qpos`, `qvel`, the control vector and `time`, plus
+///   whatever the engine keeps between steps (actuator activations, warm-start accelerations,
+///   applied forces, solver caches): its *hidden state*. Two instances of the same model and
+///   [`TaskParams`] in the same state that receive the same calls give the same results.
+/// - **Controls.** [`Physics::set_control`] refuses a vector of the wrong length
+///   ([`PhysicsError::Length`]) or with a non-finite value ([`PhysicsError::NonFinite`]). The
+///   physics applies each control clamped to the actuator's own control range when the model
+///   declares one (MuJoCo's `ctrlrange`, the toy's `[-1, 1]`), *then* multiplied by its
+///   [`Perturbation::ActuatorGain`]: a gain scales what the motor delivers. Clamping to a
+///   task's action bounds is [`ControlEnv`](crate::env::ControlEnv)'s job, not the physics'.
+/// - **Stepping.** `step(n)` is exactly `n` calls of `step(1)` (same state, same bits) and
+///   advances `time` by `n · timestep`; `step(0)` changes nothing. It never returns `Ok` with a
+///   non-finite `qpos` or `qvel`: that is [`PhysicsError::Diverged`]. A backend may report
+///   divergence earlier, at bounds of its own that it documents (toy: any component beyond
+///   1e6; Rapier: its watchdog; MuJoCo: its own bad-position/velocity/acceleration warnings).
+/// - **`set_state`** sets `qpos` and `qvel`, zeroes the controls and the hidden state (nothing
+///   of the earlier motion leaks: stepping afterwards equals stepping a fresh instance put in
+///   the same state with zero control) and recomputes derived quantities. It keeps `time` and
+///   the applied perturbation.
+/// - **`reset`** returns to `qpos0`, zero velocity, zero control, cleared hidden state and
+///   `time = 0`, keeping the applied perturbation.
+/// - **Snapshots.** [`Physics::snapshot`] saves the whole dynamic state (hidden state and time
+///   included); [`Physics::restore`] on the same instance brings it back, so the steps that
+///   follow repeat bit for bit. A snapshot belongs to the model it was taken on: once an
+///   [`Physics::apply`] has changed [`Physics::model_hash`], restoring it is
+///   [`PhysicsError::ForeignSnapshot`] (after re-applying the same parameters it restores
+///   again), as is a snapshot of another backend.
+/// - **Perturbations.** [`Physics::apply`] replaces every earlier perturbation (perturbations
+///   are absolute with respect to the nominal model) and then resets. A perturbation the
+///   engine cannot do is [`PhysicsError::Unsupported`]; a name the model lacks, or an
+///   actuator index at or beyond [`Physics::n_actuators`], is [`PhysicsError::UnknownName`]
+///   (`kind` "body", "joint" or "actuator"). A refused `apply` leaves the model, its hash and
+///   its state as they were. Each supported perturbation changes the dynamics.
+/// - **Gravity** ([`Perturbation::Gravity`]) is the world gravity vector in the world frame,
+///   Z up. A planar engine acts with its components along the axes of its plane and ignores
+///   the others (the toy point mass moves in x-y: it takes x and y).
+/// - **`model_hash`** is a function of the nominal model and the applied [`TaskParams`] only:
+///   equal on every instance built from them, in every process and run of the same build (no
+///   addresses, seeds or hash-map order), different after an `apply` that changes the
+///   dynamics, and unchanged by stepping, `set_state`, `reset` and `restore`.
 pub trait Physics: Send {
     /// Short backend name ("mujoco", "rapier", "toy"), used in error messages.
     fn backend(&self) -> &'static str;
     /// Physics time step in seconds.
     fn timestep(&self) -> f64;
-    /// Simulation time in seconds since the last reset.
+    /// Simulation time in seconds since the last reset (kept by `set_state`, restored by
+    /// `restore`).
     fn time(&self) -> f64;
     /// Number of actuators (length of the control vector).
     fn n_actuators(&self) -> usize;
-    /// Sets the control vector, applied on every following substep until changed.
-    /// Backends apply actuator gains from [`Perturbation::ActuatorGain`] here.
+    /// Sets the control vector, applied on every following substep until changed: each
+    /// component clamped to the actuator's own range (if the model has one), then multiplied
+    /// by its [`Perturbation::ActuatorGain`].
     fn set_control(&mut self, ctrl: &[f64]) -> PhysicsResult<()>;
-    /// Advances `n_substeps` physics steps. A non-finite or diverging state is an error.
+    /// Advances `n_substeps` physics steps: exactly `n_substeps` calls of `step(1)`. A
+    /// non-finite state, or one beyond the backend's documented bounds, is
+    /// [`PhysicsError::Diverged`].
     fn step(&mut self, n_substeps: usize) -> PhysicsResult<()>;
     /// Generalised positions.
     fn qpos(&self) -> Vec<f64>;
@@ -200,25 +257,32 @@ pub trait Physics: Send {
     fn qvel(&self) -> Vec<f64>;
     /// The model's nominal generalised positions (MuJoCo's `qpos0`).
     fn qpos0(&self) -> Vec<f64>;
-    /// Sets generalised positions and velocities (zeroing controls and time-derivatives
-    /// that the backend keeps) and recomputes derived quantities.
+    /// Sets generalised positions and velocities, zeroes the controls and the hidden state
+    /// (activations, warm starts, applied forces: whatever the engine carries between steps),
+    /// and recomputes derived quantities; `time` and the perturbation are kept.
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> PhysicsResult<()>;
-    /// Resets to the nominal state (`qpos0`, zero velocity, time 0), keeping the perturbation.
+    /// Resets to the nominal state (`qpos0`, zero velocity, zero control, time 0), keeping the
+    /// perturbation.
     fn reset(&mut self) -> PhysicsResult<()>;
-    /// World position of a named body's frame.
+    /// World position of a named body's frame ([`PhysicsError::UnknownName`] for a name the
+    /// model lacks).
     fn body_position(&self, name: &str) -> PhysicsResult<[f64; 3]>;
     /// World orientation of a named body as a unit quaternion `w, x, y, z`.
     fn body_orientation(&self, name: &str) -> PhysicsResult<[f64; 4]>;
     /// World linear velocity of a named body's frame.
     fn body_linear_velocity(&self, name: &str) -> PhysicsResult<[f64; 3]>;
-    /// Saves the full dynamic state.
+    /// Saves the full dynamic state, hidden state and time included.
     fn snapshot(&self) -> Snapshot;
-    /// Restores a state saved by [`Physics::snapshot`] on this instance.
+    /// Restores a state saved by [`Physics::snapshot`] on this instance under the same
+    /// [`Physics::model_hash`]; anything else is [`PhysicsError::ForeignSnapshot`].
     fn restore(&mut self, snapshot: &Snapshot) -> PhysicsResult<()>;
     /// Applies a meta-task's perturbations to the nominal model (replacing earlier ones) and
-    /// resets. Returns [`PhysicsError::Unsupported`] for perturbations the engine cannot do.
+    /// resets. Returns [`PhysicsError::Unsupported`] for perturbations the engine cannot do and
+    /// [`PhysicsError::UnknownName`] for names or actuator indices the model lacks, leaving
+    /// the model as it was.
     fn apply(&mut self, params: &TaskParams) -> PhysicsResult<()>;
-    /// A stable hash of the model as compiled after the current perturbation (for provenance).
+    /// A stable hash of the model as compiled after the current perturbation (for provenance):
+    /// see the contract above for what it is stable across.
     fn model_hash(&self) -> u64;
 }
 
@@ -242,7 +306,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn later_gain_wins_and_out_of_range_is_ignored() {
+    fn later_gain_wins_and_out_of_range_is_refused() {
         let p = TaskParams::nominal()
             .with(Perturbation::ActuatorGain {
                 index: 1,
@@ -251,12 +315,19 @@ mod tests {
             .with(Perturbation::ActuatorGain {
                 index: 1,
                 gain: -1.0,
-            })
-            .with(Perturbation::ActuatorGain {
-                index: 9,
-                gain: 0.0,
             });
-        assert_eq!(p.actuator_gains(3), vec![1.0, -1.0, 1.0]);
+        assert_eq!(p.actuator_gains(3).unwrap(), vec![1.0, -1.0, 1.0]);
+        let far = p.with(Perturbation::ActuatorGain {
+            index: 9,
+            gain: 0.0,
+        });
+        assert!(matches!(
+            far.actuator_gains(3),
+            Err(PhysicsError::UnknownName {
+                kind: "actuator",
+                ..
+            })
+        ));
     }
 
     #[test]

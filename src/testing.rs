@@ -27,10 +27,14 @@ use rand::{Rng, RngCore};
 use crate::env::{ControlEnv, EnvError};
 use crate::physics::{
     Perturbation, Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector,
+    unknown_actuator,
 };
 use crate::task::{MetaTask, Task, TaskFamily};
 
-pub use conformance::{check_environment, check_physics, check_reward_batch};
+pub use conformance::{
+    FreeFall, PhysicsClaims, check_environment, check_physics, check_physics_with,
+    check_reward_batch, toy_claims,
+};
 pub use learning::{
     cosine, small_enn_config, small_reptile_config, toy_datasets, trained_small_enn,
 };
@@ -70,13 +74,9 @@ impl ToyParams {
             match pert {
                 Perturbation::Gravity { value } => p.accel = [value[0], value[1]],
                 Perturbation::ActuatorGain { index, gain } => {
-                    if *index >= 2 {
-                        return Err(PhysicsError::UnknownName {
-                            kind: "actuator",
-                            name: index.to_string(),
-                        });
-                    }
-                    p.gain[*index] = *gain;
+                    *p.gain
+                        .get_mut(*index)
+                        .ok_or_else(|| unknown_actuator(*index, 2))? = *gain;
                 }
                 Perturbation::JointDamping { joint, damping } => match joint.as_str() {
                     "x" => p.drag[0] = *damping,
@@ -112,6 +112,11 @@ impl ToyParams {
 }
 
 /// A planar point mass: `qpos = [x, y]`, `qvel = [vx, vy]`, two actuators, one body `"mass"`.
+///
+/// It keeps the [`Physics`] contract (checked by [`toy_claims`] in its tests): controls are
+/// clamped to `[-1, 1]` (its actuators' range) and then scaled by their gains; it moves in the
+/// x-y plane, so it takes the x and y components of a gravity vector and ignores z; it reports
+/// divergence when a state component leaves `±1e6`; it keeps no hidden state.
 #[derive(Debug, Clone)]
 pub struct ToyPhysics {
     timestep: f64,
@@ -125,6 +130,8 @@ pub struct ToyPhysics {
 
 #[derive(Debug, Clone, Copy)]
 struct ToyState {
+    /// The model the state was taken on ([`Physics::model_hash`]).
+    model_hash: u64,
     time: f64,
     pos: [f64; 2],
     vel: [f64; 2],
@@ -232,6 +239,7 @@ impl Physics for ToyPhysics {
     }
     fn snapshot(&self) -> Snapshot {
         Snapshot::new(ToyState {
+            model_hash: self.model_hash(),
             time: self.time,
             pos: self.pos,
             vel: self.vel,
@@ -241,6 +249,7 @@ impl Physics for ToyPhysics {
     fn restore(&mut self, snapshot: &Snapshot) -> PhysicsResult<()> {
         let s = snapshot
             .downcast_ref::<ToyState>()
+            .filter(|s| s.model_hash == self.model_hash())
             .ok_or(PhysicsError::ForeignSnapshot)?;
         self.time = s.time;
         self.pos = s.pos;

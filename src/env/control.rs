@@ -116,6 +116,10 @@ impl<P: Physics> ControlEnv<P> {
 }
 
 impl<P: Physics> Environment for ControlEnv<P> {
+    fn name(&self) -> String {
+        format!("{} {}", self.physics.backend(), self.task.name())
+    }
+
     fn observation_dim(&self) -> usize {
         self.task.observation_dim()
     }

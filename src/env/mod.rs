@@ -114,7 +114,25 @@ impl BoxSpace {
 }
 
 /// A reinforcement-learning environment with Gymnasium semantics.
+///
+/// # Contract
+/// [`crate::testing::check_environment`] checks these rules:
+/// - `reset(Some(seed))` followed by the same actions gives the same trajectory, on this
+///   instance and on a fresh one; `reset(None)` continues the generator's stream.
+/// - `step` before the first `reset`, or after a step that ended the episode, is
+///   [`EnvError::NeedsReset`].
+/// - A wrong-length or non-finite action is refused ([`EnvError::ActionLength`],
+///   [`EnvError::NonFiniteAction`]) without changing the state or consuming randomness;
+///   actions outside the space are clamped into it, not refused.
+/// - Observations have `observation_dim` finite components (a non-finite one is
+///   [`EnvError::NonFiniteState`]), rewards are finite.
+/// - `terminated` and `truncated` are never both set: `terminated` when the task ends the
+///   episode, `truncated` when its time limit is reached first.
 pub trait Environment {
+    /// A short name for messages (a [`ControlEnv`] says `"<backend> <task>"`).
+    fn name(&self) -> String {
+        "environment".to_string()
+    }
     /// Observation length.
     fn observation_dim(&self) -> usize;
     /// The action space.

@@ -93,6 +93,14 @@ pub struct Context {
 }
 
 /// A learned or known model of `s' = f(s, a)` that predicts whole populations at once.
+///
+/// # Contract
+/// - `predict` is a pure function of the context and each row: a row's prediction does not
+///   depend on the other rows, their number, their order or the thread count, bit for bit
+///   (planners split populations freely), and repeated calls give the same bits.
+/// - Buffers of the wrong size are [`ModelError::Shape`] (see [`check_batch`]), never a panic.
+/// - `adapt` is deterministic given the window (and the model's own seed); the context it
+///   returns is the one `predict` is called with until the next `adapt`.
 pub trait DynamicsModel: Send + Sync {
     /// State length.
     fn state_dim(&self) -> usize;

@@ -33,6 +33,15 @@ pub enum PlanError {
 }
 
 /// Chooses actions by optimising over imagined futures.
+///
+/// # Contract
+/// - `plan` returns a finite action of the task's action length within its bounds, or an
+///   error: a wrong-length or non-finite observation is [`PlanError::Observation`], a model
+///   failure [`PlanError::Model`].
+/// - It is deterministic given the planner's seed and the calls since it was built: warm
+///   starts (the sampling distribution) carry over between calls, and `reset` forgets them,
+///   not the random stream.
+/// - It changes nothing outside itself: the model and context are only read.
 pub trait Planner: Send {
     /// The action to execute in state `obs`, planned with `model` adapted as `ctx`.
     fn plan(

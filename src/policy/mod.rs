@@ -22,6 +22,12 @@ pub use sac::{
 use std::sync::Arc;
 
 /// A deterministic state-feedback policy.
+///
+/// # Contract
+/// - `act` is a pure function of the observation: the same observation gives the same action
+///   (no state between calls), of `action_dim` finite components within the action bounds of
+///   the environments it is made for (an environment clamps anything outside).
+/// - `act_batch` equals `act` row by row up to f32 rounding, whatever the batch size.
 pub trait Policy: Send + Sync {
     /// Observation length this policy expects.
     fn observation_dim(&self) -> usize;

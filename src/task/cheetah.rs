@@ -311,7 +311,7 @@ mod tests {
         let d = disabled_family();
         assert_eq!((d.train.len(), d.test.len()), (5, 2));
         assert_eq!(d.reference_index(), Some(0));
-        assert_eq!(d.test[1].params.actuator_gains(6)[5], 0.0);
+        assert_eq!(d.test[1].params.actuator_gains(6).expect("gains")[5], 0.0);
         let p = pier_family();
         assert_eq!((p.train.len(), p.test.len()), (9, 2));
         assert_eq!(p.reference_index(), Some(0));

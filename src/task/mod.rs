@@ -16,6 +16,19 @@ use serde::{Deserialize, Serialize};
 use crate::physics::{Physics, PhysicsResult, TaskParams};
 
 /// A control problem on a physics model: observation, reward, termination, initial state.
+///
+/// # Contract
+/// - `observe` is a function of the physics state alone (no state in the task), so that the
+///   same physics state gives the same observation on every call and every backend.
+/// - `reward` and `terminated` are functions of observations and the (clamped) action only:
+///   planners score imagined rollouts with them, without an engine.
+/// - `reward_batch` equals `reward` row by row up to f32 rounding of its inputs and output,
+///   and `terminated_batch` equals `terminated` ([`crate::testing::check_reward_batch`]).
+/// - `initialize` is called right after the physics' reset and draws every random number
+///   from `rng`, so a seeded reset repeats.
+/// - `control_dt` is a whole multiple of the physics step; `control` maps an action within
+///   `action_bounds` to a control vector of the physics' actuator count (the physics then
+///   clamps to the actuators' own ranges and applies the gains, see [`Physics`]).
 pub trait Task: Send + Sync {
     /// Short name ("half_cheetah", "ant", "toy_point").
     fn name(&self) -> &str;

@@ -3,7 +3,9 @@
 use std::cell::{Cell, RefCell};
 use std::path::{Path, PathBuf};
 
-use mac_rl::physics::{Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector};
+use mac_rl::physics::{
+    Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector, unknown_actuator,
+};
 use mujoco_rs::mujoco_c;
 use mujoco_rs::prelude::*;
 
@@ -471,10 +473,7 @@ fn build(source: &Source, params: &TaskParams) -> PhysicsResult<(Data, Vec<f64>,
     for (index, gain) in requested {
         let g = gains
             .get_mut(index)
-            .ok_or_else(|| PhysicsError::UnknownName {
-                kind: "actuator",
-                name: format!("index {index} (the model has {nu} actuators)"),
-            })?;
+            .ok_or_else(|| unknown_actuator(index, nu))?;
         *g = gain;
     }
     let hash = hash_model(&model, &gains);
