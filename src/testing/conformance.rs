@@ -246,7 +246,8 @@ pub fn check_physics_with<P: Physics>(mut make: impl FnMut() -> P, claims: &Phys
         "step(4) must equal four calls of step(1) (qpos, qvel)",
     );
 
-    // set_state keeps time, zeroes controls and hidden state.
+    // set_state keeps time, zeroes controls and hidden state. It sets the state to the engine's
+    // precision (an f32 engine renormalises quaternions in f32).
     let (q, v) = (p.qpos(), p.qvel());
     ok(name, p.set_control(&ctrl), "set_control");
     let t = p.time();
@@ -266,7 +267,7 @@ pub fn check_physics_with<P: Physics>(mut make: impl FnMut() -> P, claims: &Phys
         name,
         &state(&p),
         &[q.clone(), v.clone()].concat(),
-        1e-9,
+        1e-5,
         "set_state must set qpos and qvel",
     );
     ok(name, p.step(5), "step");
