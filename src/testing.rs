@@ -325,13 +325,19 @@ pub enum ToyStart {
 /// ```
 #[derive(Clone)]
 pub struct ToyTask<R = fn(&[f64], &[f64], &[f64]) -> f64, T = fn(&[f64]) -> bool> {
+    parts: ToyParts,
+    reward: R,
+    terminated: T,
+}
+
+/// The plain-value parts of a [`ToyTask`] (all but its functions).
+#[derive(Debug, Clone, Copy)]
+struct ToyParts {
     name: &'static str,
     dims: (usize, usize),
     max_episode_steps: Option<usize>,
     observation: ToyObservation,
     start: ToyStart,
-    reward: R,
-    terminated: T,
 }
 
 impl ToyTask {
@@ -339,11 +345,13 @@ impl ToyTask {
     /// left the physics, scores 0 and never ends.
     pub fn new(name: &'static str, observation_dim: usize, action_dim: usize) -> Self {
         Self {
-            name,
-            dims: (observation_dim, action_dim),
-            max_episode_steps: None,
-            observation: ToyObservation::Position,
-            start: ToyStart::AsReset,
+            parts: ToyParts {
+                name,
+                dims: (observation_dim, action_dim),
+                max_episode_steps: None,
+                observation: ToyObservation::Position,
+                start: ToyStart::AsReset,
+            },
             reward: |_, _, _| 0.0,
             terminated: |_| false,
         }
@@ -352,24 +360,21 @@ impl ToyTask {
 
 impl<R, T> ToyTask<R, T> {
     /// Observes `observation` instead.
-    pub fn observing(self, observation: ToyObservation) -> Self {
-        Self {
-            observation,
-            ..self
-        }
+    pub fn observing(mut self, observation: ToyObservation) -> Self {
+        self.parts.observation = observation;
+        self
     }
 
     /// Starts episodes by `start` instead.
-    pub fn starting(self, start: ToyStart) -> Self {
-        Self { start, ..self }
+    pub fn starting(mut self, start: ToyStart) -> Self {
+        self.parts.start = start;
+        self
     }
 
     /// Truncates episodes after `steps` steps.
-    pub fn with_max_episode_steps(self, steps: usize) -> Self {
-        Self {
-            max_episode_steps: Some(steps),
-            ..self
-        }
+    pub fn with_max_episode_steps(mut self, steps: usize) -> Self {
+        self.parts.max_episode_steps = Some(steps);
+        self
     }
 
     /// Scores the transition `obs --action--> next_obs` by `reward(obs, action, next_obs)`.
@@ -378,11 +383,7 @@ impl<R, T> ToyTask<R, T> {
         R2: Fn(&[f64], &[f64], &[f64]) -> f64,
     {
         ToyTask {
-            name: self.name,
-            dims: self.dims,
-            max_episode_steps: self.max_episode_steps,
-            observation: self.observation,
-            start: self.start,
+            parts: self.parts,
             reward,
             terminated: self.terminated,
         }
@@ -394,11 +395,7 @@ impl<R, T> ToyTask<R, T> {
         T2: Fn(&[f64]) -> bool,
     {
         ToyTask {
-            name: self.name,
-            dims: self.dims,
-            max_episode_steps: self.max_episode_steps,
-            observation: self.observation,
-            start: self.start,
+            parts: self.parts,
             reward: self.reward,
             terminated,
         }
@@ -417,23 +414,23 @@ impl<F: Fn(&[f64]) -> bool + Send + Sync> ToyEnd for F {}
 
 impl<R: ToyReward, T: ToyEnd> Task for ToyTask<R, T> {
     fn name(&self) -> &str {
-        self.name
+        self.parts.name
     }
     fn observation_dim(&self) -> usize {
-        self.dims.0
+        self.parts.dims.0
     }
     fn action_dim(&self) -> usize {
-        self.dims.1
+        self.parts.dims.1
     }
     fn control_dt(&self) -> f64 {
         TOY_CONTROL_DT
     }
     fn max_episode_steps(&self) -> Option<usize> {
-        self.max_episode_steps
+        self.parts.max_episode_steps
     }
     fn initialize(&self, physics: &mut dyn Physics, rng: &mut dyn RngCore) -> PhysicsResult<()> {
         let (nq, nv) = (physics.qpos().len(), physics.qvel().len());
-        match self.start {
+        match self.parts.start {
             ToyStart::AsReset => Ok(()),
             ToyStart::RandomVelocity(v) => {
                 let qvel: Vec<f64> = (0..nv).map(|_| rng.random_range(-v..v)).collect();
@@ -446,7 +443,7 @@ impl<R: ToyReward, T: ToyEnd> Task for ToyTask<R, T> {
         }
     }
     fn observe(&self, physics: &dyn Physics) -> PhysicsResult<Vec<f64>> {
-        Ok(match self.observation {
+        Ok(match self.parts.observation {
             ToyObservation::Position => physics.qpos(),
             ToyObservation::Velocity => physics.qvel(),
             ToyObservation::PositionVelocity => {
@@ -475,19 +472,19 @@ macro_rules! task_by_spec {
     ($ty:ty) => {
         impl Task for $ty {
             fn name(&self) -> &str {
-                self.spec().name
+                self.spec().parts.name
             }
             fn observation_dim(&self) -> usize {
-                self.spec().dims.0
+                self.spec().parts.dims.0
             }
             fn action_dim(&self) -> usize {
-                self.spec().dims.1
+                self.spec().parts.dims.1
             }
             fn control_dt(&self) -> f64 {
                 TOY_CONTROL_DT
             }
             fn max_episode_steps(&self) -> Option<usize> {
-                self.spec().max_episode_steps
+                self.spec().parts.max_episode_steps
             }
             fn initialize(
                 &self,

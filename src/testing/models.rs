@@ -49,12 +49,7 @@ impl DynamicsModel for ToyModel {
         out: &mut [f32],
     ) -> Result<(), ModelError> {
         let sd = self.state_dim;
-        crate::model::check_batch(sd, 2, states, actions, out)?;
-        for ((s, a), o) in states
-            .chunks_exact(sd)
-            .zip(actions.chunks_exact(2))
-            .zip(out.chunks_exact_mut(sd))
-        {
+        predict_rows((sd, 2), states, actions, out, |s, a, o| {
             let (mut pos, mut vel) = if sd == 4 {
                 ([s[0] as f64, s[1] as f64], [s[2] as f64, s[3] as f64])
             } else {
@@ -69,8 +64,7 @@ impl DynamicsModel for ToyModel {
             } else {
                 o.copy_from_slice(&[vel[0] as f32, vel[1] as f32]);
             }
-        }
-        Ok(())
+        })
     }
     fn adapt(&self, _window: &Window) -> Result<Context, ModelError> {
         Ok(Context::default())
@@ -164,20 +158,32 @@ impl<F: RowDynamics> DynamicsModel for FnModel<F> {
         actions: &[f32],
         out: &mut [f32],
     ) -> Result<(), ModelError> {
-        let (sd, ad) = (self.state_dim, self.action_dim);
-        crate::model::check_batch(sd, ad, states, actions, out)?;
-        for ((s, a), o) in states
-            .chunks_exact(sd)
-            .zip(actions.chunks_exact(ad))
-            .zip(out.chunks_exact_mut(sd))
-        {
-            (self.f)(s, a, o);
-        }
-        Ok(())
+        let dims = (self.state_dim, self.action_dim);
+        predict_rows(dims, states, actions, out, &self.f)
     }
     fn adapt(&self, _window: &Window) -> Result<Context, ModelError> {
         Ok(Context::default())
     }
+}
+
+/// Checks the buffers of a batched prediction of `(state_dim, action_dim)` rows, then predicts
+/// each row by `row(state, action, next_state)`.
+fn predict_rows(
+    (sd, ad): (usize, usize),
+    states: &[f32],
+    actions: &[f32],
+    out: &mut [f32],
+    row: impl Fn(&[f32], &[f32], &mut [f32]),
+) -> Result<(), ModelError> {
+    crate::model::check_batch(sd, ad, states, actions, out)?;
+    for ((s, a), o) in states
+        .chunks_exact(sd)
+        .zip(actions.chunks_exact(ad))
+        .zip(out.chunks_exact_mut(sd))
+    {
+        row(s, a, o);
+    }
+    Ok(())
 }
 
 #[cfg(test)]
