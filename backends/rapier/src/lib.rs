@@ -75,13 +75,13 @@
 
 mod geom;
 mod lenient;
-mod load;
 mod mesh;
 mod options;
 mod physics;
 pub mod robots;
 mod scale;
 pub mod tasks;
+mod urdf;
 
 pub use mesh::{write_obj, write_stl};
 pub use options::{

@@ -9,9 +9,9 @@ use mac_rl::physics::{
 use rapier3d::prelude::*;
 
 use crate::geom::{quat_wxyz, to_quat};
-use crate::load::{self, JointKind, Model, Source, World, fnv};
 use crate::options::RapierOptions;
 use crate::scale::scale_limb;
+use crate::urdf::{self, JointKind, Model, Source, World, fnv};
 
 const BACKEND: &str = "rapier";
 
@@ -106,8 +106,8 @@ impl RapierPhysics {
     }
 
     fn from_source(mut src: Source, options: RapierOptions) -> PhysicsResult<Self> {
-        src.mesh_paths = load::validate(&src, &options)?;
-        let model = load::build(&src, &src.robot, &options)?;
+        src.mesh_paths = urdf::validate(&src, &options)?;
+        let model = urdf::build(&src, &src.robot, &options)?;
         let params = IntegrationParameters {
             dt: options.timestep as Real,
             num_solver_iterations: options.solver_iterations,
@@ -178,7 +178,7 @@ impl RapierPhysics {
     /// The world height of the robot's lowest collision point now (`None` without collision
     /// shapes).
     pub fn lowest_point(&self) -> Option<f64> {
-        load::lowest_point(
+        urdf::lowest_point(
             &self.world.bodies,
             &self.world.colliders,
             &self.model.link_bodies,
@@ -262,7 +262,7 @@ impl RapierPhysics {
             })
     }
 
-    fn body(&self, name: &str) -> PhysicsResult<load::BodySlot> {
+    fn body(&self, name: &str) -> PhysicsResult<urdf::BodySlot> {
         self.model
             .bodies
             .get(name)
@@ -401,7 +401,7 @@ impl Physics for RapierPhysics {
         let gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
         for _ in 0..n_substeps {
             self.apply_controls();
-            load::update_mimics(&self.model, &mut self.world);
+            urdf::update_mimics(&self.model, &mut self.world);
             let w = &mut self.world;
             self.pipeline.step(
                 gravity,
@@ -441,11 +441,11 @@ impl Physics for RapierPhysics {
     }
 
     fn qpos(&self) -> Vec<f64> {
-        load::read_qpos(&self.model, &self.world)
+        urdf::read_qpos(&self.model, &self.world)
     }
 
     fn qvel(&self) -> Vec<f64> {
-        load::read_qvel(&self.model, &self.world)
+        urdf::read_qvel(&self.model, &self.world)
     }
 
     fn qpos0(&self) -> Vec<f64> {
@@ -621,7 +621,7 @@ impl Physics for RapierPhysics {
             for (body, size, length) in &scales {
                 scale_limb(&mut robot, body, *size, *length)?;
             }
-            load::build(&self.source, &robot, &self.options)?
+            urdf::build(&self.source, &robot, &self.options)?
         };
         let mut gravity = self.options.gravity;
         let mut gains = vec![1.0; model.actuators.len()];
