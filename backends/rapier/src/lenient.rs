@@ -5,8 +5,12 @@
 //!   `mesh`) is kept; anything else (a `<material>` written there by mistake) is dropped.
 //! - A number attribute whose text is not a number but starts with one is read as that number,
 //!   as C's `strtod` (and so PyBullet and MuJoCo) do: `-1.57.` is −1.57.
-//! - Xacro files (macros, `$(…)` and `${…}` substitutions) are refused with a message saying to
-//!   expand them first: expanding needs ROS's `xacro` tool.
+//! - A `<collision>` or `<visual>` whose `<mesh>` has no `filename` is dropped (there is nothing
+//!   to load).
+//! - Xacro files are refused with a message saying to expand them first: expanding needs ROS's
+//!   `xacro` tool. A file is xacro when it uses xacro (an element such as `<xacro:macro>`, or a
+//!   `$(…)`/`${…}` substitution) outside comments, not when its root merely declares the xacro
+//!   namespace, which the tool leaves in the files it expands.
 //!
 //! Every change is reported as a note.
 
@@ -50,10 +54,7 @@ const SHAPES: &[&str] = &["box", "cylinder", "sphere", "capsule", "mesh"];
 /// The URDF text made acceptable to `urdf-rs`, with notes on what was changed; `Err` for xacro
 /// files and malformed XML.
 pub(crate) fn prepare(text: &str) -> Result<(String, Vec<String>), String> {
-    if let Some(sign) = ["xmlns:xacro", "<xacro:", "$(", "${"]
-        .iter()
-        .find(|s| text.contains(*s))
-    {
+    if let Some(sign) = xacro_use(text) {
         return Err(format!(
             "this is a xacro file (it contains `{sign}`): expand it to plain URDF first, e.g. \
              `xacro robot.urdf.xacro > robot.urdf` (ROS's xacro tool; pass the arguments its \
@@ -64,6 +65,40 @@ pub(crate) fn prepare(text: &str) -> Result<(String, Vec<String>), String> {
     let mut notes = Vec::new();
     fix(&mut root, &mut notes);
     Ok((root.to_string(), notes))
+}
+
+/// The first sign that `text` uses xacro, outside XML comments: a `<xacro:…>` element or a
+/// `$(…)`/`${…}` substitution.
+fn xacro_use(text: &str) -> Option<&'static str> {
+    let mut rest = text;
+    while !rest.is_empty() {
+        let (live, after) = match rest.find("<!--") {
+            Some(i) => {
+                let end = rest[i + 4..]
+                    .find("-->")
+                    .map_or(rest.len(), |j| i + 4 + j + 3);
+                (&rest[..i], &rest[end..])
+            }
+            None => (rest, ""),
+        };
+        if let Some(sign) = ["<xacro:", "$(", "${"]
+            .into_iter()
+            .find(|s| live.contains(s))
+        {
+            return Some(sign);
+        }
+        rest = after;
+    }
+    None
+}
+
+/// Whether a `<collision>` or `<visual>` holds a `<mesh>` without a `filename`.
+fn mesh_without_filename(e: &Element) -> bool {
+    (e.name == "collision" || e.name == "visual")
+        && e.get_children("geometry", None).any(|g| {
+            g.get_children("mesh", None)
+                .any(|m| m.get_attribute("filename", None).is_none())
+        })
 }
 
 fn fix(e: &mut Element, notes: &mut Vec<String>) {
@@ -77,6 +112,19 @@ fn fix(e: &mut Element, notes: &mut Vec<String>) {
             ));
             *value = fixed;
         }
+    }
+    if e.name == "link" {
+        let link = e.get_attribute("name", None).unwrap_or("").to_string();
+        e.children.retain(|c| match c {
+            Xml::ElementNode(c) if mesh_without_filename(c) => {
+                notes.push(format!(
+                    "link `{link}`: a <{}> whose <mesh> has no filename ignored",
+                    c.name
+                ));
+                false
+            }
+            _ => true,
+        });
     }
     if e.name == "geometry" {
         let mut kept = false;
@@ -147,7 +195,22 @@ mod tests {
 
     #[test]
     fn xacro_is_refused() {
-        let e = prepare("<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\"/>").unwrap_err();
-        assert!(e.contains("expand"));
+        let e = prepare(
+            "<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:include filename=\"a\"/>\
+             </robot>",
+        )
+        .unwrap_err();
+        assert!(e.contains("expand") && e.contains("<xacro:"), "{e}");
+    }
+
+    #[test]
+    fn xacro_signs_inside_comments_are_ignored() {
+        assert_eq!(xacro_use("<!-- <xacro:macro> ${x} --><robot/>"), None);
+        assert_eq!(xacro_use("<!-- a --><robot a=\"${x}\"/>"), Some("${"));
+        assert_eq!(xacro_use("<robot><!-- unterminated $(arg x)"), None);
+        assert_eq!(
+            xacro_use("<robot xmlns:xacro=\"http://www.ros.org/wiki/xacro\"/>"),
+            None
+        );
     }
 }

@@ -41,9 +41,16 @@
 //!   a floating robot starts with its lowest point just above the floor
 //!   ([`RapierOptions::auto_height`]), and a robot that diverges in its first half second gets
 //!   an error that says what to try (a floating base, a start height, no self-collisions).
-//! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped and a
-//!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do;
-//!   [`RapierPhysics::loader_notes`] lists these fixes.
+//! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped, a
+//!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do, a
+//!   `<collision>` or `<visual>` whose `<mesh>` has no `filename` is skipped, and a joint limit
+//!   with lower > upper is read as no limit; [`RapierPhysics::loader_notes`] lists these fixes.
+//!   A file is refused as xacro only when it uses xacro (`<xacro:…>` elements, `$(…)`/`${…}`
+//!   substitutions outside comments), not for the `xmlns:xacro` that expanded files keep.
+//! - Mimic chains: a joint that mimics a mimic joint follows the chain's root leader
+//!   (multipliers multiplied, offsets composed); a loop among mimic joints is refused.
+//! - An empty root link (a `world` or `base` frame on fixed joints) is kept as the root, fixed
+//!   or floating.
 //! - An optional floor ([`Floor`]). Start poses: a base pose and initial joint positions define
 //!   `qpos0`.
 //! - A watchdog: non-finite states, or velocities and positions beyond [`Watchdog`]'s bounds,

@@ -11,8 +11,8 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, UrdfRobo
 
 use super::placement::{looks_legged, lowest_point, start_hint, still_links};
 use super::{
-    ActuatorSlot, BodySlot, JointKind, JointSlot, Model, Source, World, mimic, model_error,
-    movable, state,
+    ActuatorSlot, BodySlot, JointKind, JointSlot, Model, Source, World, inverted_limit, mimic,
+    model_error, movable, state,
 };
 use crate::geom::{pose_of, to_quat};
 use crate::options::{Base, RapierOptions};
@@ -147,9 +147,23 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
 /// The robot as `rapier3d-urdf` should see it: meshes become empty placeholders (it skips zero
 /// boxes, and the link keeps its shape so it is not merged away) because [`attach_meshes`] adds
 /// them with a shape per link and resolved paths; spherical joints get the X axis so that their
-/// joint rotation is the URDF child frame's rotation.
+/// joint rotation is the URDF child frame's rotation. An empty root link (a `world` or `base`
+/// frame) gets a placeholder too: the loader would merge it away and weld its fixed children to
+/// the world, leaving no root (and a floating robot nailed down).
 fn prepared_robot(robot: &Robot) -> Robot {
     let mut prepared = robot.clone();
+    let children: HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    for l in &mut prepared.links {
+        if !children.contains(l.name.as_str()) && l.collision.is_empty() && l.visual.is_empty() {
+            l.collision.push(urdf_rs::Collision {
+                name: None,
+                origin: urdf_rs::Pose::default(),
+                geometry: Geometry::Box {
+                    size: urdf_rs::Vec3([0.0; 3]),
+                },
+            });
+        }
+    }
     for l in &mut prepared.links {
         for c in &mut l.collision {
             if matches!(c.geometry, Geometry::Mesh { .. }) {
@@ -313,7 +327,20 @@ fn find_root(cx: &Ctx<'_>, ins: &mut Inserted) -> PhysicsResult<(usize, Multibod
         .link_names
         .iter()
         .position(|n| !children.contains(n.as_str()))
-        .ok_or_else(|| cx.err("no root link after loading"))?;
+        .ok_or_else(|| {
+            let roots: Vec<&str> = cx
+                .robot
+                .links
+                .iter()
+                .map(|l| l.name.as_str())
+                .filter(|n| !children.contains(n))
+                .collect();
+            cx.err(format!(
+                "no root link after loading: rapier3d-urdf merged away the root link {roots:?} \
+                 (kept links: {:?})",
+                ins.link_names
+            ))
+        })?;
     let root_handle = ins.handles.links[root_pos].body;
     let mb_link = *ins
         .multibody_joints
@@ -452,6 +479,12 @@ fn set_passive_properties(cx: &Ctx<'_>, mb: &mut Multibody, joints: &[JointSlot]
             mb.damping_mut()[d] = j.damping as Real;
             mb.frictions_mut()[d] = friction as Real;
             mb.armature_mut()[d] = armature as Real;
+        }
+        if uj.is_some_and(inverted_limit)
+            && let Some(link) = mb.link_mut(j.link)
+        {
+            // rapier3d-urdf set the inverted range as a limit, which no position satisfies.
+            link.joint.data.limit_axes &= !JointAxesMask::from(mimic::joint_axis(j.axis));
         }
         if let Some(k) = extras.stiffness
             && j.kind != JointKind::Ball

@@ -1,7 +1,7 @@
 //! Mimic joints: checking their chains, and the stiff implicit motors that make a follower track
 //! `multiplier × q_leader + offset`.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 
 use rapier3d::prelude::*;
 use rapier3d_urdf::urdf_rs::{self, JointType, Robot};
@@ -38,7 +38,7 @@ pub(super) fn validate_mimics(robot: &Robot) -> Result<(), String> {
                 j.name, m.joint
             ));
         }
-        let mut seen = HashSet::from([j.name.as_str()]);
+        let mut chain = vec![j.name.as_str()];
         let mut leader = m.joint.as_str();
         loop {
             let Some(l) = by_name.get(leader) else {
@@ -55,12 +55,19 @@ pub(super) fn validate_mimics(robot: &Robot) -> Result<(), String> {
                     joint_type_name(&l.joint_type)
                 ));
             }
-            if !seen.insert(leader) {
+            if let Some(start) = chain.iter().position(|n| *n == leader) {
+                let cycle: Vec<String> = chain[start..]
+                    .iter()
+                    .chain([&leader])
+                    .map(|n| format!("`{n}`"))
+                    .collect();
                 return Err(format!(
-                    "mimic joints loop: `{}` follows itself through `{leader}`",
-                    j.name
+                    "mimic joints loop: {} (each mimics the next); a chain of mimic joints must \
+                     end at a joint that mimics nothing",
+                    cycle.join(" → ")
                 ));
             }
+            chain.push(leader);
             match &l.mimic {
                 Some(next) => leader = next.joint.as_str(),
                 None => break,
@@ -75,7 +82,7 @@ pub(super) fn validate_mimics(robot: &Robot) -> Result<(), String> {
 const MIMIC_STIFFNESS: Real = 1.0e6;
 const MIMIC_DAMPING: Real = 2.0e3;
 
-fn joint_axis(i: usize) -> JointAxis {
+pub(super) fn joint_axis(i: usize) -> JointAxis {
     match i {
         0 => JointAxis::LinX,
         1 => JointAxis::LinY,
@@ -113,18 +120,34 @@ pub(crate) fn update_mimics(model: &Model, world: &mut World) {
     }
 }
 
-/// The mimic joints among `joint_index`'s slots.
+/// The mimic joints among `joint_index`'s slots, each resolved to the root of its chain: a
+/// follower of a follower tracks the root leader with the multipliers multiplied and the offsets
+/// composed (`q₂ = m₂(m₁ q₀ + o₁) + o₂ = m₂m₁ q₀ + (m₂o₁ + o₂)`). [`validate_mimics`] has refused
+/// loops, so a chain ends within as many links as there are joints.
 pub(super) fn mimic_slots(robot: &Robot, joint_index: &HashMap<String, usize>) -> Vec<MimicSlot> {
+    let by_name: HashMap<&str, &urdf_rs::Joint> =
+        robot.joints.iter().map(|j| (j.name.as_str(), j)).collect();
     robot
         .joints
         .iter()
         .filter_map(|u| {
             let m = u.mimic.as_ref()?;
+            let (mut multiplier, mut offset) =
+                (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+            let mut leader = m.joint.as_str();
+            for _ in 0..robot.joints.len() {
+                let Some(next) = by_name.get(leader).and_then(|l| l.mimic.as_ref()) else {
+                    break;
+                };
+                offset += multiplier * next.offset.unwrap_or(0.0);
+                multiplier *= next.multiplier.unwrap_or(1.0);
+                leader = next.joint.as_str();
+            }
             Some(MimicSlot {
                 follower: *joint_index.get(&u.name)?,
-                leader: *joint_index.get(&m.joint)?,
-                multiplier: m.multiplier.unwrap_or(1.0),
-                offset: m.offset.unwrap_or(0.0),
+                leader: *joint_index.get(leader)?,
+                multiplier,
+                offset,
             })
         })
         .collect()
@@ -142,11 +165,9 @@ pub(super) fn set_mimic_motors(mb: &mut Multibody, joints: &[JointSlot], mimics:
     }
 }
 
-/// Sets each follower's coordinate in `q` from its leader's.
+/// Sets each follower's coordinate in `q` from its (root) leader's.
 pub(super) fn follow_leaders(q: &mut [f64], mimics: &[MimicSlot]) {
-    for _ in 0..mimics.len() {
-        for m in mimics {
-            q[m.follower] = m.multiplier * q[m.leader] + m.offset;
-        }
+    for m in mimics {
+        q[m.follower] = m.multiplier * q[m.leader] + m.offset;
     }
 }

@@ -74,6 +74,14 @@ impl Source {
         let (clean, notes) = lenient::prepare(text).map_err(|e| model_error(label, e))?;
         let robot = urdf_rs::read_from_string(&clean)
             .map_err(|e| model_error(label, format!("malformed URDF: {e}")))?;
+        let mut notes = notes;
+        notes.extend(robot.joints.iter().filter(|j| inverted_limit(j)).map(|j| {
+            format!(
+                "joint `{}` has limit lower {} > upper {}: read as no limit, as \
+                 PyBullet does",
+                j.name, j.limit.lower, j.limit.upper
+            )
+        }));
         Ok(Self {
             label: label.to_string(),
             robot,
@@ -236,6 +244,13 @@ impl Model {
             .iter()
             .fold((q, v), |(q, v), j| (q + j.kind.nq(), v + j.kind.nv()))
     }
+}
+
+/// A revolute or prismatic joint whose `<limit>` has lower > upper: simulated without a limit
+/// (PyBullet, for one, reads such a range as no limit).
+fn inverted_limit(j: &urdf_rs::Joint) -> bool {
+    matches!(j.joint_type, JointType::Revolute | JointType::Prismatic)
+        && j.limit.lower > j.limit.upper
 }
 
 fn movable(t: &JointType) -> Option<JointKind> {

@@ -197,14 +197,6 @@ fn validate_tree(robot: &Robot) -> Result<(), String> {
                 return Err(format!("joint `{}` has a zero or invalid axis", j.name));
             }
         }
-        if matches!(j.joint_type, JointType::Revolute | JointType::Prismatic)
-            && j.limit.lower > j.limit.upper
-        {
-            return Err(format!(
-                "joint `{}` has limit lower {} > upper {}",
-                j.name, j.limit.lower, j.limit.upper
-            ));
-        }
     }
     let roots: Vec<&str> = robot
         .links

@@ -169,3 +169,15 @@ pub fn mesh_arm(dir: &std::path::Path, uri: &str) -> String {
         &format!("<mesh filename=\"{uri}\"/>"),
     )
 }
+
+/// Writes `text` to `name` in `dir` and loads it with `options`.
+pub fn load_written(
+    dir: &std::path::Path,
+    name: &str,
+    text: &str,
+    options: RapierOptions,
+) -> mac_rl::physics::PhysicsResult<RapierPhysics> {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    RapierPhysics::from_urdf_file(&path, options)
+}
