@@ -32,9 +32,8 @@
 //! - `<dynamics damping friction>` (which `rapier3d-urdf` ignores) become the multibody's
 //!   implicit joint damping and dry friction; armature and joint springs, which URDF cannot
 //!   express, come from [`JointExtras`].
-//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL and OBJ
-//!   meshes (Collada `.dae` with the `collada` cargo feature) with their `<scale>`. Links that
-//!   move get the mesh's convex hull (or a convex decomposition), links that never move keep
+//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL, OBJ and
+//!   Collada (`.dae`) meshes with their `<scale>`. Links that move get the mesh's convex hull (or a convex decomposition), links that never move keep
 //!   the triangles ([`MeshShapes`]). Mesh paths may be relative, absolute, `file://` or
 //!   `package://` URIs, resolved as ROS tools do (see [`RapierOptions::package_paths`]).
 //! - Safe starts: parent-child contacts are filtered ([`RapierOptions::parent_child_collisions`]),
@@ -62,13 +61,10 @@
 //!   be found (a `package://` miss names the package and the folders searched) or read,
 //!   negative or non-finite masses and sizes.
 //!
-//! ## Cargo features
-//! - `collada`: read Collada (`.dae`) collision meshes (adds `roxmltree`).
-//!
 //! ## Limitations
 //! - Refused with an error: `planar` and `floating` joints, kinematic loops, several root links,
-//!   actuators on ball or mimic joints, xacro files, mesh formats other than STL and OBJ
-//!   (and Collada with its feature), URI schemes other than `package://` and `file://`.
+//!   actuators on ball or mimic joints, xacro files, mesh formats other than STL, OBJ
+//!   and Collada, URI schemes other than `package://` and `file://`.
 //! - Ignored: `<limit effort velocity>` (except as the default gear), `<safety_controller>`,
 //!   `<calibration>`, `<transmission>`, `<gazebo>`, visual shapes (their mesh files need not
 //!   exist), limits of ball joints, spring extras on ball joints.

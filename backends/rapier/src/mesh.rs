@@ -1,5 +1,5 @@
 //! Collision meshes: resolving `package://` and `file://` references the way ROS tools do,
-//! reading STL and OBJ files (Collada with the `collada` feature) and turning them into Rapier
+//! reading STL, OBJ and Collada files and turning them into Rapier
 //! shapes (convex hull, convex decomposition or triangle mesh).
 
 use std::collections::HashMap;
@@ -10,12 +10,8 @@ use rapier3d::prelude::*;
 
 use crate::options::MeshShapes;
 
-/// Mesh file extensions this build reads (lower case).
-pub(crate) const MESH_FORMATS: &[&str] = if cfg!(feature = "collada") {
-    &["stl", "obj", "dae"]
-} else {
-    &["stl", "obj"]
-};
+/// Mesh file extensions read (lower case).
+pub(crate) const MESH_FORMATS: &[&str] = &["stl", "obj", "dae"];
 
 /// How deep below a search-path folder a package folder is looked for (a ROS workspace keeps
 /// packages in `src/<group>/<package>`).
@@ -183,13 +179,8 @@ pub(crate) fn mesh_format(path: &Path) -> Result<String, String> {
     if MESH_FORMATS.contains(&ext.as_str()) {
         Ok(ext)
     } else {
-        let hint = if ext == "dae" {
-            " (Collada needs mac-rapier's `collada` cargo feature)"
-        } else {
-            ""
-        };
         Err(format!(
-            "mesh format `.{ext}` of {} is not supported; supported: {}{hint}",
+            "mesh format `.{ext}` of {} is not supported; supported: {}",
             path.display(),
             MESH_FORMATS
                 .iter()

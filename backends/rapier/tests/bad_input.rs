@@ -140,26 +140,22 @@ fn what_stays_unsupported_is_refused_with_what_to_do() {
         RapierOptions::default(),
     );
     expect(&msg, &["Base::Floating", "--floating"]);
-    // Mesh formats other than STL and OBJ (Collada only with its feature).
+    // Mesh formats other than STL, OBJ and Collada.
     let tmp = common::temp_dir("bad-input-mesh");
     let dir = tmp.path();
-    for ext in ["ply", "dae"] {
-        std::fs::write(dir.join(format!("arm.{ext}")), "not read").unwrap();
-        let text = base.replace(
-            "<box size=\"1 0.1 0.1\"/>",
-            &format!("<mesh filename=\"arm.{ext}\"/>"),
-        );
-        let msg = error_in(
-            dir,
-            &format!("mesh_{ext}.urdf"),
-            &text,
-            RapierOptions::default(),
-        );
-        expect(
-            &msg,
-            &["link `arm`", &format!("`.{ext}`"), "supported: .stl, .obj"],
-        );
-    }
+    std::fs::write(dir.join("arm.ply"), "not read").unwrap();
+    let text = base.replace("<box size=\"1 0.1 0.1\"/>", "<mesh filename=\"arm.ply\"/>");
+    expect(
+        &error_in(dir, "mesh_ply.urdf", &text, RapierOptions::default()),
+        &["link `arm`", "`.ply`", "supported: .stl, .obj, .dae"],
+    );
+    // A Collada file that is not Collada: a read error naming the link and the file.
+    std::fs::write(dir.join("arm.dae"), "not read").unwrap();
+    let text = base.replace("<box size=\"1 0.1 0.1\"/>", "<mesh filename=\"arm.dae\"/>");
+    expect(
+        &error_in(dir, "mesh_dae.urdf", &text, RapierOptions::default()),
+        &["link `arm`", "cannot read mesh", "arm.dae"],
+    );
     let text = base.replace(
         "<box size=\"1 0.1 0.1\"/>",
         "<mesh filename=\"model://arm/meshes/arm.stl\"/>",

@@ -1,4 +1,4 @@
-//! STL and OBJ collision meshes load without cargo features: `<scale>` is honoured, moving
+//! STL, OBJ and Collada collision meshes load without cargo features: `<scale>` is honoured, moving
 //! links get convex shapes (hull or decomposition) and a fixed root keeps its triangles.
 
 #![allow(clippy::unwrap_used)]
@@ -40,16 +40,18 @@ fn resting_height(urdf: &std::path::Path, shapes: MeshShapes) -> f64 {
 }
 
 #[test]
-fn stl_and_obj_meshes_rest_at_their_scaled_half_height() {
+fn stl_obj_and_collada_meshes_rest_at_their_scaled_half_height() {
     let tmp = common::temp_dir("meshes");
     let dir = tmp.path();
     write_stl(&dir.join("cube.stl"), &common::box_triangles([0.1; 3])).unwrap();
     let (v, f) = common::box_mesh([0.1; 3]);
     write_obj(&dir.join("cube.obj"), &v, &f).unwrap();
+    common::write_dae(&dir.join("cube.dae"), &v, &f);
     for (file, scale, half) in [
         ("cube.stl", "1 1 1", 0.1),
         ("cube.stl", "2 2 0.5", 0.05),
         ("cube.obj", "1 1 3", 0.3),
+        ("cube.dae", "1 1 2", 0.2),
     ] {
         let path = dir.join(format!("block_{}_{}.urdf", file.replace('.', "_"), half));
         std::fs::write(&path, block_urdf(file, scale)).unwrap();

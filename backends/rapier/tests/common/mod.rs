@@ -181,3 +181,40 @@ pub fn load_written(
     std::fs::write(&path, text).unwrap();
     RapierPhysics::from_urdf_file(&path, options)
 }
+
+/// Writes a minimal Collada (`.dae`) document of one mesh: `vertices` and triangles `faces`.
+pub fn write_dae(path: &std::path::Path, vertices: &[[f32; 3]], faces: &[[u32; 3]]) {
+    let floats: Vec<String> = vertices.iter().flatten().map(|v| v.to_string()).collect();
+    let indices: Vec<String> = faces.iter().flatten().map(|i| i.to_string()).collect();
+    let text = format!(
+        r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries>
+    <geometry id="shape" name="shape"><mesh>
+      <source id="shape-positions">
+        <float_array id="shape-positions-array" count="{nf}">{floats}</float_array>
+        <technique_common>
+          <accessor source="#shape-positions-array" count="{nv}" stride="3">
+            <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+          </accessor>
+        </technique_common>
+      </source>
+      <vertices id="shape-vertices"><input semantic="POSITION" source="#shape-positions"/></vertices>
+      <triangles count="{nt}"><input semantic="VERTEX" source="#shape-vertices" offset="0"/><p>{indices}</p></triangles>
+    </mesh></geometry>
+  </library_geometries>
+  <library_visual_scenes>
+    <visual_scene id="scene"><node id="node"><instance_geometry url="#shape"/></node></visual_scene>
+  </library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"##,
+        nf = floats.len(),
+        nv = vertices.len(),
+        nt = faces.len(),
+        floats = floats.join(" "),
+        indices = indices.join(" "),
+    );
+    std::fs::write(path, text).unwrap();
+}
