@@ -1,0 +1,224 @@
+//! Runs every URDF below a folder through the Rapier loader and a short random-torque rollout,
+//! printing one line per robot: whether it loaded (or why not), whether it stayed within the
+//! watchdog's bounds for the whole rollout (or when and on what it diverged), and the physics
+//! steps per second of wall time.
+//!
+//! ```text
+//! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
+//! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
+//! ```
+//! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
+//! A robot gets a floating base on a floor when it looks legged (two or more limbs hang off its
+//! root) and has no `world` link, else a fixed base. Controls are uniform in `[-1, 1]` (times
+//! each joint's `<limit effort>`, the default gear), redrawn every 0.05 s, from a fixed seed.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use mac_rapier::{Base, RapierOptions, RapierPhysics};
+use mac_rl::physics::{Physics, PhysicsError};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+/// Physics steps per control step (0.05 s at the default 0.01 s timestep).
+const SUBSTEPS: usize = 5;
+
+struct Args {
+    share: PathBuf,
+    seconds: f64,
+    seed: u64,
+}
+
+fn parse_args() -> Result<Args> {
+    let mut it = std::env::args().skip(1);
+    let mut share = None;
+    let (mut seconds, mut seed) = (10.0, 0);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--seconds" => seconds = it.next().context("--seconds needs a value")?.parse()?,
+            "--seed" => seed = it.next().context("--seed needs a value")?.parse()?,
+            _ if a.starts_with("--") => bail!("unknown option {a}"),
+            _ => share = Some(PathBuf::from(a)),
+        }
+    }
+    let share = share.context("usage: urdf_corpus SHARE_DIR [--seconds S] [--seed N]")?;
+    Ok(Args {
+        share,
+        seconds,
+        seed,
+    })
+}
+
+/// Every `*.urdf` below `dir`, sorted.
+fn urdfs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).with_context(|| format!("reading {}", d.display()))? {
+            let p = e?.path();
+            if p.is_dir() {
+                todo.push(p);
+            } else if p.extension().is_some_and(|x| x == "urdf") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// How one robot fared.
+enum Outcome {
+    /// Not loaded: the loader's error.
+    Refused(String),
+    /// Loaded but has no actuator to drive.
+    NoActuator,
+    /// Ran: `diverged` is `Some((time, reason))` when the watchdog stopped it.
+    Ran {
+        diverged: Option<(f64, String)>,
+        steps: usize,
+        seconds: f64,
+    },
+}
+
+/// Loads `path` with the base it suggests.
+fn load(path: &Path, share: &Path) -> Result<(RapierPhysics, Base), PhysicsError> {
+    let fixed = RapierOptions {
+        package_paths: vec![share.to_path_buf()],
+        ..RapierOptions::default()
+    };
+    let physics = RapierPhysics::from_urdf_file(path, fixed.clone())?;
+    let world_link = physics.body_names().contains(&"world");
+    if physics.looks_legged() && !world_link {
+        let floating = RapierOptions {
+            base: Base::Floating,
+            ..fixed
+        };
+        return Ok((
+            RapierPhysics::from_urdf_file(path, floating)?,
+            Base::Floating,
+        ));
+    }
+    Ok((physics, Base::Fixed))
+}
+
+/// Random torques for `seconds` of simulated time.
+fn rollout(physics: &mut RapierPhysics, seconds: f64, seed: u64) -> Outcome {
+    let nu = physics.n_actuators();
+    if nu == 0 {
+        return Outcome::NoActuator;
+    }
+    let mut rng = StdRng::seed_from_u64(seed);
+    let control_steps = (seconds / (physics.timestep() * SUBSTEPS as f64)).round() as usize;
+    let start = Instant::now();
+    let mut steps = 0;
+    let mut diverged = None;
+    for _ in 0..control_steps {
+        let u: Vec<f64> = (0..nu).map(|_| rng.random_range(-1.0..=1.0)).collect();
+        let r = physics
+            .set_control(&u)
+            .and_then(|()| physics.step(SUBSTEPS));
+        match r {
+            Ok(()) => steps += SUBSTEPS,
+            Err(PhysicsError::Diverged { time, reason }) => {
+                diverged = Some((time, reason));
+                break;
+            }
+            Err(e) => {
+                diverged = Some((physics.time(), e.to_string()));
+                break;
+            }
+        }
+    }
+    Outcome::Ran {
+        diverged,
+        steps,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// The first clause of a loader or watchdog message (hints after `;` dropped), on one line.
+fn short(message: &str) -> String {
+    let first = message.split("; ").next().unwrap_or(message);
+    first.replace('\n', " ").replace('|', "/")
+}
+
+fn main() -> Result<()> {
+    let args = parse_args()?;
+    let files = urdfs(&args.share)?;
+    if files.is_empty() {
+        bail!("no .urdf file below {}", args.share.display());
+    }
+    println!(
+        "| robot | base | dofs | result | simulated | steps/s | note |\n|---|---|---|---|---|---|---|"
+    );
+    let (mut loaded, mut stable) = (0, 0);
+    for (i, path) in files.iter().enumerate() {
+        let name = path
+            .strip_prefix(&args.share)
+            .unwrap_or(path)
+            .display()
+            .to_string();
+        let (base, dofs, outcome, notes) = match load(path, &args.share) {
+            Err(e) => ("-", String::new(), Outcome::Refused(e.to_string()), 0),
+            Ok((mut physics, base)) => {
+                let notes = physics.loader_notes().len();
+                let dofs = physics.qvel().len().to_string();
+                let b = if base == Base::Floating {
+                    "floating"
+                } else {
+                    "fixed"
+                };
+                (
+                    b,
+                    dofs,
+                    rollout(&mut physics, args.seconds, args.seed + i as u64),
+                    notes,
+                )
+            }
+        };
+        let note = if notes > 0 {
+            format!("{notes} loader note(s)")
+        } else {
+            String::new()
+        };
+        let row = match outcome {
+            Outcome::Refused(why) => format!("not loaded | | | {}", short(&why)),
+            Outcome::NoActuator => {
+                loaded += 1;
+                "loaded, no actuator | | | ".to_string() + &note
+            }
+            Outcome::Ran {
+                diverged,
+                steps,
+                seconds,
+            } => {
+                loaded += 1;
+                let rate = format!("{:.0}", steps as f64 / seconds.max(1e-9));
+                match diverged {
+                    None => {
+                        stable += 1;
+                        format!("stable | {:.1} s | {rate} | {note}", args.seconds)
+                    }
+                    Some((t, why)) => format!(
+                        "diverged | {t:.2} s | {rate} | {}{}",
+                        short(&why),
+                        if note.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; {note}")
+                        }
+                    ),
+                }
+            }
+        };
+        println!("| {name} | {base} | {dofs} | {row} |");
+    }
+    println!(
+        "\n{} URDF files: {loaded} loaded, {stable} stable for {} s of simulated time",
+        files.len(),
+        args.seconds
+    );
+    Ok(())
+}
