@@ -9,7 +9,7 @@
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
 //! A robot gets a floating base on a floor when it looks legged (two or more limbs hang off its
-//! root) and has no `world` link, else a fixed base. Controls are uniform in `[-1, 1]` (times
+//! root), reaches more than 10 cm below its root and has no `world` link, else a fixed base. Controls are uniform in `[-1, 1]` (times
 //! each joint's `<limit effort>`, the default gear), redrawn every 0.05 s, from a fixed seed.
 
 use std::path::{Path, PathBuf};
@@ -23,6 +23,10 @@ use rand::{Rng, SeedableRng};
 
 /// Physics steps per control step (0.05 s at the default 0.01 s timestep).
 const SUBSTEPS: usize = 5;
+
+/// How far (m) below the root origin a legged-looking robot must reach, with its root at the
+/// origin, to be taken as standing on legs.
+const LEG_DROP: f64 = 0.1;
 
 struct Args {
     share: PathBuf,
@@ -90,7 +94,9 @@ fn load(path: &Path, share: &Path) -> Result<(RapierPhysics, Base), PhysicsError
     };
     let physics = RapierPhysics::from_urdf_file(path, fixed.clone())?;
     let world_link = physics.body_names().contains(&"world");
-    if physics.looks_legged() && !world_link {
+    // Legs hang below the root; a hand's fingers or an arm pair on a torso need not.
+    let hangs = physics.lowest_point().is_some_and(|z| z < -LEG_DROP);
+    if physics.looks_legged() && !world_link && hangs {
         let floating = RapierOptions {
             base: Base::Floating,
             ..fixed

@@ -6,7 +6,8 @@
 //! - A number attribute whose text is not a number but starts with one is read as that number,
 //!   as C's `strtod` (and so PyBullet and MuJoCo) do: `-1.57.` is −1.57.
 //! - A `<collision>` or `<visual>` whose `<mesh>` has no `filename` is dropped (there is nothing
-//!   to load).
+//!   to load), and so is a `<texture>` without one (materials are not simulated).
+//! - A `<mimic>` on a fixed joint is dropped: a fixed joint has nothing to couple.
 //! - Xacro files are refused with a message saying to expand them first: expanding needs ROS's
 //!   `xacro` tool. A file is xacro when it uses xacro (an element such as `<xacro:macro>`, or a
 //!   `$(…)`/`${…}` substitution) outside comments, not when its root merely declares the xacro
@@ -126,6 +127,27 @@ fn fix(e: &mut Element, notes: &mut Vec<String>) {
             _ => true,
         });
     }
+    if e.name == "material" {
+        e.children.retain(|c| match c {
+            Xml::ElementNode(c)
+                if c.name == "texture" && c.get_attribute("filename", None).is_none() =>
+            {
+                notes.push("<texture> without filename ignored".to_string());
+                false
+            }
+            _ => true,
+        });
+    }
+    if e.name == "joint" && e.get_attribute("type", None) == Some("fixed") {
+        let joint = e.get_attribute("name", None).unwrap_or("").to_string();
+        e.children.retain(|c| match c {
+            Xml::ElementNode(c) if c.name == "mimic" => {
+                notes.push(format!("<mimic> of fixed joint `{joint}` ignored"));
+                false
+            }
+            _ => true,
+        });
+    }
     if e.name == "geometry" {
         let mut kept = false;
         let parent = e.name.clone();
@@ -201,6 +223,17 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.contains("expand") && e.contains("<xacro:"), "{e}");
+    }
+
+    #[test]
+    fn textures_without_filename_and_mimics_of_fixed_joints_are_dropped() {
+        let (t, notes) = prepare(
+            "<robot name=\"r\"><material name=\"m\"><texture/></material>\
+             <joint name=\"f\" type=\"fixed\"><mimic joint=\"g\"/></joint></robot>",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(!t.contains("texture") && !t.contains("mimic"), "{t}");
+        assert_eq!(notes.len(), 2, "{notes:?}");
     }
 
     #[test]

@@ -42,8 +42,11 @@
 //!   an error that says what to try (a floating base, a start height, no self-collisions).
 //! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped, a
 //!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do, a
-//!   `<collision>` or `<visual>` whose `<mesh>` has no `filename` is skipped, and a joint limit
-//!   with lower > upper is read as no limit; [`RapierPhysics::loader_notes`] lists these fixes.
+//!   `<collision>` or `<visual>` whose `<mesh>` has no `filename` is skipped (and so is a
+//!   `<texture>` without one), a `<mimic>` on a fixed joint is dropped, and a joint limit with
+//!   lower > upper is read as no limit; [`RapierPhysics::loader_notes`] lists these fixes.
+//!   `package:///pkg/path` is read as `package://pkg/path`, and a binary STL whose header
+//!   starts with `solid` is read as binary.
 //!   A file is refused as xacro only when it uses xacro (`<xacro:…>` elements, `$(…)`/`${…}`
 //!   substitutions outside comments), not for the `xmlns:xacro` that expanded files keep.
 //! - Mimic chains: a joint that mimics a mimic joint follows the chain's root leader

@@ -111,6 +111,8 @@ pub(crate) fn resolve(
     packages: &PackageSearch,
 ) -> Result<PathBuf, String> {
     if let Some(rest) = filename.strip_prefix("package://") {
+        // `package:///pkg/path` (an empty host, as some exporters write) means `package://pkg/path`.
+        let rest = rest.trim_start_matches('/');
         let (pkg, rel) = rest.split_once('/').unwrap_or((rest, ""));
         if pkg.is_empty() || rel.is_empty() {
             return Err(format!(
@@ -202,7 +204,7 @@ fn read_mesh(path: &Path) -> Result<RawMesh, String> {
     let ext = mesh_format(path)?;
     let loader = mesh_loader::Loader::default().merge_meshes(true);
     let scene = match ext.as_str() {
-        "stl" => loader.load_stl(path),
+        "stl" => loader.load_stl(path).or_else(|e| binary_stl(path).ok_or(e)),
         "obj" => loader.load_obj(path),
         _ => loader.load(path),
     }
@@ -231,6 +233,33 @@ fn read_mesh(path: &Path) -> Result<RawMesh, String> {
         return Err(format!("mesh {} has no triangle", path.display()));
     }
     Ok(RawMesh { vertices, faces })
+}
+
+/// A binary STL read directly, for files whose 80-byte header starts with `solid` (which
+/// makes them look like ASCII STL to the loader); `None` unless the file's size is exactly
+/// that of a binary STL with the triangle count it declares.
+fn binary_stl(path: &Path) -> Option<mesh_loader::Scene> {
+    let bytes = std::fs::read(path).ok()?;
+    let n = u32::from_le_bytes(bytes.get(80..84)?.try_into().ok()?) as usize;
+    if bytes.len() != 84 + 50 * n {
+        return None;
+    }
+    let float =
+        |at: usize| f32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+    let mut mesh = mesh_loader::Mesh::default();
+    for t in 0..n {
+        // Each record: the normal (ignored), three vertices, a 2-byte attribute.
+        let at = 84 + 50 * t + 12;
+        for v in 0..3 {
+            let p = at + 12 * v;
+            mesh.vertices.push([float(p), float(p + 4), float(p + 8)]);
+        }
+        let i = 3 * t as u32;
+        mesh.faces.push([i, i + 1, i + 2]);
+    }
+    let mut scene = mesh_loader::Scene::default();
+    scene.meshes.push(mesh);
+    Some(scene)
 }
 
 /// The shape of a mesh on a link that moves (`moving`) or never does.
