@@ -32,18 +32,27 @@
 //! - `<dynamics damping friction>` (which `rapier3d-urdf` ignores) become the multibody's
 //!   implicit joint damping and dry friction; armature and joint springs, which URDF cannot
 //!   express, come from [`JointExtras`].
-//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL and OBJ
-//!   meshes (Collada `.dae` with the `collada` cargo feature) with their `<scale>`. Links that
-//!   move get the mesh's convex hull (or a convex decomposition), links that never move keep
+//! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL, OBJ and
+//!   Collada (`.dae`) meshes with their `<scale>`. Links that move get the mesh's convex hull (or a convex decomposition), links that never move keep
 //!   the triangles ([`MeshShapes`]). Mesh paths may be relative, absolute, `file://` or
 //!   `package://` URIs, resolved as ROS tools do (see [`RapierOptions::package_paths`]).
 //! - Safe starts: parent-child contacts are filtered ([`RapierOptions::parent_child_collisions`]),
 //!   a floating robot starts with its lowest point just above the floor
 //!   ([`RapierOptions::auto_height`]), and a robot that diverges in its first half second gets
 //!   an error that says what to try (a floating base, a start height, no self-collisions).
-//! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped and a
-//!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do;
-//!   [`RapierPhysics::loader_notes`] lists these fixes.
+//! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped, a
+//!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do, a
+//!   `<collision>` or `<visual>` whose `<mesh>` has no `filename` is skipped (and so is a
+//!   `<texture>` without one), a `<mimic>` on a fixed joint is dropped, and a joint limit with
+//!   lower > upper is read as no limit; [`RapierPhysics::loader_notes`] lists these fixes.
+//!   `package:///pkg/path` is read as `package://pkg/path`, and a binary STL whose header
+//!   starts with `solid` is read as binary.
+//!   A file is refused as xacro only when it uses xacro (`<xacro:…>` elements, `$(…)`/`${…}`
+//!   substitutions outside comments), not for the `xmlns:xacro` that expanded files keep.
+//! - Mimic chains: a joint that mimics a mimic joint follows the chain's root leader
+//!   (multipliers multiplied, offsets composed); a loop among mimic joints is refused.
+//! - An empty root link (a `world` or `base` frame on fixed joints) is kept as the root, fixed
+//!   or floating.
 //! - An optional floor ([`Floor`]). Start poses: a base pose and initial joint positions define
 //!   `qpos0`.
 //! - A watchdog: non-finite states, or velocities and positions beyond [`Watchdog`]'s bounds,
@@ -55,13 +64,10 @@
 //!   be found (a `package://` miss names the package and the folders searched) or read,
 //!   negative or non-finite masses and sizes.
 //!
-//! ## Cargo features
-//! - `collada`: read Collada (`.dae`) collision meshes (adds `roxmltree`).
-//!
 //! ## Limitations
 //! - Refused with an error: `planar` and `floating` joints, kinematic loops, several root links,
-//!   actuators on ball or mimic joints, xacro files, mesh formats other than STL and OBJ
-//!   (and Collada with its feature), URI schemes other than `package://` and `file://`.
+//!   actuators on ball or mimic joints, xacro files, mesh formats other than STL, OBJ
+//!   and Collada, URI schemes other than `package://` and `file://`.
 //! - Ignored: `<limit effort velocity>` (except as the default gear), `<safety_controller>`,
 //!   `<calibration>`, `<transmission>`, `<gazebo>`, visual shapes (their mesh files need not
 //!   exist), limits of ball joints, spring extras on ball joints.
@@ -75,13 +81,13 @@
 
 mod geom;
 mod lenient;
-mod load;
 mod mesh;
 mod options;
 mod physics;
 pub mod robots;
 mod scale;
 pub mod tasks;
+mod urdf;
 
 pub use mesh::{write_obj, write_stl};
 pub use options::{
