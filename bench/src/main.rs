@@ -119,6 +119,10 @@ struct RunArgs {
     /// Print the resolved configuration and exit.
     #[arg(long)]
     print_config: bool,
+    /// Load and validate the whole configuration (every family resolved on the backend, the
+    /// files it names present), then exit without computing or writing anything.
+    #[arg(long)]
+    check: bool,
     /// List the families of the backend and exit.
     #[arg(long)]
     list: bool,
@@ -187,6 +191,9 @@ struct SlurmArgs {
     /// Submit the jobs with `sbatch` and print their ids (otherwise run `<out>/slurm/submit.sh`).
     #[arg(long)]
     submit: bool,
+    /// Validate the configuration as `run --check` does; write and submit nothing.
+    #[arg(long)]
+    check: bool,
 }
 
 /// The repository root (this crate lives in `<root>/bench`): presets, `Cargo.lock` and git.
@@ -363,6 +370,31 @@ fn configure(
     }
     let mut cfg = loader.build()?;
     cfg.rebase_input_paths(from_root);
+    if args.env.is_empty() {
+        // The preset's list names the paper's four; a backend without some runs the rest.
+        let offered = factory.families();
+        let (keep, skip): (Vec<String>, Vec<String>) = cfg
+            .families
+            .iter()
+            .cloned()
+            .partition(|f| offered.contains(f));
+        if !skip.is_empty() {
+            if keep.is_empty() {
+                bail!(
+                    "the {} backend has none of the preset's families ({}); it offers {}",
+                    cfg.backend,
+                    skip.join(", "),
+                    offered.join(", ")
+                );
+            }
+            eprintln!(
+                "note: the {} backend has no {}: skipped (choose families with --env)",
+                cfg.backend,
+                skip.join(", ")
+            );
+            cfg.families = keep;
+        }
+    }
     Ok(cfg)
 }
 
@@ -424,6 +456,9 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         }
         return Ok(());
     }
+    if args.check {
+        return check_config(&cfg, factory.as_ref());
+    }
     let stem = path
         .file_stem()
         .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
@@ -474,6 +509,29 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         summary.episodes_computed,
         summary.episodes_reused,
         summary.out_dir.display()
+    );
+    Ok(())
+}
+
+/// `--check`: every family resolves on the backend and the files it loads exist.
+fn check_config(cfg: &RunConfig, factory: &dyn EnvFactory) -> Result<()> {
+    split_of(cfg)?;
+    for f in &cfg.families {
+        let fc = cfg.resolve(f)?;
+        factory.family(f)?;
+        for (field, path) in [
+            ("reference.load", fc.reference.load.as_ref()),
+            ("policy_data.policy", fc.policy_data.policy.as_ref()),
+        ] {
+            if let Some(p) = path.filter(|p| !p.exists()) {
+                bail!("family {f}: {field} = {} does not exist", p.display());
+            }
+        }
+    }
+    println!(
+        "configuration ok: backend {}, families {}",
+        cfg.backend,
+        cfg.families.join(", ")
     );
     Ok(())
 }
@@ -691,6 +749,9 @@ fn same_results(a: &RunConfig, b: &RunConfig) -> Result<bool> {
 fn cmd_slurm(args: &SlurmArgs) -> Result<()> {
     let (loader, _, factory) = preset(&args.config)?;
     let cfg = configure(loader, factory.as_ref(), &args.config, &slurm_sets(args)?)?;
+    if args.check {
+        return check_config(&cfg, factory.as_ref());
+    }
     let out = std::path::absolute(&args.out)
         .with_context(|| format!("resolving {}", args.out.display()))?;
     let cache = match &args.cache {
