@@ -8,8 +8,9 @@ use super::ToyParams;
 
 /// The exact toy dynamics as a [`DynamicsModel`], for testing planners without learning.
 ///
-/// States are the observations of [`ToyRun`] (`[vx, vy]`) or [`ToyReach`] (`[x, y, vx, vy]`),
-/// chosen by `state_dim`. `adapt` ignores the window.
+/// States are the observations of [`ToyRun`](super::ToyRun) (`[vx, vy]`) or
+/// [`ToyReach`](super::ToyReach) (`[x, y, vx, vy]`), chosen by `state_dim`. `adapt` ignores the
+/// window.
 #[derive(Debug, Clone)]
 pub struct ToyModel {
     /// Dynamics parameters.

@@ -1,5 +1,5 @@
 //! The settings of SAC: its hyperparameters ([`SacConfig`], stored with a saved learner) and how
-//! [`Sac::train`](super::Sac::train) runs ([`TrainConfig`]).
+//! [`Sac::train`](super::Sac::train)(super::Sac::train) runs ([`TrainConfig`]).
 
 use std::path::PathBuf;
 
@@ -130,7 +130,7 @@ impl SacConfig {
     }
 }
 
-/// How [`Sac::train`] runs: length, checkpoints and evaluation.
+/// How [`Sac::train`](super::Sac::train) runs: length, checkpoints and evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {

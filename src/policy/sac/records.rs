@@ -1,5 +1,5 @@
 //! What SAC training records and reports: finished episodes, evaluations, the learning curve,
-//! the last update's losses, and the progress events of [`Sac::train`](super::Sac::train).
+//! the last update's losses, and the progress events of [`Sac::train`](super::Sac::train)(super::Sac::train).
 
 use std::path::PathBuf;
 
@@ -51,7 +51,7 @@ pub struct UpdateStats {
     pub entropy: f32,
 }
 
-/// What [`Sac::train`] reports to its progress callback.
+/// What [`Sac::train`](super::Sac::train) reports to its progress callback.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TrainEvent {
     /// An environment step was taken (sent after every step; `step` counts from the start of
