@@ -34,7 +34,7 @@ const RUN_OUTPUT_FILES: [&str; 8] = [
 
 /// Pages written on another branch and linked before it is merged; each entry goes once the
 /// page is in the tree.
-const PENDING_PAGES: [&str; 1] = ["docs/backends.md"];
+const PENDING_PAGES: [&str; 0] = [];
 
 /// File name endings that make a backticked word a path even without a `/`.
 const PATH_EXTENSIONS: [&str; 17] = [
