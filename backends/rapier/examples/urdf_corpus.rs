@@ -6,6 +6,7 @@
 //! ```text
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
+//!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--timestep DT]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
 //! A robot gets a floating base on a floor when it looks legged (two or more limbs hang off its
@@ -32,16 +33,38 @@ struct Args {
     share: PathBuf,
     seconds: f64,
     seed: u64,
+    /// Only robots whose path contains one of these.
+    only: Vec<String>,
+    /// Changes to the default options, for stability experiments.
+    tuning: Tuning,
+}
+
+/// Option changes tried on the whole corpus (`--armature`, `--damping`, `--iterations`,
+/// `--timestep`); none by default.
+#[derive(Default)]
+struct Tuning {
+    armature: Option<f64>,
+    damping: Option<f64>,
+    iterations: Option<usize>,
+    timestep: Option<f64>,
 }
 
 fn parse_args() -> Result<Args> {
     let mut it = std::env::args().skip(1);
     let mut share = None;
     let (mut seconds, mut seed) = (10.0, 0);
+    let mut only = Vec::new();
+    let mut tuning = Tuning::default();
     while let Some(a) = it.next() {
+        let mut value = || it.next().with_context(|| format!("{a} needs a value"));
         match a.as_str() {
-            "--seconds" => seconds = it.next().context("--seconds needs a value")?.parse()?,
-            "--seed" => seed = it.next().context("--seed needs a value")?.parse()?,
+            "--seconds" => seconds = value()?.parse()?,
+            "--seed" => seed = value()?.parse()?,
+            "--only" => only.push(value()?),
+            "--armature" => tuning.armature = Some(value()?.parse()?),
+            "--damping" => tuning.damping = Some(value()?.parse()?),
+            "--iterations" => tuning.iterations = Some(value()?.parse()?),
+            "--timestep" => tuning.timestep = Some(value()?.parse()?),
             _ if a.starts_with("--") => bail!("unknown option {a}"),
             _ => share = Some(PathBuf::from(a)),
         }
@@ -51,6 +74,8 @@ fn parse_args() -> Result<Args> {
         share,
         seconds,
         seed,
+        only,
+        tuning,
     })
 }
 
@@ -87,10 +112,15 @@ enum Outcome {
 }
 
 /// Loads `path` with the base it suggests.
-fn load(path: &Path, share: &Path) -> Result<(RapierPhysics, Base), PhysicsError> {
+fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Base), PhysicsError> {
+    let defaults = RapierOptions::default();
     let fixed = RapierOptions {
         package_paths: vec![share.to_path_buf()],
-        ..RapierOptions::default()
+        default_armature: tuning.armature.unwrap_or(defaults.default_armature),
+        default_damping: tuning.damping.unwrap_or(defaults.default_damping),
+        solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
+        timestep: tuning.timestep.unwrap_or(defaults.timestep),
+        ..defaults
     };
     let physics = RapierPhysics::from_urdf_file(path, fixed.clone())?;
     let world_link = physics.body_names().contains(&"world");
@@ -152,7 +182,14 @@ fn short(message: &str) -> String {
 
 fn main() -> Result<()> {
     let args = parse_args()?;
-    let files = urdfs(&args.share)?;
+    let mut files = urdfs(&args.share)?;
+    if !args.only.is_empty() {
+        files.retain(|f| {
+            args.only
+                .iter()
+                .any(|o| f.to_string_lossy().contains(o.as_str()))
+        });
+    }
     if files.is_empty() {
         bail!("no .urdf file below {}", args.share.display());
     }
@@ -166,7 +203,7 @@ fn main() -> Result<()> {
             .unwrap_or(path)
             .display()
             .to_string();
-        let (base, dofs, outcome, notes) = match load(path, &args.share) {
+        let (base, dofs, outcome, notes) = match load(path, &args.share, &args.tuning) {
             Err(e) => ("-", String::new(), Outcome::Refused(e.to_string()), 0),
             Ok((mut physics, base)) => {
                 let notes = physics.loader_notes().len();

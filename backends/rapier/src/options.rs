@@ -168,6 +168,11 @@ pub struct RapierOptions {
     pub joints: BTreeMap<String, JointExtras>,
     /// Armature of every joint without an explicit one. Default 0.
     pub default_armature: f64,
+    /// Damping (N·m·s/rad or N·s/m) of every joint whose URDF has no `<dynamics>` and that has
+    /// no override in `joints`. Default 0 (the shipped robots set their own). With
+    /// `default_armature`, the lever that keeps light links (fingers, feet) of robots from the
+    /// wild stable under full-effort torques; see the crate's README.
+    pub default_damping: f64,
     /// Friction coefficient of the robot's collision shapes. Default 1.0.
     pub friction: f64,
     /// Collisions between the robot's own links (MuJoCo's gym robots have none). Default false.
@@ -208,6 +213,7 @@ impl Default for RapierOptions {
             actuators: None,
             joints: BTreeMap::new(),
             default_armature: 0.0,
+            default_damping: 0.0,
             friction: 1.0,
             self_collisions: false,
             parent_child_collisions: false,

@@ -445,7 +445,7 @@ fn joint_slot(
         .get(name)
         .and_then(|e| e.damping)
         .or(uj.dynamics.as_ref().map(|d| d.damping))
-        .unwrap_or(0.0);
+        .unwrap_or(cx.opts.default_damping);
     Ok(JointSlot {
         name: name.clone(),
         kind,

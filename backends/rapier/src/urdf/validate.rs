@@ -134,6 +134,15 @@ fn validate_solver_options(opts: &RapierOptions) -> Result<(), String> {
     if opts.solver_iterations == 0 {
         return Err("solver_iterations must be at least 1".into());
     }
+    if !(opts.default_armature.is_finite()
+        && opts.default_armature >= 0.0
+        && opts.default_damping.is_finite()
+        && opts.default_damping >= 0.0)
+    {
+        return Err(
+            "options.default_armature and default_damping must be finite and non-negative".into(),
+        );
+    }
     if opts.auto_height.is_some_and(|h| !h.is_finite()) {
         return Err("options.auto_height must be finite".into());
     }
