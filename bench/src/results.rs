@@ -166,6 +166,10 @@ pub fn load(results_root: &Path) -> RunnerResult<Vec<Published>> {
         for split in sorted_dirs(&results_root.join(&preset))? {
             for family in sorted_dirs(&results_root.join(&preset).join(&split))? {
                 let dir = results_root.join(&preset).join(&split).join(&family);
+                // A folder with only tuning steps (`steps/`) has no summary of its own yet.
+                if !dir.join("table.json").is_file() {
+                    continue;
+                }
                 out.push(Published {
                     table: read_json(&dir.join("table.json"))?,
                     manifest: read_json(&dir.join("manifest.json"))?,
@@ -343,6 +347,91 @@ pub fn results_page(all: &[Published]) -> String {
     s
 }
 
+/// One tuning step (`steps.toml` beside the step folders).
+#[derive(Debug, Clone, Deserialize)]
+struct Step {
+    name: String,
+    #[serde(default)]
+    from: Option<String>,
+    change: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct Steps {
+    step: Vec<Step>,
+}
+
+/// The table of the tuning steps under `dir` (`steps.toml` and a folder per step holding its
+/// `table.json`): each step's totals with their bootstrap intervals and posture shares.
+pub fn steps_table(dir: &Path) -> RunnerResult<String> {
+    let path = dir.join("steps.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| RunnerError::File {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    let steps: Steps = toml::from_str(&text).map_err(|e| RunnerError::File {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    let methods = [
+        Method::Rmpc,
+        Method::Fmpc,
+        Method::MacPaper,
+        Method::Mac,
+        Method::Reference,
+    ];
+    let mut s = String::from(
+        "| step | change | RMPC | FMPC | MAC (paper) | MAC | reference alone | upside down or rolling: RMPC / FMPC / MAC (paper) / MAC |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    for step in &steps.step {
+        let table: TableFile = read_json(&dir.join(&step.name).join("table.json"))?;
+        let row = table.rows.first().ok_or_else(|| RunnerError::File {
+            path: dir.join(&step.name),
+            message: "a table without rows".into(),
+        })?;
+        let change = match &step.from {
+            Some(f) => format!("{f} {}", step.change),
+            None => step.change.clone(),
+        };
+        let _ = write!(s, "| {} | {change} |", step.name);
+        for m in methods {
+            let cell = row
+                .methods
+                .iter()
+                .find(|x| x.method == m)
+                .map_or("–".into(), |x| {
+                    match super::stats::bootstrap_sum(&x.per_seed, m as u64) {
+                        Some(i) => format!("{:.0} [{:.0}, {:.0}]", x.total, i.lo, i.hi),
+                        None => format!("{:.0}", x.total),
+                    }
+                });
+            let _ = write!(s, " {cell} |");
+        }
+        let share = |m: Method| {
+            row.methods
+                .iter()
+                .find(|x| x.method == m)
+                .and_then(|x| x.posture)
+                .map_or("–".into(), |p| {
+                    format!(
+                        "{:.0} %",
+                        100.0 * p.either as f64 / row.env_steps.max(1) as f64
+                    )
+                })
+        };
+        let _ = writeln!(
+            s,
+            " {} / {} / {} / {} |",
+            share(Method::Rmpc),
+            share(Method::Fmpc),
+            share(Method::MacPaper),
+            share(Method::Mac)
+        );
+    }
+    Ok(s)
+}
+
 /// `text` with the block between `<!-- generated:NAME begin -->` and
 /// `<!-- generated:NAME end -->` replaced by `body`; an error names the page and the marker
 /// when either is missing.
@@ -357,8 +446,8 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
 }
 
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
-/// `(path relative to repo, new text)` for `README.md`, `docs/results.md` and
-/// `docs/deviations.md`.
+/// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
+/// `docs/deviations.md` and `docs/analysis/quick-preset.md`.
 pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let all = load(&repo.join("results"))?;
     let read = |rel: &str| {
@@ -375,6 +464,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "docs/deviations.md",
             "deviations",
             super::deviations::shipped_presets_block(repo)?,
+        ),
+        (
+            "docs/analysis/quick-preset.md",
+            "quick-tuning",
+            steps_table(&repo.join("results/quick/validation/half_cheetah_disabled/steps"))?,
         ),
     ] {
         let text = replace_block(&read(rel)?, name, &body, rel)?;

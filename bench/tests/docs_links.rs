@@ -12,12 +12,15 @@ use std::path::{Path, PathBuf};
 /// Path prefixes that name what a run, the build or the set-up creates, so a fresh checkout
 /// does not hold them.
 const CREATED_BY_RUNS: [&str; 9] = [
-    "runs/",    // mac-bench's default output folders (`runs/quick/`, `runs/cpu/`)
+    "runs/",          // mac-bench's default output folders (`runs/quick/`, `runs/cpu/`)
     "robots/corpus/", // scripts/urdf-corpus.sh downloads the URDF corpus there (git-ignored)
-    "target/",  // cargo's build output
-    ".mujoco/", // the MuJoCo library that `make setup` downloads
+    "target/",        // cargo's build output
+    ".mujoco/",       // the MuJoCo library that `make setup` downloads
     // A run folder's own subfolders, named relative to the run folder.
-    "cache/", "rewards/", "plots/", "slurm/",
+    "cache/",
+    "rewards/",
+    "plots/",
+    "slurm/",
     "results/", // committed run summaries, added beside the generated tables
 ];
 

@@ -22,6 +22,9 @@ const EARLY: f64 = 0.5;
 /// What a snapshot holds: the whole dynamic world of one build.
 struct SavedState {
     build_id: u64,
+    /// The model hash it was taken under: the contract refuses it after an `apply` that
+    /// changed the dynamics, even where the multibody was not rebuilt (gravity, gains, damping).
+    model_hash: u64,
     world: World,
 }
 
@@ -589,6 +592,7 @@ impl Physics for RapierPhysics {
     fn snapshot(&self) -> Snapshot {
         Snapshot::new(SavedState {
             build_id: self.model.build_id,
+            model_hash: self.model_hash(),
             world: self.world.clone(),
         })
     }
@@ -596,7 +600,7 @@ impl Physics for RapierPhysics {
     fn restore(&mut self, snapshot: &Snapshot) -> PhysicsResult<()> {
         let s = snapshot
             .downcast_ref::<SavedState>()
-            .filter(|s| s.build_id == self.model.build_id)
+            .filter(|s| s.build_id == self.model.build_id && s.model_hash == self.model_hash())
             .ok_or(PhysicsError::ForeignSnapshot)?;
         self.world = s.world.clone();
         Ok(())

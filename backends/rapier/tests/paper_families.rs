@@ -19,7 +19,8 @@ fn families_run_on_the_rapier_robots() {
     for name in FAMILIES {
         let b = benchmark(name).unwrap();
         let make = || ControlEnv::new(robots::load(b.robot).unwrap(), b.task.clone()).unwrap();
-        check_environment(make, 40);
+        // Zero actions from reset must reach the time limit (or a fall) within the bound.
+        check_environment(make, b.task.max_episode_steps().map_or(1000, |n| n + 1));
         let mut env = make();
         check_reward_batch(&mut env, 40, 2, 1e-4);
         let mut rng = StdRng::seed_from_u64(9);
