@@ -1,4 +1,4 @@
-// The MuJoCo rpath of the build scripts of mac-rl, mac-mujoco and mac-bench (each `include!`s
+// The MuJoCo rpath of the build scripts of mac-rl, mac-mujoco, mac-bench and tools/ (each `include!`s
 // this file): their tests, examples and benches run the MuJoCo backend, which links the MuJoCo
 // library dynamically, and with its folder embedded as an rpath they run without
 // `LD_LIBRARY_PATH`. `.cargo/config.toml` sets `MUJOCO_DYNAMIC_LINK_DIR` (the folder
