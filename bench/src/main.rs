@@ -17,18 +17,14 @@
 //! `<out>/cache`: rerunning the same command reuses finished stages and resumes an interrupted
 //! one (Ctrl-C is safe: all files are written atomically).
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mac_bench::deviations::{self, Reasons};
 use mac_bench::slurm::{SbatchOptions, SlurmConfig, SlurmPlan};
 use mac_bench::{
     ConfigLoader, EnvFactory, Method, Observer, Provenance, Run, RunConfig, Shard, Silent, Split,
-    StageKind, StageProgress, backends, missing_work, report_folder, run, run_shard, slurm,
+    StageKind, backends, missing_work, report_folder, run, run_shard, slurm,
 };
 
 /// Reproduce the paper's Table I, in one process, shard by shard, or on a Slurm cluster.
@@ -211,115 +207,11 @@ fn preset_path(preset: &str) -> PathBuf {
     }
 }
 
-/// Progress bars with indicatif; notes go above the bars (or to stderr without a terminal).
-struct Bars {
-    multi: MultiProgress,
-    quiet: bool,
-}
+mod cli;
 
-struct Bar(ProgressBar);
-
-impl StageProgress for Bar {
-    fn set(&self, done: u64) {
-        self.0.set_position(done);
-    }
-    fn message(&self, msg: &str) {
-        self.0.set_message(msg.to_string());
-    }
-    fn finish(&self, summary: &str) {
-        self.0.finish_with_message(summary.to_string());
-    }
-}
-
-impl Observer for Bars {
-    fn stage(&self, label: &str, total: u64) -> Box<dyn StageProgress + '_> {
-        let bar = if self.quiet {
-            ProgressBar::hidden()
-        } else {
-            self.multi.add(ProgressBar::new(total))
-        };
-        let style = ProgressStyle::with_template(
-            "{prefix:32} [{bar:30}] {human_pos}/{human_len} {elapsed_precise} (eta {eta}) {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
-        bar.set_style(style);
-        bar.set_prefix(label.to_string());
-        bar.enable_steady_tick(Duration::from_millis(500));
-        Box::new(Bar(bar))
-    }
-
-    fn note(&self, line: &str) {
-        if self.multi.is_hidden() || self.quiet {
-            eprintln!("{line}");
-        } else {
-            let _ = self.multi.println(line);
-        }
-    }
-}
-
-/// The compiler that built this program, from the `.comment` section rustc writes into ELF
-/// binaries (`rustc version 1.95.0 (…)`).
-fn rustc_version() -> Option<String> {
-    let exe = std::fs::read(std::env::current_exe().ok()?).ok()?;
-    let needle = b"rustc version ";
-    let at = exe.windows(needle.len()).position(|w| w == needle)?;
-    let rest = &exe[at..];
-    let end = rest.iter().position(|&b| b == 0 || b == b'\n')?;
-    String::from_utf8(rest[..end].to_vec()).ok()
-}
-
-fn git(args: &[&str]) -> Option<String> {
-    let out = std::process::Command::new("git")
-        .arg("-C")
-        .arg(root())
-        .args(args)
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-}
-
-/// Versions of the crates that matter, as resolved in `Cargo.lock`.
-fn crate_versions() -> Vec<(String, String)> {
-    const WANTED: [&str; 9] = [
-        "mac-rl",
-        "mac-bench",
-        "mac-mujoco",
-        "mac-rapier",
-        "mujoco-rs",
-        "rapier3d",
-        "rapier3d-urdf",
-        "gemm",
-        "plotters",
-    ];
-    let Ok(text) = std::fs::read_to_string(root().join("Cargo.lock")) else {
-        return Vec::new();
-    };
-    let Ok(lock) = text.parse::<toml::Table>() else {
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    for p in lock
-        .get("package")
-        .and_then(|p| p.as_array())
-        .into_iter()
-        .flatten()
-    {
-        let (Some(name), Some(version)) = (
-            p.get("name").and_then(|v| v.as_str()),
-            p.get("version").and_then(|v| v.as_str()),
-        ) else {
-            continue;
-        };
-        if WANTED.contains(&name) {
-            out.push((name.to_string(), version.to_string()));
-        }
-    }
-    out.sort();
-    out
-}
+use cli::docs::{cmd_deviations, cmd_docs, cmd_publish};
+use cli::progress::observer;
+use cli::provenance::provenance;
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
@@ -407,36 +299,6 @@ fn from_root(path: &Path) -> Option<PathBuf> {
     }
     let shipped = root().join(path);
     shipped.exists().then_some(shipped)
-}
-
-fn observer(quiet: bool) -> Bars {
-    let multi = MultiProgress::new();
-    if !std::io::stderr().is_terminal() {
-        multi.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    Bars { multi, quiet }
-}
-
-fn provenance(preset: Option<&Path>) -> Provenance {
-    let preset_hash = preset
-        .and_then(|p| Some((p.parent()?, p.file_name()?.to_str()?)))
-        .map(|(dir, name)| {
-            format!(
-                "{:016x}",
-                mac_bench::source_hash::hash_sources(dir, &[name])
-            )
-        });
-    Provenance {
-        preset_hash,
-        git_commit: git(&["rev-parse", "HEAD"]),
-        git_dirty: git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
-        rustc: rustc_version(),
-        crates: crate_versions(),
-        command: std::env::args().collect(),
-        code: mac_bench::CodeFingerprints::built(),
-        ..Provenance::default()
-    }
-    .with_machine()
 }
 
 fn cmd_run(args: &RunArgs) -> Result<()> {
@@ -625,74 +487,6 @@ fn cmd_report(args: &ReportArgs) -> Result<()> {
         eprintln!("  {l}");
     }
     std::process::exit(2);
-}
-
-fn cmd_publish(args: &PublishArgs) -> Result<()> {
-    let results = args
-        .results
-        .clone()
-        .unwrap_or_else(|| root().join("results"));
-    for dir in mac_bench::results::publish(&args.dir, &results, &args.name)? {
-        println!("published {}", dir.display());
-    }
-    println!("now run `mac-bench docs` to regenerate the pages");
-    Ok(())
-}
-
-fn cmd_docs(args: &DocsArgs) -> Result<()> {
-    if args.check {
-        let stale: Vec<String> = mac_bench::results::generated_pages(root())?
-            .into_iter()
-            .filter(|(rel, text)| {
-                std::fs::read_to_string(root().join(rel)).ok().as_deref() != Some(text.as_str())
-            })
-            .map(|(rel, _)| rel.display().to_string())
-            .collect();
-        if stale.is_empty() {
-            println!("generated pages are up to date");
-            return Ok(());
-        }
-        eprintln!("out of date (run `mac-bench docs`): {}", stale.join(", "));
-        std::process::exit(1);
-    }
-    let changed = mac_bench::results::write_pages(root())?;
-    if changed.is_empty() {
-        println!("generated pages are up to date");
-    }
-    for rel in changed {
-        println!("wrote {}", rel.display());
-    }
-    Ok(())
-}
-
-fn cmd_deviations(args: &ConfigArgs) -> Result<()> {
-    let (loader, path, factory) = preset(args)?;
-    let cfg = configure(loader, factory.as_ref(), args, &[])?;
-    let paper_path = preset_path("paper");
-    let paper = ConfigLoader::from_file(&paper_path)?.build()?;
-    let reasons_path = root().join("presets/reasons.toml");
-    let text = std::fs::read_to_string(&reasons_path)
-        .with_context(|| format!("reading {}", reasons_path.display()))?;
-    let reasons = Reasons::from_toml(&text, &reasons_path.display().to_string())?;
-    let name = path
-        .file_stem()
-        .map_or_else(|| args.preset.clone(), |s| s.to_string_lossy().into_owned());
-    let rows = deviations::deviations(&name, &cfg, &paper, &reasons)?;
-    let families: Vec<String> = cfg
-        .families
-        .iter()
-        .filter(|f| paper.families.contains(f))
-        .cloned()
-        .collect();
-    print!("{}", deviations::markdown(&rows, &families));
-    let missing = rows.iter().filter(|r| r.reason.is_none()).count();
-    if missing > 0 {
-        bail!(
-            "{missing} differing fields have no reason in {}",
-            reasons_path.display()
-        );
-    }
-    Ok(())
 }
 
 /// `--cpus-per-task`, `--time` and `--mem` as `--set slurm.<stage>.<field>=…` assignments.

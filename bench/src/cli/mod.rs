@@ -1,0 +1,6 @@
+//! The `mac-bench` program's parts besides its arguments and main commands: progress bars,
+//! provenance, and the commands over published results.
+
+pub mod docs;
+pub mod progress;
+pub mod provenance;
