@@ -1,6 +1,7 @@
 # mac-rl: the two commands a fresh clone needs.
 #   make run   — set up, then run the main job (the paper benchmark, quick preset; release build)
 #   make test  — set up, then build and run the whole test suite
+#   make bench — PyTorch's side of the benches (scripts/pytorch-bench.sh), then every bench
 # Set-up (idempotent, reused when present): the MuJoCo 3.17.0 library from the pinned PyPI wheel
 # into .mujoco/lib (scripts/setup-mujoco.sh); for `make test` also Debian's slurm-wlm and munge,
 # which the Slurm test runs on loopback (scripts/setup-slurm.sh).
@@ -25,7 +26,15 @@ run: setup
 test: setup setup-slurm
 	$(CARGO) test --workspace
 
+# PyTorch's side first (scripts/pytorch-bench.sh: torch into .venv-bench/ from PyPI when missing,
+# then the same steps on this CPU into target/pytorch-bench.json), then every bench of the
+# workspace, whose summaries print those figures beside ours: both sides from one sitting. When
+# the PyTorch side cannot run (no python3, no network for the first install), the benches still
+# run and their lines say so. PYTORCH=0 skips it.
+PYTORCH ?= 1
 bench: setup
+	@if [ "$(PYTORCH)" = 1 ]; then bash scripts/pytorch-bench.sh || \
+		echo "make bench: the PyTorch side failed (see above); the Rust benches run without it" >&2; fi
 	$(CARGO) bench --workspace
 
 # Formatting, clippy and rustdoc, each with warnings as errors (broken intra-doc links

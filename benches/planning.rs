@@ -10,10 +10,14 @@
 //! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s. A summary is
 //! printed first: the machine's own f32 GEMM roofline (a 4096³ product and the ENN's layer
 //! shapes through the same `gemm` calls as the planner), then model rows per second, GFLOP/s
-//! and the share of the roofline for every case, beside PyTorch 2.15's figure on this machine
-//! kind where one was measured (`shared/REFERENCE.md`). Each share is taken against a 4096³
-//! roofline measured again right after its figure and printed beside it: on a shared machine
-//! that speed moves by tens of percent between minutes (93-144 GFLOP/s seen in one day).
+//! and the share of the roofline for every case. Each share is taken against a 4096³ roofline
+//! measured again right after its figure and printed beside it: on a shared machine that speed
+//! moves by tens of percent between minutes (93-144 GFLOP/s seen in one day).
+//!
+//! Beside each figure stands PyTorch's for the same step, read from the JSON that
+//! `scripts/pytorch-bench.sh` writes (`target/pytorch-bench.json`) when it was written less than
+//! an hour earlier on this CPU model, so both sides come from one sitting (`make bench` runs it
+//! first); otherwise the line says to run it.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -21,7 +25,7 @@ use std::time::Instant;
 
 mod common;
 
-use common::{print_roofline, random_dataset, roofline_now};
+use common::{Torch, print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
@@ -88,12 +92,16 @@ fn benches(c: &mut Criterion) {
         o[..A].iter().map(|v| v.tanh()).collect()
     }));
     let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
+    let torch = Torch::load();
 
-    print_roofline(&[
-        (256, 512, 512, Threads::One),
-        (256, 512, 34, Threads::One),
-        (8192, 512, 512, Threads::Auto),
-    ]);
+    print_roofline(
+        &[
+            (256, 512, 512, Threads::One),
+            (256, 512, 34, Threads::One),
+            (8192, 512, 512, Threads::Auto),
+        ],
+        &torch,
+    );
     println!(
         "== summary (mean of 3 after one warm-up; share of the 4096³ roofline measured right after each line) =="
     );
@@ -105,6 +113,11 @@ fn benches(c: &mut Criterion) {
         (8192, Activation::Silu),
         (8192, Activation::Tanh),
     ] {
+        let name = match act {
+            Activation::Relu => "relu",
+            Activation::Silu => "silu",
+            _ => "tanh",
+        };
         let (label, other) = match act {
             Activation::Relu => (format!("forward fused  n={n}"), None),
             _ => (
@@ -117,7 +130,8 @@ fn benches(c: &mut Criterion) {
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
         let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
         let mut out = vec![0.0f32; n * S];
-        summary(&label, fpr * n as f64, n as f64, "—", || {
+        let key = format!("forward_{n}_{name}");
+        summary(&label, fpr * n as f64, n as f64, &torch.ms(&[&key]), || {
             model.predict(&ctx, &st, &ac, &mut out).expect("predict")
         });
     }
@@ -131,16 +145,11 @@ fn benches(c: &mut Criterion) {
             task.clone(),
         )
         .expect("mpc");
-        let torch = if (n, h) == (1024, 10) {
-            "55.2 ms"
-        } else {
-            "—"
-        };
         summary(
             &format!("MPC step n={n} H={h}"),
             fpr * (n * h) as f64,
             (n * h) as f64,
-            torch,
+            &torch.ms(&[&format!("mpc_{n}_h{h}")]),
             || {
                 black_box(mpc.plan(&obs, &m, &ctx).expect("plan"));
             },
@@ -149,16 +158,11 @@ fn benches(c: &mut Criterion) {
         let mut mac = mac_planner(&m, task.clone(), policy.clone(), n, h, elites);
         let ref_rows = 1 + elites * (h - 1);
         let rows = (n * h + ref_rows) as f64;
-        let torch = if (n, h) == (1024, 10) {
-            "121 ms"
-        } else {
-            "—"
-        };
         summary(
             &format!("MAC step n={n} H={h}"),
             fpr * rows,
             rows,
-            torch,
+            &torch.ms(&[&format!("mac_{n}_h{h}")]),
             || {
                 black_box(mac.plan(&obs, &m, &ctx).expect("plan"));
             },

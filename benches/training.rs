@@ -12,14 +12,17 @@
 //! The summary printed first gives each figure, its GFLOP/s and its share of the measured
 //! roofline (a 4096³ product through the same `gemm` calls, measured again right after each
 //! figure and printed beside it, since a shared machine's speed drifts between minutes), beside
-//! the PyTorch 2.15 figures measured on this machine kind (`shared/REFERENCE.md`).
+//! PyTorch's figure for the same step, read from the JSON that `scripts/pytorch-bench.sh`
+//! writes (`target/pytorch-bench.json`) when it was written less than an hour earlier on this
+//! CPU model, so both sides come from one sitting (`make bench` runs it first); otherwise the
+//! line says to run it.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 mod common;
 
-use common::{print_roofline, random_dataset, roofline_now};
+use common::{Torch, print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
@@ -166,21 +169,29 @@ fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, torch: &str) {
 }
 
 fn benches(c: &mut Criterion) {
-    print_roofline(&[
-        (32, 512, 512, Threads::Auto),
-        (32, 512, 512, Threads::One),
-        (512, 512, 32, Threads::Auto),
-        (256, 256, 256, Threads::Auto),
-        (1024, 512, 512, Threads::Auto),
-        (8192, 512, 512, Threads::Auto),
-    ]);
+    let torch = Torch::load();
+    print_roofline(
+        &[
+            (32, 512, 512, Threads::Auto),
+            (32, 512, 512, Threads::One),
+            (512, 512, 32, Threads::Auto),
+            (256, 256, 256, Threads::Auto),
+            (1024, 512, 512, Threads::Auto),
+            (8192, 512, 512, Threads::Auto),
+        ],
+        &torch,
+    );
 
     println!("== summary (share of the 4096³ roofline measured right after each line) ==");
     let sets: Vec<Dataset> = (0..TASKS)
         .map(|i| random_dataset(S, A, 2000, 10 + i as u64))
         .collect();
     let sizes = [S + A + EMB, 512, 512, 512, S];
-    for (mb, torch) in [(1usize, "1.58 ms (2 threads), 2.11 ms (1)"), (2, "—")] {
+    // PyTorch has no batched REPTILE: meta_batch 2 has no counterpart.
+    for (mb, keys) in [
+        (1usize, &["reptile_inner", "reptile_inner_1t"][..]),
+        (2, &[]),
+    ] {
         let mut m = model(5);
         let mut it = 0usize;
         let secs = time(2.0, || {
@@ -199,11 +210,11 @@ fn benches(c: &mut Criterion) {
             "steps/s",
             1.0,
             train_flops(&sizes, 32),
-            torch,
+            &torch.ms(keys),
         );
     }
     let w = window();
-    for (g, torch) in [(5usize, "14 ms"), (70, "156 ms")] {
+    for g in [5usize, 70] {
         let m = model(g);
         let secs = time(2.0, || {
             black_box(m.adapt(&w).expect("adapt"));
@@ -217,13 +228,10 @@ fn benches(c: &mut Criterion) {
             "steps/s",
             1.0,
             flops,
-            torch,
+            &torch.ms(&[&format!("adapt_g{g}")]),
         );
     }
-    for (hidden, n, torch) in [
-        (256usize, 256usize, "10.2 ms (1 thread)"),
-        (128, 128, "4.4 ms (1 thread)"),
-    ] {
+    for (hidden, n) in [(256usize, 256usize), (128, 128)] {
         let mut nets = sac_nets(hidden);
         let b = sac_batch(n);
         let secs = time(2.0, || sac_step(&mut nets, &b));
@@ -233,7 +241,7 @@ fn benches(c: &mut Criterion) {
             "updates/s",
             1.0,
             sac_flops(hidden, n),
-            torch,
+            &torch.ms(&[&format!("sac_{hidden}_b{n}")]),
         );
     }
 

@@ -1,7 +1,9 @@
-//! What both benchmarks share: the machine's own GEMM roofline they report shares of, and the
-//! random datasets they train and normalise on. Each bench includes it as `mod common;`.
+//! What both benchmarks share: the machine's own GEMM roofline they report shares of, the
+//! random datasets they train and normalise on, and PyTorch's figures for the same steps from
+//! this sitting ([`Torch`]). Each bench includes it as `mod common;`.
 
-use std::time::Instant;
+use std::path::PathBuf;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use mac_rl::data::Dataset;
 use mac_rl::nn::Threads;
@@ -57,11 +59,16 @@ pub fn roofline_now() -> f64 {
 }
 
 /// Measures and prints the roofline benchmarks report against: a 4096³ product on all threads
-/// (returned, GFLOP/s), then each of `shapes` `(m, n, k, threads)` for comparison.
-pub fn print_roofline(shapes: &[(usize, usize, usize, Threads)]) -> f64 {
+/// (returned, GFLOP/s) beside PyTorch's on all threads and on one, then each of `shapes`
+/// `(m, n, k, threads)` for comparison.
+pub fn print_roofline(shapes: &[(usize, usize, usize, Threads)], torch: &Torch) -> f64 {
     println!("== roofline: f32 GEMM through mac_rl::nn::gemm (best of 3) ==");
+    println!("{}", torch.status());
     let roof = measure(4096, 4096, 4096, Threads::Auto, 0.5);
-    println!("4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)");
+    println!(
+        "4096×4096×4096, all threads       {roof:>7.1} GFLOP/s  (the roofline below)  PyTorch: {}",
+        torch.gflops(&["gemm_4096", "gemm_4096_1t"])
+    );
     for &(m, n, k, t) in shapes {
         println!(
             "{m:>5}×{n:>4}×{k:>4}, {:<13}       {:>7.1} GFLOP/s",
@@ -70,4 +77,144 @@ pub fn print_roofline(shapes: &[(usize, usize, usize, Threads)]) -> f64 {
         );
     }
     roof
+}
+
+/// The command that writes PyTorch's figures, as the benches name it.
+pub const TORCH_COMMAND: &str = "scripts/pytorch-bench.sh";
+
+/// How old PyTorch's figures may be to count as this sitting's, in seconds.
+const TORCH_MAX_AGE: u64 = 3600;
+
+/// PyTorch's figures for the benches' steps, from the JSON that `scripts/pytorch-bench.sh`
+/// writes (`target/pytorch-bench.json`). They are used only when that file was written less
+/// than an hour ago on a CPU of this model: figures from another machine or another hour are
+/// not comparable with ours (a shared machine's speed drifts by tens of percent).
+pub struct Torch {
+    figures: Option<serde_json::Map<String, serde_json::Value>>,
+    status: String,
+}
+
+impl Torch {
+    /// Reads `target/pytorch-bench.json` under the repository, keeping its figures only when
+    /// they are from this sitting; the reason when they are not is kept for [`Torch::status`].
+    pub fn load() -> Self {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/pytorch-bench.json");
+        match Self::read(&path) {
+            Ok((figures, status)) => Self {
+                figures: Some(figures),
+                status,
+            },
+            Err(why) => Self {
+                figures: None,
+                status: format!(
+                    "PyTorch: no figures ({why}); run `bash {TORCH_COMMAND}` in the same sitting"
+                ),
+            },
+        }
+    }
+
+    fn read(
+        path: &std::path::Path,
+    ) -> Result<(serde_json::Map<String, serde_json::Value>, String), String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let doc: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let field = |k: &str| {
+            doc.get(k)
+                .ok_or_else(|| format!("{} has no `{k}`", path.display()))
+        };
+        let stamp = field("timestamp")?
+            .as_u64()
+            .ok_or("its timestamp is not a whole number")?;
+        let now = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        // A minute of slack for a timestamp ahead of this clock; older than an hour is stale.
+        if stamp > now + 60 || now.saturating_sub(stamp) >= TORCH_MAX_AGE {
+            let age = now.saturating_sub(stamp);
+            return Err(format!(
+                "{} was written {} min ago, not within the hour",
+                path.display(),
+                age / 60
+            ));
+        }
+        let theirs = field("cpu")?.as_str().unwrap_or_default();
+        let ours = cpu_model().ok_or("this CPU's model is unknown (no /proc/cpuinfo)")?;
+        if theirs != ours {
+            return Err(format!(
+                "{} is from another CPU ({theirs:?}, this is {ours:?})",
+                path.display()
+            ));
+        }
+        let figures = field("figures")?
+            .as_object()
+            .cloned()
+            .ok_or("its `figures` is not an object")?;
+        let version = field("torch")?.as_str().unwrap_or("?");
+        let quick = doc.get("quick").and_then(|q| q.as_bool()).unwrap_or(false);
+        let status = format!(
+            "PyTorch {version} figures from {} ({} min ago, this CPU{}), median of {} repetitions",
+            path.display(),
+            now.saturating_sub(stamp) / 60,
+            if quick { ", a --quick smoke run" } else { "" },
+            doc.get("reps").and_then(|r| r.as_u64()).unwrap_or(0)
+        );
+        Ok((figures, status))
+    }
+
+    /// One line saying where the PyTorch figures come from, or why there are none.
+    pub fn status(&self) -> &str {
+        &self.status
+    }
+
+    /// PyTorch's figures `keys` in milliseconds with their thread counts, joined by commas; `—`
+    /// when the script measures no such step, or the command to run when there is no file of
+    /// this sitting.
+    pub fn ms(&self, keys: &[&str]) -> String {
+        self.cells(keys, |f| {
+            f.get("ms")
+                .and_then(|v| v.as_f64())
+                .map(|ms| format!("{ms:.2} ms"))
+        })
+    }
+
+    /// As [`Torch::ms`], in GFLOP/s.
+    pub fn gflops(&self, keys: &[&str]) -> String {
+        self.cells(keys, |f| {
+            f.get("gflops")
+                .and_then(|v| v.as_f64())
+                .map(|g| format!("{g:.1} GFLOP/s"))
+        })
+    }
+
+    fn cells(&self, keys: &[&str], value: impl Fn(&serde_json::Value) -> Option<String>) -> String {
+        let Some(figures) = &self.figures else {
+            return format!("run {TORCH_COMMAND} in the same sitting");
+        };
+        let cells: Vec<String> = keys
+            .iter()
+            .filter_map(|k| figures.get(*k))
+            .filter_map(|f| {
+                let threads = f.get("threads").and_then(|t| t.as_u64()).unwrap_or(0);
+                let unit = if threads == 1 { "thread" } else { "threads" };
+                value(f).map(|v| format!("{v} ({threads} {unit})"))
+            })
+            .collect();
+        if cells.is_empty() {
+            "—".into()
+        } else {
+            cells.join(", ")
+        }
+    }
+}
+
+/// This CPU's model as `scripts/pytorch_bench.py` records it: the first `model name` of
+/// `/proc/cpuinfo`.
+fn cpu_model() -> Option<String> {
+    let info = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    info.lines()
+        .filter(|l| l.starts_with("model name"))
+        .find_map(|l| l.split_once(':'))
+        .map(|(_, v)| v.trim().to_string())
 }
