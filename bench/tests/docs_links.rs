@@ -11,9 +11,10 @@ use std::path::{Path, PathBuf};
 
 /// Path prefixes that name what a run, the build or the set-up creates, so a fresh checkout
 /// does not hold them.
-const CREATED_BY_RUNS: [&str; 9] = [
+const CREATED_BY_RUNS: [&str; 10] = [
     "runs/",          // mac-bench's default output folders (`runs/quick/`, `runs/cpu/`)
     "robots/corpus/", // scripts/urdf-corpus.sh downloads the URDF corpus there (git-ignored)
+    ".venv-bench/",   // scripts/pytorch-bench.sh installs PyTorch there (git-ignored)
     "target/",        // cargo's build output
     ".mujoco/",       // the MuJoCo library that `make setup` downloads
     // A run folder's own subfolders, named relative to the run folder.
