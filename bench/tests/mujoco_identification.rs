@@ -29,10 +29,16 @@ fn the_quick_presets_enn_identifies_the_training_tasks() {
         "test.steps_per_task=2".into(),
         "test.seeds=1".into(),
         r#"test.methods=["fmpc"]"#.into(),
+        // Random-action data only, as the test was written for: the preset's policy data and
+        // aggregation round would multiply its time.
+        "policy_data.rollouts=0".into(),
+        "aggregate.rounds=0".into(),
     ] {
         l.set(&set).unwrap();
     }
-    let cfg = l.build().unwrap();
+    let mut cfg = l.build().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    cfg.rebase_input_paths(|p| (!p.is_absolute()).then(|| root.join(p)));
     let fc = cfg.resolve(FAMILY).unwrap();
     assert_eq!(fc.adapt.selection, EmbeddingSelection::Argmax);
     let factory = backends::mujoco();

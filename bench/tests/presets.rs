@@ -28,7 +28,7 @@ fn presets_resolve_for_every_family() {
                 if name == "toy" { 200 } else { 500 }
             );
             let mut methods = Method::TABLE.to_vec();
-            if name == "cpu" {
+            if name == "cpu" || (name == "quick" && f == "half_cheetah_disabled") {
                 methods.push(Method::Reference);
             }
             assert_eq!(fc.test.methods, methods, "{name} {f}");
@@ -36,16 +36,28 @@ fn presets_resolve_for_every_family() {
     }
 }
 
-/// Only the `cpu` preset aggregates the planners' own rollouts, and only on the two cheetahs
-/// (the Ants' budget is spent): five rounds of 500 planner steps per training task on
+/// The `cpu` preset aggregates the planners' own rollouts on the two cheetahs only (the Ants'
+/// budget is spent): five rounds of 500 planner steps per training task on
 /// HalfCheetah-disabled (5 tasks) and six of 250 on the pier (9 tasks), each weighted as 5000
-/// transitions of the task's 100 000.
+/// transitions of the task's 100 000. The quick preset runs one round of 500 steps on
+/// HalfCheetah-disabled (chosen on validation episodes), the paper preset none.
 #[test]
-fn only_the_cpu_preset_aggregates_and_only_on_the_cheetahs() {
+fn only_the_cpu_and_quick_presets_aggregate_and_only_on_the_cheetahs() {
     for name in ["quick", "cpu", "paper"] {
         let cfg = preset(name);
         for f in &cfg.families {
             let ag = cfg.resolve(f).unwrap().aggregate;
+            if name == "quick" {
+                let want = if f == "half_cheetah_disabled" { 1 } else { 0 };
+                assert_eq!(ag.rounds, want, "{name} {f}");
+                if want > 0 {
+                    assert_eq!(
+                        (ag.rollouts * ag.rollout_len * ag.repeat, ag.iterations),
+                        (5000, 1000)
+                    );
+                }
+                continue;
+            }
             let on = name == "cpu" && f.starts_with("half_cheetah");
             let rounds = match (on, f.as_str()) {
                 (false, _) => 0,
@@ -124,9 +136,10 @@ fn paper_and_quick_presets_agree_on_what_the_network_sees_and_mac_paper_is_the_p
 }
 
 /// The `cpu` preset plans RMPC and FMPC with CEM at random shooting's model cost (1000 rows per
-/// control step) on every family; the quick and paper presets keep the paper's random shooting.
+/// control step) on every family, the quick preset on HalfCheetah-disabled (500 rows, as its
+/// random shooting elsewhere); the paper preset keeps the paper's random shooting.
 #[test]
-fn only_the_cpu_preset_plans_the_baselines_with_cem() {
+fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
     use mac_bench::MpcPlanner;
     for name in ["quick", "cpu", "paper"] {
         let cfg = preset(name);
@@ -134,12 +147,20 @@ fn only_the_cpu_preset_plans_the_baselines_with_cem() {
             let fc = cfg.resolve(f).unwrap();
             for mpc in [&fc.rmpc, &fc.fmpc] {
                 match mpc.planner(0) {
+                    MpcPlanner::Cem(c) if name == "quick" => {
+                        assert_eq!(f, "half_cheetah_disabled", "{name} {f}");
+                        assert_eq!((c.population, c.iterations, c.elites), (100, 5, 10));
+                        assert_eq!(mpc.rows_per_step(), 500);
+                    }
                     MpcPlanner::Cem(c) => {
                         assert_eq!(name, "cpu", "{name} {f}");
                         assert_eq!((c.population, c.iterations, c.elites), (200, 5, 20));
                         assert_eq!(mpc.rows_per_step(), 1000);
                     }
-                    MpcPlanner::Shooting(_) => assert_ne!(name, "cpu", "{f}"),
+                    MpcPlanner::Shooting(_) => {
+                        assert_ne!(name, "cpu", "{f}");
+                        assert!(name != "quick" || f != "half_cheetah_disabled", "{f}");
+                    }
                 }
             }
         }
