@@ -1,8 +1,5 @@
 //! [`NeuralModel`]: the MLP (RMPC) and the Embedding Neural Network (ENN, FAMLE) dynamics model.
 
-use std::collections::HashMap;
-use std::path::Path;
-
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -10,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use super::adapt::AdaptConfig;
 use super::{Context, DynamicsModel, FrozenNet, ModelError, Normalizer, Window, check_batch};
 use crate::data::Dataset;
-use crate::nn::{Activation, Mlp, Tape, tensors, uniform};
+use crate::nn::{Activation, Mlp, Tape, uniform};
+
+mod file;
 
 /// Architecture and adaptation settings of a [`NeuralModel`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -46,20 +45,6 @@ impl Default for ModelConfig {
         }
     }
 }
-
-/// What a model file records besides the weights.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct ModelMeta {
-    format: u32,
-    state_dim: usize,
-    action_dim: usize,
-    n_tasks: usize,
-    config: ModelConfig,
-    normalizer: Normalizer,
-}
-
-const FORMAT: u32 = 1;
-const META_KEY: &str = "mac-rl.model";
 
 /// Transitions normalised for training: inputs `(s, a)` and delta targets, row-major.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -421,73 +406,6 @@ impl NeuralModel {
             likely_task: Some(task),
             ..Context::default()
         })
-    }
-
-    /// Saves weights, embeddings, normaliser and configuration to one safetensors file,
-    /// atomically (written beside the target, then renamed).
-    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
-        let file_err = |m: String| ModelError::File {
-            path: path.display().to_string(),
-            message: m,
-        };
-        let mut named = self.net.named_tensors("net");
-        if let Some(e) = &self.embeddings {
-            named.push((
-                "embeddings".into(),
-                vec![self.n_tasks, self.config.embedding_dim],
-                e.clone(),
-            ));
-        }
-        let meta = ModelMeta {
-            format: FORMAT,
-            state_dim: self.state_dim,
-            action_dim: self.action_dim,
-            n_tasks: self.n_tasks,
-            config: self.config.clone(),
-            normalizer: self.normalizer.clone(),
-        };
-        let json = serde_json::to_string(&meta).map_err(|e| file_err(e.to_string()))?;
-        let info = HashMap::from([(META_KEY.to_string(), json)]);
-        let bytes = tensors::serialize(&named, Some(info)).map_err(|e| file_err(e.to_string()))?;
-        crate::data::write_atomic(path, &bytes).map_err(|e| file_err(e.to_string()))
-    }
-
-    /// Loads a model written by [`NeuralModel::save`]; a truncated, foreign or inconsistent
-    /// file is an error that names the file.
-    pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let file_err = |m: String| ModelError::File {
-            path: path.display().to_string(),
-            message: m,
-        };
-        let bytes = std::fs::read(path).map_err(|e| file_err(e.to_string()))?;
-        let st_meta = tensors::metadata(&bytes).map_err(|e| file_err(e.to_string()))?;
-        let json = st_meta
-            .as_ref()
-            .and_then(|m| m.get(META_KEY))
-            .ok_or_else(|| file_err("no mac-rl model metadata (not a model file?)".into()))?;
-        let meta: ModelMeta =
-            serde_json::from_str(json).map_err(|e| file_err(format!("bad metadata: {e}")))?;
-        if meta.format != FORMAT {
-            return Err(file_err(format!(
-                "format {} but this build reads {FORMAT}",
-                meta.format
-            )));
-        }
-        let mut map =
-            tensors::deserialize(&bytes).map_err(|e| file_err(format!("corrupt tensors: {e}")))?;
-        let mut model = Self::new(meta.state_dim, meta.action_dim, meta.n_tasks, meta.config)?;
-        model.normalizer = meta.normalizer;
-        model
-            .net
-            .load_named(&mut map, "net")
-            .map_err(|e| file_err(e.to_string()))?;
-        if model.embeddings.is_some() {
-            let shape = [model.n_tasks, model.config.embedding_dim];
-            let e = tensors::take(&mut map, "embeddings", &shape)
-                .map_err(|e| file_err(e.to_string()))?;
-            model.embeddings = Some(e);
-        }
-        Ok(model)
     }
 }
 
