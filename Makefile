@@ -8,7 +8,7 @@
 
 CARGO ?= cargo
 
-.PHONY: run test setup setup-slurm bench lint
+.PHONY: run test setup setup-slurm bench bench-publish lint
 
 setup:
 	@bash scripts/setup-mujoco.sh
@@ -36,6 +36,20 @@ bench: setup
 	@if [ "$(PYTORCH)" = 1 ]; then bash scripts/pytorch-bench.sh || \
 		echo "make bench: the PyTorch side failed (see above); the Rust benches run without it" >&2; fi
 	$(CARGO) bench --workspace
+
+# The performance table of docs/performance.md: PyTorch's side, then the summaries of the
+# planning and training benches alone (no criterion group matches `zzz_nomatch`), copied into
+# results/performance/<isa>/ and rendered by `mac-bench docs`. Run it on a quiet machine.
+bench-publish: setup
+	bash scripts/pytorch-bench.sh
+	$(CARGO) bench --bench planning -- zzz_nomatch
+	$(CARGO) bench --bench training -- zzz_nomatch
+	@isa=$$(sed -n 's/.*"isa": "\(.*\)".*/\1/p' target/bench-summary/training.json); \
+		test -n "$$isa" || { echo "bench-publish: no isa in target/bench-summary/training.json" >&2; exit 1; }; \
+		mkdir -p results/performance/$$isa && \
+		cp target/bench-summary/planning.json target/bench-summary/training.json results/performance/$$isa/ && \
+		echo "bench-publish: summaries in results/performance/$$isa/"
+	$(CARGO) run --release -p mac-bench -- docs
 
 # Formatting, clippy and rustdoc, each with warnings as errors (broken intra-doc links
 # included); tools/ is a workspace of its own (kept out of `make test`): linted here so it

@@ -25,7 +25,7 @@ use std::time::Instant;
 
 mod common;
 
-use common::{Torch, print_roofline, random_dataset, roofline_now};
+use common::{Summary, Torch, print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
@@ -62,7 +62,14 @@ fn model_with(activation: Activation) -> NeuralModel {
     m
 }
 
-fn summary(label: &str, flops: f64, rows: f64, torch: &str, mut f: impl FnMut()) {
+fn summary(
+    out: &mut Summary,
+    torch: &Torch,
+    (label, key): (&str, &str),
+    flops: f64,
+    rows: f64,
+    mut f: impl FnMut(),
+) {
     f();
     let reps = 3;
     let t = Instant::now();
@@ -74,12 +81,14 @@ fn summary(label: &str, flops: f64, rows: f64, torch: &str, mut f: impl FnMut())
     // taken against a roofline measured right after the figure.
     let roof = roofline_now();
     println!(
-        "{label:<26} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  {:>4.0}% of {roof:>5.1}  PyTorch: {torch}",
+        "{label:<26} {:>9.2} ms  {:>10.0} rows/s  {:>6.1} GFLOP/s  {:>4.0}% of {roof:>5.1}  PyTorch: {}",
         dt * 1e3,
         rows / dt,
         flops / dt / 1e9,
-        flops / dt / 1e9 / roof * 100.0
+        flops / dt / 1e9 / roof * 100.0,
+        torch.ms(&[key])
     );
+    out.push(label, dt * 1e3, flops / dt / 1e9, roof, torch, &[key]);
 }
 
 fn benches(c: &mut Criterion) {
@@ -94,7 +103,7 @@ fn benches(c: &mut Criterion) {
     let obs: Vec<f64> = (0..S).map(|i| (i as f64 * 0.1).sin()).collect();
     let torch = Torch::load();
 
-    print_roofline(
+    let roof = print_roofline(
         &[
             (256, 512, 512, Threads::One),
             (256, 512, 34, Threads::One),
@@ -102,6 +111,7 @@ fn benches(c: &mut Criterion) {
         ],
         &torch,
     );
+    let mut out = Summary::new("planning", roof, &torch);
     println!(
         "== summary (mean of 3 after one warm-up; share of the 4096³ roofline measured right after each line) =="
     );
@@ -129,11 +139,16 @@ fn benches(c: &mut Criterion) {
         let ctx = model.task_context(1).expect("context");
         let st: Vec<f32> = (0..n * S).map(|i| (i as f32 * 0.37).sin()).collect();
         let ac: Vec<f32> = (0..n * A).map(|i| (i as f32 * 0.11).cos()).collect();
-        let mut out = vec![0.0f32; n * S];
+        let mut pred = vec![0.0f32; n * S];
         let key = format!("forward_{n}_{name}");
-        summary(&label, fpr * n as f64, n as f64, &torch.ms(&[&key]), || {
-            model.predict(&ctx, &st, &ac, &mut out).expect("predict")
-        });
+        summary(
+            &mut out,
+            &torch,
+            (&label, &key),
+            fpr * n as f64,
+            n as f64,
+            || model.predict(&ctx, &st, &ac, &mut pred).expect("predict"),
+        );
     }
     for (n, h) in [(1024usize, 10usize), (1024, 20), (8192, 10), (8192, 20)] {
         let mut mpc = RandomShooting::new(
@@ -146,10 +161,11 @@ fn benches(c: &mut Criterion) {
         )
         .expect("mpc");
         summary(
-            &format!("MPC step n={n} H={h}"),
+            &mut out,
+            &torch,
+            (&format!("MPC step n={n} H={h}"), &format!("mpc_{n}_h{h}")),
             fpr * (n * h) as f64,
             (n * h) as f64,
-            &torch.ms(&[&format!("mpc_{n}_h{h}")]),
             || {
                 black_box(mpc.plan(&obs, &m, &ctx).expect("plan"));
             },
@@ -159,15 +175,18 @@ fn benches(c: &mut Criterion) {
         let ref_rows = 1 + elites * (h - 1);
         let rows = (n * h + ref_rows) as f64;
         summary(
-            &format!("MAC step n={n} H={h}"),
+            &mut out,
+            &torch,
+            (&format!("MAC step n={n} H={h}"), &format!("mac_{n}_h{h}")),
             fpr * rows,
             rows,
-            &torch.ms(&[&format!("mac_{n}_h{h}")]),
             || {
                 black_box(mac.plan(&obs, &m, &ctx).expect("plan"));
             },
         );
     }
+
+    out.write();
 
     let mut g = c.benchmark_group("forward");
     g.sample_size(10);

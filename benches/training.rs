@@ -22,7 +22,7 @@ use std::time::Instant;
 
 mod common;
 
-use common::{Torch, print_roofline, random_dataset, roofline_now};
+use common::{Summary, Torch, print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
@@ -154,23 +154,32 @@ fn time(min_secs: f64, mut f: impl FnMut()) -> f64 {
     t.elapsed().as_secs_f64() / f64::from(reps)
 }
 
-fn line(label: &str, secs: f64, unit: &str, per: f64, flops: f64, torch: &str) {
+fn line(
+    out: &mut Summary,
+    torch: &Torch,
+    (label, keys): (&str, &[&str]),
+    secs: f64,
+    (unit, per): (&str, f64),
+    flops: f64,
+) {
     let gf = flops / secs / 1e9;
     // The share is taken against a roofline measured right after the figure: this shared
     // machine's GEMM speed moves by tens of percent between minutes.
     let roof = roofline_now();
     println!(
-        "{label:<40} {:>8.3} ms {:>9.0} {unit:<10} {:>6.1} GFLOP/s {:>4.0}% of {roof:>5.1}   PyTorch: {torch}",
+        "{label:<40} {:>8.3} ms {:>9.0} {unit:<10} {:>6.1} GFLOP/s {:>4.0}% of {roof:>5.1}   PyTorch: {}",
         secs * 1e3,
         per / secs,
         gf,
-        gf / roof * 100.0
+        gf / roof * 100.0,
+        torch.ms(keys)
     );
+    out.push(label, secs * 1e3, gf, roof, torch, keys);
 }
 
 fn benches(c: &mut Criterion) {
     let torch = Torch::load();
-    print_roofline(
+    let roof = print_roofline(
         &[
             (32, 512, 512, Threads::Auto),
             (32, 512, 512, Threads::One),
@@ -181,6 +190,7 @@ fn benches(c: &mut Criterion) {
         ],
         &torch,
     );
+    let mut out = Summary::new("training", roof, &torch);
 
     println!("== summary (share of the 4096³ roofline measured right after each line) ==");
     let sets: Vec<Dataset> = (0..TASKS)
@@ -205,12 +215,15 @@ fn benches(c: &mut Criterion) {
             it += 1;
         }) / (K * mb) as f64;
         line(
-            &format!("REPTILE inner step 3×512 b32, meta_batch {mb}"),
+            &mut out,
+            &torch,
+            (
+                &format!("REPTILE inner step 3×512 b32, meta_batch {mb}"),
+                keys,
+            ),
             secs,
-            "steps/s",
-            1.0,
+            ("steps/s", 1.0),
             train_flops(&sizes, 32),
-            &torch.ms(keys),
         );
     }
     let w = window();
@@ -223,12 +236,15 @@ fn benches(c: &mut Criterion) {
             (TASKS * 16) as f64 * sizes.windows(2).map(|w| 2 * w[0] * w[1]).sum::<usize>() as f64;
         let flops = fwd + (g as f64) * train_flops(&sizes, 16);
         line(
-            &format!("adaptation o 16, g {g}"),
+            &mut out,
+            &torch,
+            (
+                &format!("adaptation o 16, g {g}"),
+                &[&format!("adapt_g{g}")],
+            ),
             secs,
-            "steps/s",
-            1.0,
+            ("steps/s", 1.0),
             flops,
-            &torch.ms(&[&format!("adapt_g{g}")]),
         );
     }
     for (hidden, n) in [(256usize, 256usize), (128, 128)] {
@@ -236,14 +252,18 @@ fn benches(c: &mut Criterion) {
         let b = sac_batch(n);
         let secs = time(2.0, || sac_step(&mut nets, &b));
         line(
-            &format!("SAC update [{hidden}, {hidden}] batch {n}"),
+            &mut out,
+            &torch,
+            (
+                &format!("SAC update [{hidden}, {hidden}] batch {n}"),
+                &[&format!("sac_{hidden}_b{n}")],
+            ),
             secs,
-            "updates/s",
-            1.0,
+            ("updates/s", 1.0),
             sac_flops(hidden, n),
-            &torch.ms(&[&format!("sac_{hidden}_b{n}")]),
         );
     }
+    out.write();
 
     let mut g = c.benchmark_group("training");
     g.sample_size(10);

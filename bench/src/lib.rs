@@ -65,6 +65,7 @@ mod config;
 pub mod deviations;
 mod metatest;
 pub mod paper;
+pub mod performance;
 mod pipeline;
 mod plot;
 pub mod report;
@@ -359,28 +360,9 @@ impl Provenance {
                 .and_then(|l| l.split_once(':'))
                 .map(|(_, v)| v.trim().to_string())
         });
-        self.isa = Some(vector_isa().to_string());
+        self.isa = Some(mac_rl::nn::vector_isa().to_string());
         self.threads = Some(rayon::current_num_threads());
         self
-    }
-}
-
-/// The widest vector instruction set of this CPU that the matrix kernels can use.
-fn vector_isa() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return "avx512f";
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            return "avx2+fma";
-        }
-        "sse2"
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        std::env::consts::ARCH
     }
 }
 

@@ -8,7 +8,9 @@
 //! - [`load`] reads that tree back;
 //! - [`generated_pages`] renders the blocks between `<!-- generated:NAME begin -->` and
 //!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`), `docs/results.md`
-//!   (`results`) and `docs/deviations.md` (`deviations`); `mac-bench docs` writes them, and a
+//!   (`results`), `docs/deviations.md` (`deviations`), `docs/analysis/quick-preset.md`
+//!   (`quick-tuning`) and `docs/performance.md` (`performance`, from the benchmark summaries
+//!   of [`super::performance`]); `mac-bench docs` writes them, and a
 //!   test fails when the committed pages differ from what this renders.
 
 use std::fmt::Write as _;
@@ -163,6 +165,10 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> RunnerResult<T> {
 pub fn load(results_root: &Path) -> RunnerResult<Vec<Published>> {
     let mut out = Vec::new();
     for preset in sorted_dirs(results_root)? {
+        // Benchmark summaries, not run summaries (see `performance`).
+        if preset == "performance" {
+            continue;
+        }
         for split in sorted_dirs(&results_root.join(&preset))? {
             for family in sorted_dirs(&results_root.join(&preset).join(&split))? {
                 let dir = results_root.join(&preset).join(&split).join(&family);
@@ -226,7 +232,7 @@ fn sorted_dirs(dir: &Path) -> RunnerResult<Vec<String>> {
 }
 
 /// `YYYY-MM-DD` of a Unix time (UTC), by the days-from-civil inverse.
-fn date_of(secs: u64) -> String {
+pub(crate) fn date_of(secs: u64) -> String {
     let days = (secs / 86_400) as i64 + 719_468;
     let era = days.div_euclid(146_097);
     let doe = days.rem_euclid(146_097);
@@ -447,7 +453,7 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
 
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
 /// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
-/// `docs/deviations.md` and `docs/analysis/quick-preset.md`.
+/// `docs/deviations.md`, `docs/analysis/quick-preset.md` and `docs/performance.md`.
 pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let all = load(&repo.join("results"))?;
     let read = |rel: &str| {
@@ -469,6 +475,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "docs/analysis/quick-preset.md",
             "quick-tuning",
             steps_table(&repo.join("results/quick/validation/half_cheetah_disabled/steps"))?,
+        ),
+        (
+            "docs/performance.md",
+            "performance",
+            super::performance::page_block(&super::performance::load(&repo.join("results"))?),
         ),
     ] {
         let text = replace_block(&read(rel)?, name, &body, rel)?;

@@ -1,6 +1,7 @@
 //! What both benchmarks share: the machine's own GEMM roofline they report shares of, the
-//! random datasets they train and normalise on, and PyTorch's figures for the same steps from
-//! this sitting ([`Torch`]). Each bench includes it as `mod common;`.
+//! random datasets they train and normalise on, PyTorch's figures for the same steps from this
+//! sitting ([`Torch`]), and the summary file each bench writes ([`Summary`]). Each bench
+//! includes it as `mod common;`.
 
 use std::path::PathBuf;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
@@ -92,6 +93,7 @@ const TORCH_MAX_AGE: u64 = 3600;
 pub struct Torch {
     figures: Option<serde_json::Map<String, serde_json::Value>>,
     status: String,
+    version: Option<String>,
 }
 
 impl Torch {
@@ -100,12 +102,14 @@ impl Torch {
     pub fn load() -> Self {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/pytorch-bench.json");
         match Self::read(&path) {
-            Ok((figures, status)) => Self {
+            Ok((figures, status, version)) => Self {
                 figures: Some(figures),
                 status,
+                version: Some(version),
             },
             Err(why) => Self {
                 figures: None,
+                version: None,
                 status: format!(
                     "PyTorch: no figures ({why}); run `bash {TORCH_COMMAND}` in the same sitting"
                 ),
@@ -115,7 +119,7 @@ impl Torch {
 
     fn read(
         path: &std::path::Path,
-    ) -> Result<(serde_json::Map<String, serde_json::Value>, String), String> {
+    ) -> Result<(serde_json::Map<String, serde_json::Value>, String, String), String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let doc: serde_json::Value =
@@ -160,7 +164,7 @@ impl Torch {
             if quick { ", a --quick smoke run" } else { "" },
             doc.get("reps").and_then(|r| r.as_u64()).unwrap_or(0)
         );
-        Ok((figures, status))
+        Ok((figures, status, version.to_string()))
     }
 
     /// One line saying where the PyTorch figures come from, or why there are none.
@@ -186,6 +190,21 @@ impl Torch {
                 .and_then(|v| v.as_f64())
                 .map(|g| format!("{g:.1} GFLOP/s"))
         })
+    }
+
+    /// PyTorch's figures `keys` as `(key, milliseconds, threads)`, those it measured.
+    pub fn figures(&self, keys: &[&str]) -> Vec<(String, f64, u64)> {
+        let Some(figures) = &self.figures else {
+            return Vec::new();
+        };
+        keys.iter()
+            .filter_map(|k| {
+                let f = figures.get(*k)?;
+                let ms = f.get("ms")?.as_f64()?;
+                let threads = f.get("threads").and_then(|t| t.as_u64()).unwrap_or(0);
+                Some(((*k).to_string(), ms, threads))
+            })
+            .collect()
     }
 
     fn cells(&self, keys: &[&str], value: impl Fn(&serde_json::Value) -> Option<String>) -> String {
@@ -217,4 +236,106 @@ fn cpu_model() -> Option<String> {
         .filter(|l| l.starts_with("model name"))
         .find_map(|l| l.split_once(':'))
         .map(|(_, v)| v.trim().to_string())
+}
+
+/// One bench's summary figures, written as JSON to `target/bench-summary/<bench>.json` when the
+/// summary is done: `make bench-publish` copies them into `results/performance/<isa>/`, from
+/// which `mac-bench docs` renders the table of docs/performance.md. Each row keeps the
+/// roofline measured right after it and PyTorch's figures of the same sitting, if any.
+pub struct Summary {
+    bench: &'static str,
+    roofline: f64,
+    torch_status: String,
+    torch_version: Option<String>,
+    pytorch_gemm: Option<f64>,
+    rows: Vec<serde_json::Value>,
+}
+
+impl Summary {
+    /// An empty summary of `bench`, whose roofline at start was `roofline` GFLOP/s.
+    pub fn new(bench: &'static str, roofline: f64, torch: &Torch) -> Self {
+        Self {
+            bench,
+            roofline,
+            torch_status: torch.status().to_string(),
+            torch_version: torch.version.clone(),
+            pytorch_gemm: torch
+                .figures
+                .as_ref()
+                .and_then(|f| f.get("gemm_4096")?.get("gflops")?.as_f64()),
+            rows: Vec::new(),
+        }
+    }
+
+    /// Records one figure: `ms` per call, `gflops`, the roofline measured right after it, and
+    /// PyTorch's figures for `torch_keys` from `torch`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        label: &str,
+        ms: f64,
+        gflops: f64,
+        roofline: f64,
+        torch: &Torch,
+        torch_keys: &[&str],
+    ) {
+        let pytorch: Vec<serde_json::Value> = torch
+            .figures(torch_keys)
+            .into_iter()
+            .map(|(key, ms, threads)| serde_json::json!({"key": key, "ms": ms, "threads": threads}))
+            .collect();
+        self.rows.push(serde_json::json!({
+            "label": label,
+            "ms": ms,
+            "gflops": gflops,
+            "roofline": roofline,
+            "share": gflops / roofline,
+            "pytorch": pytorch,
+        }));
+    }
+
+    /// Writes the summary with this machine's CPU model, vector instruction set, thread count,
+    /// the commit (with `-dirty` for a changed work tree) and a Unix timestamp; a failure to
+    /// write is printed, not fatal (the figures are on screen).
+    pub fn write(self) {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let dir = root.join("target/bench-summary");
+        let path = dir.join(format!("{}.json", self.bench));
+        let doc = serde_json::json!({
+            "bench": self.bench,
+            "commit": commit(&root),
+            "timestamp": SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+            "cpu": cpu_model(),
+            "isa": mac_rl::nn::vector_isa(),
+            "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
+            "roofline": self.roofline,
+            "pytorch_gemm": self.pytorch_gemm,
+            "pytorch_version": self.torch_version,
+            "pytorch_status": self.torch_status,
+            "rows": self.rows,
+        });
+        let text = serde_json::to_string_pretty(&doc).expect("a JSON value serialises") + "\n";
+        match std::fs::create_dir_all(&dir).and_then(|()| std::fs::write(&path, text)) {
+            Ok(()) => println!("summary written to {}", path.display()),
+            Err(e) => println!("summary not written to {}: {e}", path.display()),
+        }
+    }
+}
+
+/// `git rev-parse --short HEAD` of `root`, with `-dirty` when tracked files differ from it;
+/// `None` outside a git checkout.
+fn commit(root: &std::path::Path) -> Option<String> {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(root)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let head = git(&["rev-parse", "--short", "HEAD"])?;
+    let dirty =
+        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    Some(if dirty { format!("{head}-dirty") } else { head })
 }

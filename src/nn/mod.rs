@@ -40,6 +40,7 @@ pub mod tensors;
 pub use gemm::Threads;
 pub use mlp::Mlp;
 pub use optim::{Adam, AdamState, SgdMomentum};
+pub use simd::vector_isa;
 pub use tape::{Grads, Tape, mse_grad};
 
 use rand::Rng;

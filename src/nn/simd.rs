@@ -7,6 +7,27 @@
 //! Results are bit-identical on every path: Rust never contracts `a·b + c` into an FMA by
 //! itself, and `+ − × ÷ √` are correctly rounded at every width.
 
+/// The widest vector instruction set of this CPU that the kernels use: `"avx512f"`,
+/// `"avx2+fma"`, `"sse2"`, or the architecture's name off x86-64. Run records and benchmark
+/// summaries carry it, since the kernels' speed (not their results) depends on it.
+pub fn vector_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512f";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return "avx2+fma";
+        }
+        "sse2"
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
+}
+
 /// Runs `f` compiled for AVX-512F when the CPU has it, else AVX2 + FMA, else the baseline.
 #[inline(always)]
 pub(crate) fn widest<R>(f: impl FnOnce() -> R) -> R {
