@@ -48,6 +48,7 @@ bench-publish: setup
 		test -n "$$isa" || { echo "bench-publish: no isa in target/bench-summary/training.json" >&2; exit 1; }; \
 		mkdir -p results/performance/$$isa && \
 		cp target/bench-summary/planning.json target/bench-summary/training.json results/performance/$$isa/ && \
+		cp target/pytorch-bench.json results/performance/$$isa/pytorch.json && \
 		echo "bench-publish: summaries in results/performance/$$isa/"
 	$(CARGO) run --release -p mac-bench -- docs
 

@@ -1,6 +1,7 @@
 //! The performance table of `docs/performance.md`, rendered from the benchmark summaries that
 //! `make bench-publish` commits under `results/performance/<isa>/` (`planning.json`,
-//! `training.json`, as `benches/common/mod.rs` writes them). One table per vector instruction
+//! `training.json`, as `benches/common/mod.rs` writes them, and `pytorch.json`, the PyTorch
+//! script's file of the same sitting). One table per vector instruction
 //! set, since the project's machine comes in two kinds (AVX2 and AVX-512) whose speeds differ.
 //!
 //! Each row carries our time, its GFLOP/s, its share of the f32 GEMM roofline measured right
@@ -83,7 +84,9 @@ pub fn load(root: &Path) -> RunnerResult<Vec<BenchSummary>> {
             continue;
         };
         for e in entries.flatten() {
-            if e.path().extension().is_some_and(|x| x == "json") {
+            // pytorch.json is PyTorch's own file of the sitting, kept beside as provenance.
+            if e.path().extension().is_some_and(|x| x == "json") && e.file_name() != "pytorch.json"
+            {
                 files.push(e.path());
             }
         }
@@ -158,7 +161,7 @@ pub fn page_block(all: &[BenchSummary]) -> String {
                 let _ = writeln!(
                     s,
                     "| {} | {} ms | {:.1} | {:.0} % of {:.1} | {torch} | {speedup} |",
-                    r.label,
+                    r.label.split_whitespace().collect::<Vec<_>>().join(" "),
                     fmt_ms(r.ms),
                     r.gflops,
                     100.0 * r.gflops / r.roofline,
