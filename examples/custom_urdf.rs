@@ -20,7 +20,7 @@ use std::sync::Arc;
 use anyhow::{Context as _, Result, bail};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use mac_rapier::tasks::{JointReach, gravity_family};
+use mac_rapier::tasks::{gravity_family, joint_reach};
 use mac_rapier::{ActuatorSpec, Base, BasePose, RapierOptions, RapierPhysics};
 use mac_rl::prelude::*;
 use rand::rngs::StdRng;
@@ -141,7 +141,7 @@ fn main() -> Result<()> {
     if physics.is_floating() {
         println!("the root starts at height {:.3} m", physics.qpos0()[2]);
     }
-    let reach = JointReach::for_rapier(&physics, None);
+    let reach = joint_reach(&physics, None);
     let target = reach.target.clone();
     let task: Arc<dyn Task> = Arc::new(reach);
     let family = gravity_family("custom_gravity", &args.train, &args.test);
@@ -233,7 +233,7 @@ fn main() -> Result<()> {
         let mut mac = Mac::for_model(mac_cfg, task.clone(), policy.clone(), &model, reference)?;
         let mut env = make_env(&mt.params)?;
         let obs = env.reset(Some(args.seed))?;
-        let mut agent = Agent::new(&model, &mut mac, 16);
+        let mut agent = Agent::with_window(&model, &mut mac, 16);
         let pb = bar(args.steps as u64, &mt.name);
         let recs = agent.run(&mut env, obs, args.steps, |_| pb.inc(1))?;
         pb.finish();

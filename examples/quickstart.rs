@@ -50,7 +50,7 @@ fn run() -> Result<f64> {
     // A held-out task: the agent adapts the ENN online from its last transitions.
     let mut env = toy_env(task, &family.test[0].params)?;
     let obs = env.reset(Some(0))?;
-    let mut agent = Agent::new(&enn, &mut mac, enn.config().adapt.window);
+    let mut agent = Agent::new(&enn, &mut mac);
     let records = agent.run(&mut env, obs, 100, |_| {})?;
     let total_reward: f64 = records.iter().map(|r| r.reward).sum();
     // README:end

@@ -127,7 +127,7 @@ fn main() -> Result<()> {
             };
             let mut env = toy_env(task.clone(), &mt.params)?;
             let obs = env.reset(Some(args.seed))?;
-            let mut agent = Agent::new(model, planner.as_mut(), 16);
+            let mut agent = Agent::new(model, planner.as_mut());
             let recs = agent.run(&mut env, obs, args.steps, |_| {})?;
             let reward: f64 = recs.iter().map(|r| r.reward).sum();
             let sim = recs

@@ -46,8 +46,19 @@ pub struct StepRecord {
 }
 
 impl<'a> Agent<'a> {
-    /// An agent keeping the `window` most recent transitions.
-    pub fn new(model: &'a dyn DynamicsModel, planner: &'a mut dyn Planner, window: usize) -> Self {
+    /// An agent keeping the model's [`DynamicsModel::adapt_window`] most recent transitions
+    /// (a [`crate::model::NeuralModel`]'s `adapt.window`), so window and model cannot disagree.
+    pub fn new(model: &'a dyn DynamicsModel, planner: &'a mut dyn Planner) -> Self {
+        let window = model.adapt_window();
+        Self::with_window(model, planner, window)
+    }
+
+    /// An agent keeping the `window` most recent transitions, whatever the model asks for.
+    pub fn with_window(
+        model: &'a dyn DynamicsModel,
+        planner: &'a mut dyn Planner,
+        window: usize,
+    ) -> Self {
         Self {
             model,
             planner,
@@ -175,7 +186,7 @@ mod tests {
         };
         let mut planner = RandomShooting::new(cfg, task.clone()).unwrap();
         let mut env = toy_env(task, &mt.params).unwrap();
-        let mut agent = Agent::new(&model, &mut planner, 4);
+        let mut agent = Agent::with_window(&model, &mut planner, 4);
         let cfg = CollectConfig {
             rollouts: 3,
             rollout_len: 40,

@@ -5,7 +5,8 @@
 //! baselines, on any physics engine that implements [`physics::Physics`].
 //!
 //! ## What is inside
-//! - [`physics`], [`task`], [`env`](mod@env): the contracts. A backend implements `Physics`; tasks are
+//! - [`physics`], [`task`], [`env`](mod@env): the contracts (and [`task::generic`]: a posture
+//!   task and a gravity family for any robot). A backend implements `Physics`; tasks are
 //!   written once against it; [`env::ControlEnv`] joins them with Gymnasium step semantics.
 //! - [`nn`]: the project's networks on plain `f32` buffers and the fused CPU trainer (forward
 //!   keeping activations, backward as GEMMs, in-place SGD-with-momentum and Adam) that REPTILE,
@@ -14,7 +15,8 @@
 //!   FAMLE online adaptation (most likely embedding, then gradient steps on weights and
 //!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
-//! - [`planner`]: random shooting and CEM MPC, and MAC (paper Alg. 3) with a reference policy.
+//! - [`planner`]: random shooting and CEM MPC, MAC (paper Alg. 3) with a reference policy, and
+//!   [`planner::PolicyPlanner`], any policy behind the planner trait (the reference alone).
 //! - [`agent`]: the meta-testing loop (adapt every step, plan, act).
 //! - [`policy`]: the `Policy` trait, closure policies, and soft actor-critic ([`policy::Sac`]),
 //!   which trains reference policies on any environment and saves them as [`policy::SacPolicy`].
@@ -31,6 +33,12 @@
 //!   in `benches/training.rs` and `benches/planning.rs`.
 //! - Feature `candle` (off by default): conversions of the networks to candle tensors
 //!   (`nn::candle`), the reference the trainer is tested against and a way to candle's devices.
+//!
+//! ## Using it from your crate
+//! Add `[profile.dev.package."*"] opt-level = 3` to your `Cargo.toml`: without it, debug builds
+//! and `cargo test` run the matrix kernels and `rayon` unoptimised and training is tens of
+//! times slower. A new backend starts from the template crate `examples/custom_backend/` of the
+//! repository (a pendulum, its task, the conformance tests, a MAC program).
 //!
 //! ## Limitations
 //! - CPU only; at the paper's scale a MAC step takes seconds on 2 cores, so the CPU presets
@@ -50,6 +58,10 @@ pub mod policy;
 pub mod task;
 pub mod testing;
 
+/// The `rand` this crate is built against (0.9): [`task::Task::initialize`] takes its
+/// `RngCore`, so a backend or task crate can use this one instead of pinning the same version.
+pub use rand;
+
 /// The names most programs need.
 pub mod prelude {
     pub use crate::agent::{Agent, StepRecord};
@@ -60,10 +72,15 @@ pub mod prelude {
         AdaptConfig, Context, DynamicsModel, EmbeddingSelection, ModelConfig, NeuralModel, Window,
     };
     pub use crate::nn::Activation;
-    pub use crate::physics::{Perturbation, Physics, PhysicsError, TaskParams};
+    pub use crate::physics::{
+        Perturbation, Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams,
+    };
     pub use crate::planner::{
-        Cem, CemConfig, Mac, MacConfig, Planner, RandomShooting, ShootingConfig,
+        Cem, CemConfig, Mac, MacConfig, PlanError, Planner, PolicyPlanner, RandomShooting,
+        ShootingConfig,
     };
     pub use crate::policy::{FnPolicy, Policy};
+    pub use crate::task::generic::{JointReach, gravity_family};
     pub use crate::task::{MetaTask, Task, TaskFamily};
+    pub use rand::RngCore;
 }

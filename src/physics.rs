@@ -99,8 +99,12 @@ impl std::fmt::Debug for Snapshot {
 ///
 /// Perturbations are absolute with respect to the nominal model: applying a new
 /// [`TaskParams`] first undoes the previous one.
+///
+/// The enum is `#[non_exhaustive]`: a backend matches the kinds it implements and answers
+/// [`PhysicsError::Unsupported`] for the rest, so new kinds do not break it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
+#[non_exhaustive]
 pub enum Perturbation {
     /// World gravity vector in m/s².
     Gravity {
@@ -130,6 +134,21 @@ pub enum Perturbation {
         /// Scale of the limb's lengths (geom extents along the limb and child offsets);
         /// 1.0 keeps the lengths.
         length: f64,
+    },
+    /// Multiply the mass (and with it the rotational inertia) of one body, not its descendants.
+    BodyMass {
+        /// Body name.
+        body: String,
+        /// Factor on the body's mass and inertia (> 0).
+        scale: f64,
+    },
+    /// A named value only some backend understands (a friction coefficient, a motor constant):
+    /// the backend that knows `name` applies it, every other one answers `Unsupported`.
+    Custom {
+        /// What the value sets, in the backend's own vocabulary.
+        name: String,
+        /// The value.
+        value: f64,
     },
 }
 

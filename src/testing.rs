@@ -54,6 +54,8 @@ pub struct ToyParams {
     pub drag: [f64; 2],
     /// Constant acceleration in the plane.
     pub accel: [f64; 2],
+    /// Mass of the point (1 nominal): actuator and drag forces are divided by it.
+    pub mass: f64,
 }
 
 impl Default for ToyParams {
@@ -62,6 +64,7 @@ impl Default for ToyParams {
             gain: [1.0; 2],
             drag: [TOY_DRAG; 2],
             accel: [0.0; 2],
+            mass: 1.0,
         }
     }
 }
@@ -88,10 +91,31 @@ impl ToyParams {
                         });
                     }
                 },
+                Perturbation::BodyMass { body, scale } => {
+                    if body != "mass" {
+                        return Err(PhysicsError::UnknownName {
+                            kind: "body",
+                            name: body.clone(),
+                        });
+                    }
+                    if !(scale.is_finite() && *scale > 0.0) {
+                        return Err(PhysicsError::NonFinite {
+                            what: "body mass scale (must be finite and positive)",
+                            index: 0,
+                        });
+                    }
+                    p.mass = *scale;
+                }
                 Perturbation::LimbScale { .. } => {
                     return Err(PhysicsError::Unsupported {
                         backend: "toy",
                         what: "limb scaling (a point mass has no limbs)".into(),
+                    });
+                }
+                other => {
+                    return Err(PhysicsError::Unsupported {
+                        backend: "toy",
+                        what: format!("{other:?}"),
                     });
                 }
             }
@@ -103,7 +127,9 @@ impl ToyParams {
     #[inline]
     pub fn substep(&self, pos: &mut [f64; 2], vel: &mut [f64; 2], u: &[f64; 2], dt: f64) {
         for i in 0..2 {
-            let acc = TOY_FORCE * self.gain[i] * u[i].clamp(-1.0, 1.0) - self.drag[i] * vel[i]
+            // Dividing by the nominal mass 1.0 is exact: the nominal bits are those of before.
+            let acc = (TOY_FORCE * self.gain[i] * u[i].clamp(-1.0, 1.0) - self.drag[i] * vel[i])
+                / self.mass
                 + self.accel[i];
             vel[i] += dt * acc;
             pos[i] += dt * vel[i];
@@ -265,7 +291,8 @@ impl Physics for ToyPhysics {
     fn model_hash(&self) -> u64 {
         let p = self.params;
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for v in p.gain.iter().chain(&p.drag).chain(&p.accel) {
+        let mass = [p.mass];
+        for v in p.gain.iter().chain(&p.drag).chain(&p.accel).chain(&mass) {
             h = (h ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
         }
         h

@@ -51,7 +51,7 @@ fn run_once(seed: u64) -> (Vec<f32>, Vec<Vec<f64>>) {
     for planner in [&mut mac as &mut dyn Planner, &mut cem] {
         let mut env = toy_env(task.clone(), &fam.test[0].params).unwrap();
         let obs = env.reset(Some(seed)).unwrap();
-        let mut agent = Agent::new(&model, planner, 8);
+        let mut agent = Agent::with_window(&model, planner, 8);
         for r in agent.run(&mut env, obs, 15, |_| {}).unwrap() {
             actions.push(r.action);
         }

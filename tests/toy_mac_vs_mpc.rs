@@ -27,7 +27,7 @@ fn run(
 ) -> (Vec<Vec<f64>>, f64) {
     let mut env = toy_env(Arc::new(ToyRun), params).expect("env");
     let obs = env.reset(Some(21)).expect("reset");
-    let mut agent = Agent::new(model, planner, 16);
+    let mut agent = Agent::with_window(model, planner, 16);
     let recs = agent.run(&mut env, obs, STEPS, |_| {}).expect("run");
     let states = recs.iter().skip(1).map(|r| r.obs.clone()).collect();
     (states, recs.iter().map(|r| r.reward).sum())

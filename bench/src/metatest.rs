@@ -238,7 +238,7 @@ pub fn run_episode(
         model_hash,
     } = built;
     let fail = |source: AgentError| spec.error(source);
-    let mut agent = Agent::new(model, planner, spec.window);
+    let mut agent = Agent::with_window(model, planner, spec.window);
     let mut obs = env
         .reset(Some(spec.seed))
         .map_err(|e| fail(AgentError::Env(e)))?;

@@ -414,6 +414,10 @@ impl DynamicsModel for NeuralModel {
         self.state_dim
     }
 
+    fn adapt_window(&self) -> usize {
+        self.config().adapt.window
+    }
+
     fn action_dim(&self) -> usize {
         self.action_dim
     }

@@ -117,6 +117,11 @@ pub trait DynamicsModel: Send + Sync {
     ) -> Result<(), ModelError>;
     /// Adapts to the recent transitions in `window`, returning the context to plan with.
     fn adapt(&self, window: &Window) -> Result<Context, ModelError>;
+    /// How many recent transitions `adapt` wants: what [`crate::agent::Agent::new`] keeps.
+    /// [`NeuralModel`] answers its `adapt.window`; the default is [`AdaptConfig`]'s.
+    fn adapt_window(&self) -> usize {
+        AdaptConfig::default().window
+    }
 }
 
 /// Checks the buffer sizes of a batched prediction; returns the row count.

@@ -10,10 +10,12 @@
 
 mod cem;
 mod mac;
+mod policy;
 mod shooting;
 
 pub use cem::{Cem, CemConfig};
 pub use mac::{Mac, MacConfig, MacStats, Ranking, Sampler, Similarity};
+pub use policy::PolicyPlanner;
 pub use shooting::{RandomShooting, ShootingConfig};
 
 use crate::model::{Context, DynamicsModel, ModelError};

@@ -8,6 +8,7 @@
 
 pub mod ant;
 pub mod cheetah;
+pub mod generic;
 pub mod paper;
 
 use rand::RngCore;

@@ -56,9 +56,49 @@ pub(crate) fn apply_to_spec(
                     .ok_or_else(|| unknown("body", body))?;
                 scale_limb(b, *size, *length, true);
             }
+            Perturbation::BodyMass { body, scale } => {
+                finite("body mass scale", &[*scale])?;
+                if *scale <= 0.0 {
+                    return Err(invalid(format!(
+                        "mass scale {scale} of body `{body}` (must be > 0)"
+                    )));
+                }
+                let b = spec
+                    .body_mut(checked_name(body)?)
+                    .ok_or_else(|| unknown("body", body))?;
+                scale_mass(b, *scale);
+            }
+            other => {
+                return Err(PhysicsError::Unsupported {
+                    backend: "mujoco",
+                    what: format!("{other:?}"),
+                });
+            }
         }
     }
     Ok(gains)
+}
+
+/// Multiplies the mass and inertia of `body` alone by `scale`, whichever way the compiler takes
+/// them: an explicit inertial (the body's own mass and inertia) and its geoms' masses or
+/// densities (inertia from geoms) are all scaled, so both give the scaled body.
+fn scale_mass(body: &mut MjsBody, scale: f64) {
+    body.set_mass(body.mass() * scale);
+    for v in body.inertia_mut() {
+        *v *= scale;
+    }
+    for v in body.fullinertia_mut() {
+        if v.is_finite() {
+            *v *= scale;
+        }
+    }
+    for geom in body.geom_iter_mut(false) {
+        // A geom with a mass of its own ignores its density.
+        if geom.mass().is_finite() && geom.mass() > 0.0 {
+            geom.set_mass(geom.mass() * scale);
+        }
+        geom.set_density(geom.density() * scale);
+    }
 }
 
 /// Scales the geometry of `body` and its descendants.

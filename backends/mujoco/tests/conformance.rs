@@ -20,9 +20,16 @@ use mac_rl::testing::{
 fn claims(robot: &str) -> PhysicsClaims<MujocoPhysics> {
     let mut probe = robots::load(robot).expect("robot loads");
     let nominal = probe.model_hash();
-    let mut perturbations = vec![Perturbation::Gravity {
-        value: [1.0, -2.0, -3.0],
-    }];
+    let mut perturbations = vec![
+        Perturbation::Gravity {
+            value: [1.0, -2.0, -3.0],
+        },
+        // No benchmark changes a mass; both robots have a torso.
+        Perturbation::BodyMass {
+            body: "torso".into(),
+            scale: 2.0,
+        },
+    ];
     for bench in common::benchmarks().iter().filter(|b| b.robot == robot) {
         let fam = &bench.family;
         for mt in fam.train.iter().chain(&fam.test) {

@@ -24,6 +24,44 @@ fn perturbations_replace_earlier_ones() {
 }
 
 #[test]
+fn body_mass_scales_one_body_and_is_undone() {
+    let mut p = robots::half_cheetah().expect("cheetah");
+    let (torso, thigh) = (
+        p.body_mass("torso").expect("torso"),
+        p.body_mass("bthigh").expect("bthigh"),
+    );
+    let heavy = TaskParams::nominal().with(Perturbation::BodyMass {
+        body: "torso".into(),
+        scale: 2.5,
+    });
+    p.apply(&heavy).expect("apply");
+    let rel = (p.body_mass("torso").expect("torso") / torso - 2.5).abs();
+    assert!(rel < 1e-9, "torso mass {torso} scaled by {rel}");
+    assert_eq!(
+        p.body_mass("bthigh").expect("bthigh"),
+        thigh,
+        "other bodies keep theirs"
+    );
+    p.apply(&TaskParams::nominal()).expect("apply");
+    assert_eq!(p.body_mass("torso").expect("torso"), torso);
+    for scale in [0.0, -1.0, f64::NAN] {
+        let bad = TaskParams::nominal().with(Perturbation::BodyMass {
+            body: "torso".into(),
+            scale,
+        });
+        assert!(p.apply(&bad).is_err(), "mass scale {scale} must be refused");
+    }
+    let unknown = TaskParams::nominal().with(Perturbation::BodyMass {
+        body: "no_such_body".into(),
+        scale: 2.0,
+    });
+    assert!(matches!(
+        p.apply(&unknown),
+        Err(PhysicsError::UnknownName { kind: "body", .. })
+    ));
+}
+
+#[test]
 fn joint_damping_is_set_exactly() {
     let mut p = robots::half_cheetah_pier().expect("pier");
     let nominal = p.model_hash();

@@ -667,6 +667,12 @@ impl Physics for RapierPhysics {
                     }
                 }
                 Perturbation::LimbScale { .. } => {}
+                other => {
+                    return Err(PhysicsError::Unsupported {
+                        backend: "rapier",
+                        what: format!("{other:?}"),
+                    });
+                }
             }
         }
         self.model = model;

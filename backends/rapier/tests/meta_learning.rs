@@ -93,7 +93,7 @@ fn reptile_enn_identifies_gravity_and_fmpc_beats_random_actions() {
         .unwrap();
         let mut env = common::pendulum_env(&mt.params);
         let obs = env.reset(Some(7)).unwrap();
-        let mut agent = Agent::new(&model, &mut planner, 16);
+        let mut agent = Agent::with_window(&model, &mut planner, 16);
         let recs = agent.run(&mut env, obs, steps, |_| {}).unwrap();
         let fmpc: f64 = recs.iter().map(|r| r.reward).sum();
         let random = random_return(&mt.params, 7, steps);

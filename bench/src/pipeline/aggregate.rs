@@ -66,7 +66,7 @@ impl Pipeline<'_, '_> {
                     let seed = derive_seed(ag.seed, &[r as u64, i as u64]);
                     let mut planner = mpc.build(seed, spec.task.clone())?;
                     let mut built = self.run.factory.make(name, &t.params)?;
-                    let mut agent = Agent::new(&*model, planner.as_mut(), cfg.adapt.window);
+                    let mut agent = Agent::with_window(&*model, planner.as_mut(), cfg.adapt.window);
                     let collect = CollectConfig {
                         rollouts: ag.rollouts,
                         rollout_len: ag.rollout_len,

@@ -522,6 +522,10 @@ pub fn toy_claims() -> PhysicsClaims<ToyPhysics> {
             Perturbation::Gravity {
                 value: [1.0, -2.0, -3.0],
             },
+            Perturbation::BodyMass {
+                body: "mass".into(),
+                scale: 2.0,
+            },
         ],
         free_fall: Some(FreeFall {
             body: "mass".into(),
@@ -529,7 +533,9 @@ pub fn toy_claims() -> PhysicsClaims<ToyPhysics> {
             qpos: None,
             steps: 5,
         }),
-        energy: Some(|p: &ToyPhysics| 0.5 * p.qvel().iter().map(|v| v * v).sum::<f64>()),
+        energy: Some(|p: &ToyPhysics| {
+            0.5 * p.params().mass * p.qvel().iter().map(|v| v * v).sum::<f64>()
+        }),
     }
 }
 

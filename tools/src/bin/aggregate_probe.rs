@@ -74,7 +74,7 @@ fn rollout(
     let spec = factory.family(family)?;
     let mut planner = mpc.build(seed.wrapping_mul(7919).wrapping_add(1), spec.task.clone())?;
     let mut env = factory.make(family, params)?.env;
-    let mut agent = Agent::new(model, planner.as_mut(), fc.adapt.window);
+    let mut agent = Agent::with_window(model, planner.as_mut(), fc.adapt.window);
     let mut obs = env.reset(Some(seed))?;
     let mut tally = Tally {
         steps: 0,

@@ -143,7 +143,7 @@ fn main() -> Result<()> {
     let mt = &spec.family.test[0];
     let mut env = factory.make(FAMILY, &mt.params)?.env;
     let mut obs = env.reset(Some(0))?;
-    let mut agent = Agent::new(&model, planner.as_mut(), fc.adapt.window);
+    let mut agent = Agent::with_window(&model, planner.as_mut(), fc.adapt.window);
     let mut postures = Postures::default();
     let mut trace: Vec<(Vec<f64>, Vec<f64>, Context, Context)> = Vec::new();
     for t in 0..steps {
