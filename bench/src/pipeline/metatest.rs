@@ -100,7 +100,14 @@ impl Pipeline<'_, '_> {
                     continue;
                 }
                 let path = dir.join(format!("task{t}-seed{seed}.json"));
-                match read_json::<EpisodeResult>(&path)? {
+                // A torn or corrupted episode file is reported and computed again, not trusted
+                // and not fatal: an episode is cheap next to the run it would stop.
+                let stored = read_json::<EpisodeResult>(&path).unwrap_or_else(|e| {
+                    self.observer()
+                        .note(&format!("{e}; computing this episode again"));
+                    None
+                });
+                match stored {
                     Some(ep) if ep.rewards.len() == steps => {
                         work += ep.seconds;
                         reused += 1;
