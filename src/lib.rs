@@ -36,9 +36,9 @@
 //!
 //! ## Using it from your crate
 //! Add `[profile.dev.package."*"] opt-level = 3` to your `Cargo.toml`: without it, debug builds
-//! and `cargo test` run the matrix kernels and `rayon` unoptimised and training is tens of
-//! times slower. A new backend starts from the template crate `examples/custom_backend/` of the
-//! repository (a pendulum, its task, the conformance tests, a MAC program).
+//! and `cargo test` run the matrix kernels and `rayon` unoptimised, and training crawls. A new
+//! backend starts from the template crate `examples/custom_backend/` of the repository (a
+//! pendulum, its task, the conformance tests, a MAC program).
 //!
 //! ## Limitations
 //! - CPU only; at the paper's scale a MAC step takes seconds on 2 cores, so the CPU presets
