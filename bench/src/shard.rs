@@ -6,6 +6,8 @@
 //! Stages and episodes are seeded by what they are, not by when they run, and every file is
 //! written atomically, so shards run in any order, even at the same time, give the files a
 //! single-process run writes; [`crate::report_folder`] then makes the tables from the folder.
+//! Two processes never compute the same stage or episode at once: each takes the piece's
+//! advisory file lock first, and the second reuses what the first wrote.
 
 use std::fmt;
 

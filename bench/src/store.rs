@@ -110,6 +110,45 @@ pub fn ensure_dir(path: &Path) -> RunnerResult<()> {
     std::fs::create_dir_all(path).map_err(|e| file_err(path, e))
 }
 
+/// An advisory lock on a stage or an episode, held until it is dropped: the operating
+/// system's file lock (`flock`, through [`std::fs::File::lock`]) on a `.lock` file, so a
+/// process that dies releases it, and a stale lock file locks nothing.
+#[derive(Debug)]
+pub struct WorkLock {
+    _file: std::fs::File,
+}
+
+/// Takes the lock of `what` (a stage folder: its `.lock` inside; an episode file: the file's
+/// name with `.lock`), waiting for another process that holds it, after saying so with
+/// `note`. Two `mac-bench` processes on one run folder thus never compute the same stage or
+/// episode at once; after the wait, the caller checks again whether the other finished it.
+pub fn lock_work(what: &Path, note: impl Fn(&str)) -> RunnerResult<WorkLock> {
+    let path = if what.extension().is_some_and(|e| e == "json") {
+        what.with_extension("lock")
+    } else {
+        ensure_dir(what)?;
+        what.join(".lock")
+    };
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| file_err(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            note(&format!(
+                "{}: another process is computing it; waiting for it",
+                what.display()
+            ));
+            file.lock().map_err(|e| file_err(&path, e))?;
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(file_err(&path, e)),
+    }
+    Ok(WorkLock { _file: file })
+}
+
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }

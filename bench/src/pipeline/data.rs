@@ -9,8 +9,8 @@ use super::{Done, Pipeline, StageStatus};
 use crate::report::TaskRecord;
 use crate::shard::{Shard, StageKind};
 use crate::store::{
-    derive_seed, ensure_dir, load_dataset, policy_fingerprint, read_json, save_dataset, stage_key,
-    write_json,
+    derive_seed, ensure_dir, load_dataset, lock_work, policy_fingerprint, read_json, save_dataset,
+    stage_key, write_json,
 };
 use crate::{FamilyConfig, FamilySpec, RunnerError, RunnerResult};
 use mac_rl::data::{CollectConfig, Dataset, collect_policy, collect_random};
@@ -83,13 +83,21 @@ impl Pipeline<'_, '_> {
             dims: (sd, ad),
             data: OnceLock::new(),
         };
-        if let Some(done) = read_json::<Done>(&done_path)? {
-            self.record_reused(name, "data", &key, started, &done)?;
-            return Ok((lazy, key));
-        }
-        if self.scope.survey() {
-            self.record_missing(Shard::stage(StageKind::Data, name), "data", &key)?;
-            return Ok((lazy, key));
+        // Checked again once the stage's lock is held: another process may have finished it.
+        let mut lock = None;
+        loop {
+            if let Some(done) = read_json::<Done>(&done_path)? {
+                self.record_reused(name, "data", &key, started, &done)?;
+                return Ok((lazy, key));
+            }
+            if self.scope.survey() {
+                self.record_missing(Shard::stage(StageKind::Data, name), "data", &key)?;
+                return Ok((lazy, key));
+            }
+            if lock.is_some() {
+                break;
+            }
+            lock = Some(lock_work(&dir, |l| self.observer().note(l))?);
         }
         ensure_dir(&dir)?;
         let policy = match &policy_data {

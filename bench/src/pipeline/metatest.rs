@@ -13,7 +13,7 @@ use super::{Pipeline, StageStatus, mpc_of, poisoned};
 use crate::metatest::{EpisodeSpec, run_episode, run_reference_episode};
 use crate::report::TaskRecord;
 use crate::shard::Shard;
-use crate::store::{derive_seed, ensure_dir, read_json, stage_key, write_json};
+use crate::store::{derive_seed, ensure_dir, lock_work, read_json, stage_key, write_json};
 use crate::{
     EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, RunnerError, RunnerResult,
 };
@@ -140,8 +140,15 @@ impl Pipeline<'_, '_> {
         let done_steps = std::sync::atomic::AtomicU64::new((reused * steps) as u64);
         bar.set(done_steps.load(std::sync::atomic::Ordering::Relaxed));
         let this = self;
+        // An episode and whether another process finished it while this one waited for it.
         let episode = |&(_, t, seed, ref path): &(usize, usize, u64, PathBuf)| {
             this.check_interrupt()?;
+            let _lock = lock_work(path, |l| this.observer().note(l))?;
+            if let Ok(Some(ep)) = read_json::<EpisodeResult>(path)
+                && ep.rewards.len() == steps
+            {
+                return Ok((ep, true));
+            }
             let mt = &spec.family.test[t];
             let planner_seed = derive_seed(mpc.map_or(mac_cfg.seed, |m| m.seed), &[t as u64, seed]);
             let policy = || match reference {
@@ -182,7 +189,7 @@ impl Pipeline<'_, '_> {
                     on_step,
                 )?;
                 write_json(path, &ep)?;
-                return Ok(ep);
+                return Ok((ep, false));
             }
             let Some(model) = model else {
                 return Err(RunnerError::Config(format!(
@@ -212,13 +219,19 @@ impl Pipeline<'_, '_> {
                 on_step,
             )?;
             write_json(path, &ep)?;
-            Ok(ep)
+            Ok((ep, false))
         };
-        let results: Vec<RunnerResult<EpisodeResult>> = pending.par_iter().map(episode).collect();
-        let computed = pending.len();
+        let results: Vec<RunnerResult<(EpisodeResult, bool)>> =
+            pending.par_iter().map(episode).collect();
+        let mut computed = 0;
         for ((slot, ..), result) in pending.iter().zip(results) {
-            let ep = result?;
+            let (ep, elsewhere) = result?;
             work += ep.seconds;
+            if elsewhere {
+                reused += 1;
+            } else {
+                computed += 1;
+            }
             slots[*slot] = Some(ep);
         }
         let out: Vec<EpisodeResult> = slots.into_iter().flatten().collect();

@@ -9,7 +9,7 @@ use super::checkpoints::{
 use super::data::LazyData;
 use super::{Done, Pipeline, StageStatus, mpc_of};
 use crate::shard::{Shard, StageKind};
-use crate::store::{ensure_dir, read_json, stage_key, write_json};
+use crate::store::{ensure_dir, lock_work, read_json, stage_key, write_json};
 use crate::{FamilyConfig, FamilySpec, Method, RunnerError, RunnerResult};
 use mac_rl::meta::reptile_train;
 use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
@@ -90,18 +90,26 @@ impl Pipeline<'_, '_> {
             .stage(name, &format!("model-{}", kind.name()), &key);
         let final_path = dir.join("model.safetensors");
         let done_path = dir.join("done.json");
-        if let Some(done) = read_json::<Done>(&done_path)? {
-            let model = if self.scope.survey() {
-                None
-            } else {
-                Some(NeuralModel::load(&final_path)?)
-            };
-            self.record_reused(name, &stage, &key, started, &done)?;
-            return Ok((model, key));
-        }
-        if self.scope.survey() {
-            self.record_missing(Shard::stage(kind.stage(), name), &stage, &key)?;
-            return Ok((None, key));
+        // Checked again once the stage's lock is held: another process may have finished it.
+        let mut lock = None;
+        loop {
+            if let Some(done) = read_json::<Done>(&done_path)? {
+                let model = if self.scope.survey() {
+                    None
+                } else {
+                    Some(NeuralModel::load(&final_path)?)
+                };
+                self.record_reused(name, &stage, &key, started, &done)?;
+                return Ok((model, key));
+            }
+            if self.scope.survey() {
+                self.record_missing(Shard::stage(kind.stage(), name), &stage, &key)?;
+                return Ok((None, key));
+            }
+            if lock.is_some() {
+                break;
+            }
+            lock = Some(lock_work(&dir, |l| self.observer().note(l))?);
         }
         let data = data.get()?;
         ensure_dir(&dir)?;

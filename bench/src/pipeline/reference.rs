@@ -8,7 +8,9 @@ use std::time::Instant;
 use super::{Done, Pipeline, StageStatus};
 use crate::report::TaskRecord;
 use crate::shard::{Shard, StageKind};
-use crate::store::{derive_seed, ensure_dir, policy_fingerprint, read_json, stage_key, write_json};
+use crate::store::{
+    derive_seed, ensure_dir, lock_work, policy_fingerprint, read_json, stage_key, write_json,
+};
 use crate::{FamilyConfig, FamilySpec, ReferenceKind, RunnerError, RunnerResult};
 use mac_rl::policy::{Policy, Sac, SacPolicy, TrainConfig, TrainEvent, evaluate};
 
@@ -144,6 +146,12 @@ impl Pipeline<'_, '_> {
         let sac_dir = dir.join("sac");
         let done_path = dir.join("done.json");
         let progress_path = dir.join("progress.json");
+        if let Some(done) = read_json::<Done>(&done_path)? {
+            let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
+            return Ok((p, StageStatus::Reused, done.seconds, done.detail));
+        }
+        let _lock = lock_work(&dir, |l| self.observer().note(l))?;
+        // Another process may have finished it while this one waited for the lock.
         if let Some(done) = read_json::<Done>(&done_path)? {
             let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
             return Ok((p, StageStatus::Reused, done.seconds, done.detail));
