@@ -122,6 +122,7 @@ pub struct WorkLock {
 /// name with `.lock`), waiting for another process that holds it, after saying so with
 /// `note`. Two `mac-bench` processes on one run folder thus never compute the same stage or
 /// episode at once; after the wait, the caller checks again whether the other finished it.
+/// Where the file system refuses locks, `note` says so and the work goes on unlocked.
 pub fn lock_work(what: &Path, note: impl Fn(&str)) -> RunnerResult<WorkLock> {
     let path = if what.extension().is_some_and(|e| e == "json") {
         what.with_extension("lock")
@@ -144,7 +145,12 @@ pub fn lock_work(what: &Path, note: impl Fn(&str)) -> RunnerResult<WorkLock> {
             ));
             file.lock().map_err(|e| file_err(&path, e))?;
         }
-        Err(std::fs::TryLockError::Error(e)) => return Err(file_err(&path, e)),
+        // A file system without working locks (some network mounts) must not stop a run: say
+        // so and go on as before locks existed.
+        Err(std::fs::TryLockError::Error(e)) => note(&format!(
+            "{}: cannot lock ({e}); going on without the lock",
+            path.display()
+        )),
     }
     Ok(WorkLock { _file: file })
 }
