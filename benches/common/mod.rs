@@ -269,7 +269,6 @@ impl Summary {
 
     /// Records one figure: `ms` per call, `gflops`, the roofline measured right after it, and
     /// PyTorch's figures for `torch_keys` from `torch`.
-    #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,
         label: &str,

@@ -146,15 +146,17 @@ impl Pipeline<'_, '_> {
         let sac_dir = dir.join("sac");
         let done_path = dir.join("done.json");
         let progress_path = dir.join("progress.json");
-        if let Some(done) = read_json::<Done>(&done_path)? {
-            let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
-            return Ok((p, StageStatus::Reused, done.seconds, done.detail));
-        }
-        let _lock = lock_work(&dir, |l| self.observer().note(l))?;
-        // Another process may have finished it while this one waited for the lock.
-        if let Some(done) = read_json::<Done>(&done_path)? {
-            let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
-            return Ok((p, StageStatus::Reused, done.seconds, done.detail));
+        // Checked again once the stage's lock is held: another process may have finished it.
+        let mut lock = None;
+        loop {
+            if let Some(done) = read_json::<Done>(&done_path)? {
+                let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
+                return Ok((p, StageStatus::Reused, done.seconds, done.detail));
+            }
+            if lock.is_some() {
+                break;
+            }
+            lock = Some(lock_work(&dir, |l| self.observer().note(l))?);
         }
         ensure_dir(&sac_dir)?;
         let mut built = self.run.factory.make(name, &reference.params)?;
