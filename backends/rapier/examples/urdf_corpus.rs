@@ -7,6 +7,7 @@
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
 //!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--timestep DT]
+//!     [--drive torque|rated_speed] [--rated-acceleration A|none]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
 //! A robot gets a floating base on a floor when it looks legged (two or more limbs hang off its
@@ -17,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
-use mac_rapier::{Base, RapierOptions, RapierPhysics};
+use mac_rapier::{Base, Drive, RapierOptions, RapierPhysics};
 use mac_rl::physics::{Physics, PhysicsError};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -28,6 +29,10 @@ const SUBSTEPS: usize = 5;
 /// How far (m) below the root origin a legged-looking robot must reach, with its root at the
 /// origin, to be taken as standing on legs.
 const LEG_DROP: f64 = 0.1;
+
+/// Height (m) above the floor at which a fixed-base robot that would start through the floor
+/// is mounted instead.
+const FIXED_CLEARANCE: f64 = 0.01;
 
 struct Args {
     share: PathBuf,
@@ -47,6 +52,10 @@ struct Tuning {
     damping: Option<f64>,
     iterations: Option<usize>,
     timestep: Option<f64>,
+    /// `--rated-acceleration A` (`none` for no effort-scaled armature).
+    rated_acceleration: Option<Option<f64>>,
+    /// `--drive torque`: explicit torques instead of the default rated-speed motors.
+    torque: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -65,6 +74,15 @@ fn parse_args() -> Result<Args> {
             "--damping" => tuning.damping = Some(value()?.parse()?),
             "--iterations" => tuning.iterations = Some(value()?.parse()?),
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
+            "--rated-acceleration" => {
+                let v = value()?;
+                tuning.rated_acceleration = Some(if v == "none" { None } else { Some(v.parse()?) });
+            }
+            "--drive" => match value()?.as_str() {
+                "torque" => tuning.torque = true,
+                "rated_speed" => tuning.torque = false,
+                other => bail!("--drive takes `torque` or `rated_speed`, not `{other}`"),
+            },
             _ if a.starts_with("--") => bail!("unknown option {a}"),
             _ => share = Some(PathBuf::from(a)),
         }
@@ -120,6 +138,14 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         default_damping: tuning.damping.unwrap_or(defaults.default_damping),
         solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
         timestep: tuning.timestep.unwrap_or(defaults.timestep),
+        rated_acceleration: tuning
+            .rated_acceleration
+            .unwrap_or(defaults.rated_acceleration),
+        drive: if tuning.torque {
+            Drive::Torque
+        } else {
+            defaults.drive
+        },
         ..defaults
     };
     let physics = RapierPhysics::from_urdf_file(path, fixed.clone())?;
@@ -135,6 +161,13 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
             RapierPhysics::from_urdf_file(path, floating)?,
             Base::Floating,
         ));
+    }
+    // An arm or hand fixed at the origin may hang through the floor: mount it higher, as it
+    // would be on a real stand, rather than let the floor's contacts throw its links.
+    if let Some(low) = physics.lowest_point().filter(|z| *z < 0.0) {
+        let mut lifted = fixed;
+        lifted.base_pose.position[2] = FIXED_CLEARANCE - low;
+        return Ok((RapierPhysics::from_urdf_file(path, lifted)?, Base::Fixed));
     }
     Ok((physics, Base::Fixed))
 }

@@ -91,7 +91,7 @@ mod urdf;
 
 pub use mesh::{write_obj, write_stl};
 pub use options::{
-    ActuatorSpec, Base, BasePose, Floor, JointExtras, MeshShapes, RapierOptions, Watchdog,
+    ActuatorSpec, Base, BasePose, Drive, Floor, JointExtras, MeshShapes, RapierOptions, Watchdog,
 };
 pub use physics::RapierPhysics;
 pub use rapier3d;

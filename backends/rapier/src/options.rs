@@ -63,6 +63,23 @@ impl ActuatorSpec {
     }
 }
 
+/// How an actuator's effort acts on its joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drive {
+    /// The effort `gear × ctrl` is applied as an explicit torque (or force), whatever the
+    /// joint's speed, like MuJoCo's `<motor>`. The shipped robots use it, as their MJCF twins.
+    Torque,
+    /// The same effort, capped by the joint's rated speed (URDF `<limit velocity>`): an implicit
+    /// motor drives the joint towards `sign(ctrl) × velocity` with at most `|gear × ctrl|`, so
+    /// below the rated speed it is the torque above, and it never pushes a joint past it. A
+    /// light link under a large effort limit (fingers, feet, grippers) then reaches its rated
+    /// speed in one step instead of diverging. Joints without a positive velocity limit get
+    /// [`Drive::Torque`]. The default, for robots from the wild.
+    #[default]
+    RatedSpeed,
+}
+
 /// Joint properties URDF cannot express (or that override its `<dynamics>`).
 ///
 /// `None` keeps the URDF value (damping, friction) or zero (armature, stiffness).
@@ -164,10 +181,19 @@ pub struct RapierOptions {
     /// continuous and prismatic joint in URDF order, with gear = the joint's `<limit effort>`
     /// (1 when the effort is 0) and control range `[-1, 1]`.
     pub actuators: Option<Vec<ActuatorSpec>>,
+    /// How actuator efforts act on their joints. Default [`Drive::RatedSpeed`].
+    pub drive: Drive,
     /// Per-joint extras (armature, stiffness) and overrides of `<dynamics>`. Default: none.
     pub joints: BTreeMap<String, JointExtras>,
     /// Armature of every joint without an explicit one. Default 0.
     pub default_armature: f64,
+    /// Actuated joints without an explicit armature get at least `gear / rated_acceleration`
+    /// (the gear is the URDF `<limit effort>` by default, 1 without one): the reflected rotor inertia of an actuator that reaches this
+    /// acceleration (rad/s² or m/s²) on its own at full effort. Geared actuators carry such an
+    /// inertia (MuJoCo's half-cheetah has armature 0.1 for gears of 30-120, its ant 1 for 150);
+    /// without it a light link under a large effort limit is thrown past any bound in one step.
+    /// `None` adds nothing. Default `Some(1000.0)`; the shipped robots set `None` and their own.
+    pub rated_acceleration: Option<f64>,
     /// Damping (N·m·s/rad or N·s/m) of every joint whose URDF has no `<dynamics>` and that has
     /// no override in `joints`. Default 0 (the shipped robots set their own). With
     /// `default_armature`, the lever that keeps light links (fingers, feet) of robots from the
@@ -211,8 +237,10 @@ impl Default for RapierOptions {
             base_pose: BasePose::default(),
             initial_joints: BTreeMap::new(),
             actuators: None,
+            drive: Drive::RatedSpeed,
             joints: BTreeMap::new(),
             default_armature: 0.0,
+            rated_acceleration: Some(1000.0),
             default_damping: 0.0,
             friction: 1.0,
             self_collisions: false,

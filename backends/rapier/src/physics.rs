@@ -9,7 +9,7 @@ use mac_rl::physics::{
 use rapier3d::prelude::*;
 
 use crate::geom::{quat_wxyz, to_quat};
-use crate::options::RapierOptions;
+use crate::options::{Drive, RapierOptions};
 use crate::scale::scale_limb;
 use crate::urdf::{self, JointKind, Model, Source, World, fnv};
 
@@ -18,6 +18,11 @@ const BACKEND: &str = "rapier";
 /// Divergence before this simulated time (s) gets the start hints (later ones too when the
 /// start is suspect).
 const EARLY: f64 = 0.5;
+
+/// Velocity gain of the [`Drive::RatedSpeed`] motors (acceleration-based, 1/s): stiff enough
+/// that the motor holds the rated speed within a fraction of a percent per solver iteration, so
+/// the effort bound, not the gain, decides the torque below it.
+const RATED_SPEED_GAIN: Real = 1.0e4;
 
 /// What a snapshot holds: the whole dynamic world of one build.
 struct SavedState {
@@ -284,7 +289,14 @@ impl RapierPhysics {
     /// Puts the actuator torques (or forces) on the links for the next substep. User forces
     /// persist in Rapier between steps, so they are cleared first.
     fn apply_controls(&mut self) {
-        let World { bodies, ctrl, .. } = &mut self.world;
+        let rated = self.options.drive == Drive::RatedSpeed;
+        let multibody = self.model.multibody;
+        let World {
+            bodies,
+            ctrl,
+            multibody_joints,
+            ..
+        } = &mut self.world;
         for h in &self.model.link_bodies {
             if let Some(rb) = bodies.get_mut(*h) {
                 rb.reset_forces(false);
@@ -299,10 +311,26 @@ impl RapierPhysics {
             .zip(&self.gains)
         {
             let u = a.gear * g * c.clamp(a.range[0], a.range[1]);
+            let j = &self.model.joints[a.joint];
+            if let (true, Some(speed), false) = (rated, j.rated_speed, j.kind == JointKind::Ball) {
+                // Implicit: the solver caps the effort where the joint would pass its rated
+                // speed, which an explicit torque on a light link cannot do within one step.
+                let link = multibody_joints
+                    .get_multibody_mut(multibody)
+                    .and_then(|mb| mb.link_mut(j.link));
+                if let Some(link) = link {
+                    let axis = urdf::joint_axis(j.axis);
+                    let target = if u < 0.0 { -speed } else { speed };
+                    link.joint
+                        .data
+                        .set_motor_velocity(axis, target as Real, RATED_SPEED_GAIN)
+                        .set_motor_max_force(axis, u.abs() as Real);
+                }
+                continue;
+            }
             if u == 0.0 {
                 continue;
             }
-            let j = &self.model.joints[a.joint];
             let pose = *bodies[j.child].position();
             let axis = pose.rotation * j.axis_in_child;
             let u = u as Real;
@@ -406,21 +434,41 @@ impl Physics for RapierPhysics {
             self.apply_controls();
             urdf::update_mimics(&self.model, &mut self.world);
             let w = &mut self.world;
-            self.pipeline.step(
-                gravity,
-                &self.params,
-                &mut w.islands,
-                &mut w.broad_phase,
-                &mut w.narrow_phase,
-                &mut w.bodies,
-                &mut w.colliders,
-                &mut w.impulse_joints,
-                &mut w.multibody_joints,
-                &mut w.soft_bodies,
-                &mut self.ccd,
-                &(),
-                &(),
-            );
+            let (pipeline, params, ccd) = (&mut self.pipeline, &self.params, &mut self.ccd);
+            // A state that turns non-finite inside Rapier's substeps can make its solver panic
+            // (a NaN joint coordinate reaches `f32::clamp` in the limit and motor code) before
+            // the watchdog below sees it: reported as divergence, which `reset` recovers from.
+            let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pipeline.step(
+                    gravity,
+                    params,
+                    &mut w.islands,
+                    &mut w.broad_phase,
+                    &mut w.narrow_phase,
+                    &mut w.bodies,
+                    &mut w.colliders,
+                    &mut w.impulse_joints,
+                    &mut w.multibody_joints,
+                    &mut w.soft_bodies,
+                    ccd,
+                    &(),
+                    &(),
+                );
+            }));
+            if let Err(panic) = stepped {
+                let what = panic
+                    .downcast_ref::<String>()
+                    .map(String::as_str)
+                    .or_else(|| panic.downcast_ref::<&str>().copied())
+                    .unwrap_or("no message");
+                return Err(PhysicsError::Diverged {
+                    time: w.time,
+                    reason: format!(
+                        "rapier's solver panicked ({what}): the state had become non-finite; \
+                         reset before stepping again"
+                    ),
+                });
+            }
             w.time += self.options.timestep;
             self.check_state().map_err(|e| match e {
                 // Early divergence is nearly always the start pose or the setup: say what to try.

@@ -12,7 +12,9 @@ use std::collections::BTreeMap;
 
 use mac_rl::physics::PhysicsResult;
 
-use crate::{ActuatorSpec, Base, BasePose, Floor, JointExtras, RapierOptions, RapierPhysics};
+use crate::{
+    ActuatorSpec, Base, BasePose, Drive, Floor, JointExtras, RapierOptions, RapierPhysics,
+};
 
 /// `robots/urdf/half_cheetah.urdf`.
 pub const HALF_CHEETAH_URDF: &str = include_str!("../../../robots/urdf/half_cheetah.urdf");
@@ -64,6 +66,8 @@ pub fn half_cheetah_options() -> RapierOptions {
             height: 0.0,
             friction: 0.4,
         }),
+        drive: Drive::Torque,
+        rated_acceleration: None,
         ..RapierOptions::default()
     }
 }
@@ -112,6 +116,8 @@ pub fn ant_options() -> RapierOptions {
         .collect(),
         actuators: Some(actuators),
         default_armature: 1.0,
+        drive: Drive::Torque,
+        rated_acceleration: None,
         friction: 1.0,
         floor: Some(Floor {
             height: 0.0,
@@ -136,6 +142,8 @@ pub fn ant_with(options: RapierOptions) -> PhysicsResult<RapierPhysics> {
 pub fn pendulum_options() -> RapierOptions {
     RapierOptions {
         actuators: Some(vec![ActuatorSpec::new("hinge", 2.0)]),
+        drive: Drive::Torque,
+        rated_acceleration: None,
         ..RapierOptions::default()
     }
 }
@@ -157,6 +165,8 @@ pub fn two_link_arm_options() -> RapierOptions {
             ActuatorSpec::new("shoulder", 5.0),
             ActuatorSpec::new("elbow", 2.0),
         ]),
+        drive: Drive::Torque,
+        rated_acceleration: None,
         ..RapierOptions::default()
     }
 }

@@ -69,7 +69,7 @@ fn an_unknown_actuated_joint_is_reported() {
 }
 
 #[test]
-fn unsupported_joint_types_and_a_mimic_of_a_missing_joint_are_refused() {
+fn unsupported_joint_types_are_refused() {
     let msg = error_of(
         "planar.urdf",
         &common::one_joint_urdf("planar", "0 0 1"),
@@ -82,12 +82,22 @@ fn unsupported_joint_types_and_a_mimic_of_a_missing_joint_are_refused() {
         RapierOptions::default(),
     );
     expect(&msg, &["floating"]);
+}
+
+#[test]
+fn a_mimic_of_a_missing_joint_is_dropped_with_a_note() {
+    // Refused before; robots from the wild carry such tags (tests/wild_robots.rs).
     let mimic = common::one_joint_urdf("revolute", "0 0 1").replace(
         "</joint>",
         "<mimic joint=\"other\" multiplier=\"2\"/></joint>",
     );
-    let msg = error_of("mimic.urdf", &mimic, RapierOptions::default());
-    expect(&msg, &["mimic", "`other`"]);
+    let p = RapierPhysics::from_urdf_str(&mimic, RapierOptions::default()).unwrap();
+    assert!(p.mimic_joints().is_empty());
+    assert!(
+        p.loader_notes().iter().any(|n| n.contains("`other`")),
+        "{:?}",
+        p.loader_notes()
+    );
 }
 
 #[test]

@@ -12,7 +12,7 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, UrdfRobo
 use super::placement::{looks_legged, lowest_point, start_hint, still_links};
 use super::{
     ActuatorSlot, BodySlot, JointKind, JointSlot, Model, Source, World, inverted_limit, mimic,
-    model_error, movable, state,
+    model_error, movable, start_in_limits, state,
 };
 use crate::geom::{pose_of, to_quat};
 use crate::options::{Base, RapierOptions};
@@ -81,14 +81,15 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
         .map(|(i, j)| (j.name.clone(), i))
         .collect();
     let mimics = mimic::mimic_slots(robot, &joint_index);
+    let actuators = actuator_slots(&cx, &joints, &joint_index, &mimics);
     {
         let mb = ins
             .multibody_joints
             .get_multibody_mut(multibody)
             .ok_or_else(|| cx.err("internal: multibody missing"))?;
-        set_passive_properties(&cx, mb, &joints);
+        set_passive_properties(&cx, mb, &joints, &actuators);
         mimic::set_mimic_motors(mb, &joints, &mimics);
-        pose_joints(opts, mb, &ins.bodies, &joints, &mimics);
+        pose_joints(&cx, mb, &ins.bodies, &joints, &mimics);
         mb.update_rigid_bodies(&mut ins.bodies, true);
     }
     let lifted = lift_to_floor(&cx, &mut ins, root_pos, multibody)?;
@@ -108,7 +109,6 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
             lowest_point(&ins.bodies, &ins.colliders, &moving, None).map(|low| f.height - low)
         }),
     );
-    let actuators = actuator_slots(&cx, &joints, &joint_index, &mimics);
 
     let root = body_map[&ins.link_names[root_pos]];
     let template = World {
@@ -457,24 +457,42 @@ fn joint_slot(
         axis_in_child: data.local_frame2.rotation * unit,
         anchor_in_child: data.local_frame2.translation,
         damping,
+        rated_speed: Some(uj.limit.velocity).filter(|v| v.is_finite() && *v > 0.0),
     })
 }
 
 /// Passive joint properties: rapier puts a default damping of 0.1 on angular degrees of
 /// freedom (including the free root's); MuJoCo's models have none, so start from zero, then
 /// set each joint's damping, friction, armature and spring.
-fn set_passive_properties(cx: &Ctx<'_>, mb: &mut Multibody, joints: &[JointSlot]) {
+fn set_passive_properties(
+    cx: &Ctx<'_>,
+    mb: &mut Multibody,
+    joints: &[JointSlot],
+    actuators: &[ActuatorSlot],
+) {
     mb.damping_mut().fill(0.0);
     mb.armature_mut().fill(0.0);
     mb.frictions_mut().fill(0.0);
-    for j in joints {
+    for (i, j) in joints.iter().enumerate() {
         let uj = cx.robot.joints.iter().find(|u| u.name == j.name);
         let extras = cx.opts.joints.get(&j.name).cloned().unwrap_or_default();
         let friction = extras
             .friction
             .or(uj.and_then(|u| u.dynamics.as_ref()).map(|d| d.friction))
             .unwrap_or(0.0);
-        let armature = extras.armature.unwrap_or(cx.opts.default_armature);
+        // The actuator's effort (its gear: the URDF effort limit by default, 1 without one).
+        let gear = actuators
+            .iter()
+            .filter(|a| a.joint == i)
+            .map(|a| a.gear.abs())
+            .fold(0.0, f64::max);
+        let rated = match cx.opts.rated_acceleration {
+            Some(a) if a > 0.0 => gear / a,
+            _ => 0.0,
+        };
+        let armature = extras
+            .armature
+            .unwrap_or(cx.opts.default_armature.max(rated));
         for d in j.dof..j.dof + j.kind.nv() {
             mb.damping_mut()[d] = j.damping as Real;
             mb.frictions_mut()[d] = friction as Real;
@@ -500,7 +518,7 @@ fn set_passive_properties(cx: &Ctx<'_>, mb: &mut Multibody, joints: &[JointSlot]
 /// Start pose: moves the joints from q = 0 (where the loader leaves them) to the options'
 /// initial positions; followers start where their leaders put them.
 fn pose_joints(
-    opts: &RapierOptions,
+    cx: &Ctx<'_>,
     mb: &mut Multibody,
     bodies: &RigidBodySet,
     joints: &[JointSlot],
@@ -508,7 +526,20 @@ fn pose_joints(
 ) {
     let mut q: Vec<f64> = joints
         .iter()
-        .map(|j| opts.initial_joints.get(&j.name).copied().unwrap_or(0.0))
+        .map(|j| {
+            cx.opts
+                .initial_joints
+                .get(&j.name)
+                .copied()
+                .unwrap_or_else(|| {
+                    cx.robot
+                        .joints
+                        .iter()
+                        .find(|u| u.name == j.name)
+                        .and_then(start_in_limits)
+                        .unwrap_or(0.0)
+                })
+        })
         .collect();
     mimic::follow_leaders(&mut q, mimics);
     let mut disp = vec![Real::default(); mb.ndofs()];

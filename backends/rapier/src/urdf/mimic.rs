@@ -77,12 +77,52 @@ pub(super) fn validate_mimics(robot: &Robot) -> Result<(), String> {
     Ok(())
 }
 
+/// Mimic tags that name a joint the file does not define: a xacro macro instantiated with a
+/// prefix (`Left_`) often leaves it off the mimic's leader. The leader becomes the follower's
+/// prefix plus the name given when exactly that joint exists; otherwise the tag is dropped and
+/// the joint moves on its own. One note per tag changed.
+pub(super) fn repair_leaders(robot: &mut Robot) -> Vec<String> {
+    let names: std::collections::HashSet<String> =
+        robot.joints.iter().map(|j| j.name.clone()).collect();
+    let mut notes = Vec::new();
+    for j in &mut robot.joints {
+        let Some(m) = &mut j.mimic else { continue };
+        if names.contains(&m.joint) {
+            continue;
+        }
+        let prefixed = j
+            .name
+            .match_indices(['_', '/'])
+            .map(|(k, sep)| format!("{}{}", &j.name[..k + sep.len()], m.joint))
+            .find(|c| names.contains(c));
+        match prefixed {
+            Some(leader) => {
+                notes.push(format!(
+                    "joint `{}` mimics `{}`, which the file does not define: read as `{leader}`, \
+                     with the prefix the follower's name carries",
+                    j.name, m.joint
+                ));
+                m.joint = leader;
+            }
+            None => {
+                notes.push(format!(
+                    "joint `{}` mimics `{}`, which the file does not define: the mimic is \
+                     dropped and the joint moves on its own",
+                    j.name, m.joint
+                ));
+                j.mimic = None;
+            }
+        }
+    }
+    notes
+}
+
 /// Stiffness and damping of the implicit motor that makes a mimic joint follow its leader
 /// (acceleration-based: independent of the link's inertia; critically damped at 1000 rad/s).
 const MIMIC_STIFFNESS: Real = 1.0e6;
 const MIMIC_DAMPING: Real = 2.0e3;
 
-pub(super) fn joint_axis(i: usize) -> JointAxis {
+pub(crate) fn joint_axis(i: usize) -> JointAxis {
     match i {
         0 => JointAxis::LinX,
         1 => JointAxis::LinY,

@@ -14,13 +14,14 @@ use crate::lenient;
 use crate::mesh::MeshCache;
 
 mod build;
+mod inertia;
 mod mimic;
 mod placement;
 mod state;
 mod validate;
 
 pub(crate) use build::build;
-pub(crate) use mimic::update_mimics;
+pub(crate) use mimic::{joint_axis, update_mimics};
 pub(crate) use placement::lowest_point;
 pub(crate) use state::{read_qpos, read_qvel};
 pub(crate) use validate::validate;
@@ -74,13 +75,25 @@ impl Source {
         let (clean, notes) = lenient::prepare(text).map_err(|e| model_error(label, e))?;
         let robot = urdf_rs::read_from_string(&clean)
             .map_err(|e| model_error(label, format!("malformed URDF: {e}")))?;
+        let mut robot = robot;
         let mut notes = notes;
+        notes.extend(inertia::condition(&mut robot));
+        notes.extend(mimic::repair_leaders(&mut robot));
+        notes.extend(inertia::fix_empty_joints(&mut robot));
         notes.extend(robot.joints.iter().filter(|j| inverted_limit(j)).map(|j| {
             format!(
                 "joint `{}` has limit lower {} > upper {}: read as no limit, as \
                  PyBullet does",
                 j.name, j.limit.lower, j.limit.upper
             )
+        }));
+        notes.extend(robot.joints.iter().filter_map(|j| {
+            let q = start_in_limits(j)?;
+            Some(format!(
+                "joint `{}` starts at {q} (its nearest limit), not 0, which lies outside its \
+                 limits [{}, {}]; `initial_joints` sets another start",
+                j.name, j.limit.lower, j.limit.upper
+            ))
         }));
         Ok(Self {
             label: label.to_string(),
@@ -152,6 +165,8 @@ pub(crate) struct JointSlot {
     pub anchor_in_child: Vector,
     /// URDF `<dynamics damping>` or its override.
     pub damping: f64,
+    /// URDF `<limit velocity>` when positive and finite (rad/s or m/s).
+    pub rated_speed: Option<f64>,
 }
 
 /// A joint that follows another: `q = multiplier × q_leader + offset`, enforced by a stiff
@@ -251,6 +266,15 @@ impl Model {
 fn inverted_limit(j: &urdf_rs::Joint) -> bool {
     matches!(j.joint_type, JointType::Revolute | JointType::Prismatic)
         && j.limit.lower > j.limit.upper
+}
+
+/// A revolute or prismatic joint whose limits exclude 0 (the loader's start): the nearest
+/// limit, where it starts instead. A start outside hard limits would be corrected in one step,
+/// with an impulse that throws light links past any velocity bound.
+pub(crate) fn start_in_limits(j: &urdf_rs::Joint) -> Option<f64> {
+    let (lo, hi) = (j.limit.lower, j.limit.upper);
+    let limited = matches!(j.joint_type, JointType::Revolute | JointType::Prismatic);
+    (limited && lo <= hi && !(lo..=hi).contains(&0.0)).then(|| 0.0_f64.clamp(lo, hi))
 }
 
 fn movable(t: &JointType) -> Option<JointKind> {
