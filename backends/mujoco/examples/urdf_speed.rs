@@ -1,0 +1,165 @@
+//! Steps a URDF robot on MuJoCo the way `mac-rapier`'s `urdf_corpus` example steps it on
+//! Rapier, for a speed comparison of the two engines on the same file: MuJoCo's own URDF import
+//! (visual meshes discarded), a free joint on the root when `--floating`, a floor plane, one
+//! motor per hinge or slide joint with gear = its URDF `<limit effort>`, a 0.01 s step, and
+//! controls uniform in `[-1, 1]` redrawn every 0.05 s from a fixed seed, and the armature
+//! `mac-rapier` gives by default (gear / 1000 rad/s²; `--rated-acceleration none` for none).
+//!
+//! ```text
+//! cargo run --release -p mac-mujoco --example urdf_speed -- ROBOT.urdf [--floating]
+//!     [--seconds 10] [--seed 0] [--integrator Euler|implicitfast] [--print-mjcf]
+//!     [--rated-acceleration A|none]
+//! ```
+//! Prints the simulated time reached, whether the state stayed finite, and physics steps per
+//! second of wall time. Only robots whose collision shapes are primitives or STL/OBJ meshes
+//! reachable by MuJoCo's path rules load.
+
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use mac_mujoco::MujocoPhysics;
+use mac_rl::physics::Physics;
+use mujoco_rs::prelude::*;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+/// Physics steps per control step, as in `urdf_corpus`.
+const SUBSTEPS: usize = 5;
+
+/// `name="…"` and `effort="…"` of every revolute, continuous and prismatic joint of the URDF,
+/// in file order, read with a plain scan (the example needs nothing more than these).
+fn efforts(urdf: &str) -> Vec<(String, f64)> {
+    let attr = |tag: &str, key: &str| -> Option<String> {
+        let k = tag.find(&format!("{key}=\""))? + key.len() + 2;
+        tag[k..].split('"').next().map(str::to_string)
+    };
+    let mut out = Vec::new();
+    for chunk in urdf.split("<joint ").skip(1) {
+        let Some(head) = chunk.split('>').next() else {
+            continue;
+        };
+        let kind = attr(head, "type").unwrap_or_default();
+        if !matches!(kind.as_str(), "revolute" | "continuous" | "prismatic") {
+            continue;
+        }
+        let Some(name) = attr(head, "name") else {
+            continue;
+        };
+        let body = chunk.split("</joint>").next().unwrap_or("");
+        let effort = body
+            .split("<limit")
+            .nth(1)
+            .and_then(|l| attr(l.split('>').next().unwrap_or(""), "effort"))
+            .and_then(|e| e.trim().parse::<f64>().ok())
+            .filter(|e| *e > 0.0)
+            .unwrap_or(1.0);
+        out.push((name, effort));
+    }
+    out
+}
+
+fn main() -> Result<()> {
+    let mut args = std::env::args().skip(1);
+    let (mut path, mut floating, mut seconds, mut seed) = (None, false, 10.0, 0u64);
+    let (mut integrator, mut print) = ("Euler".to_string(), false);
+    let mut rated_acceleration = Some(1000.0);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().with_context(|| format!("{a} needs a value"));
+        match a.as_str() {
+            "--floating" => floating = true,
+            "--seconds" => seconds = value()?.parse()?,
+            "--seed" => seed = value()?.parse()?,
+            "--integrator" => integrator = value()?,
+            "--print-mjcf" => print = true,
+            "--rated-acceleration" => {
+                let v = value()?;
+                rated_acceleration = if v == "none" { None } else { Some(v.parse()?) };
+            }
+            _ if a.starts_with("--") => bail!("unknown option {a}"),
+            _ => path = Some(a),
+        }
+    }
+    let path = path.context("usage: urdf_speed ROBOT.urdf [--floating]")?;
+    let urdf = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
+    // MuJoCo's URDF extension: keep every link a body (the root's fixed children would be
+    // fused into the world, leaving no body for the free joint) and drop visual meshes.
+    let robot = urdf.find("<robot").context("no <robot> element")?;
+    let open = urdf[robot..].find('>').context("unclosed <robot")? + robot + 1;
+    let mut text = urdf.clone();
+    text.insert_str(
+        open,
+        r#"<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>"#,
+    );
+    let mut spec = MjSpec::from_xml_string(&text).map_err(|e| anyhow::anyhow!("MuJoCo: {e:?}"))?;
+    spec.compile()
+        .map_err(|e| anyhow::anyhow!("compiling {path}: {e:?}"))?;
+    let mut mjcf = spec
+        .save_xml_string(1 << 24)
+        .map_err(|e| anyhow::anyhow!("saving MJCF: {e:?}"))?;
+    // The edits are textual on MuJoCo's own saved MJCF, whose layout is regular.
+    let floor = r#"<geom name="floor" type="plane" size="0 0 1"/>"#;
+    let world = mjcf.find("<worldbody>").context("no <worldbody>")? + "<worldbody>".len();
+    mjcf.insert_str(world, floor);
+    if floating {
+        let body = mjcf[world..]
+            .find("<body")
+            .map(|k| k + world)
+            .context("no body")?;
+        let end = mjcf[body..].find('>').context("unclosed <body")? + body + 1;
+        mjcf.insert_str(end, r#"<freejoint name="root"/>"#);
+    }
+    // The armature mac-rapier's defaults give (`RapierOptions::rated_acceleration`).
+    if let Some(a) = rated_acceleration {
+        for (n, e) in efforts(&urdf) {
+            let tag = format!("<joint name=\"{n}\"");
+            if let Some(k) = mjcf.find(&tag) {
+                mjcf.insert_str(k + tag.len(), &format!(" armature=\"{}\"", e / a));
+            }
+        }
+    }
+    let motors: String = efforts(&urdf)
+        .iter()
+        .filter(|(n, _)| mjcf.contains(&format!("name=\"{n}\"")))
+        .map(|(n, e)| format!(r#"<motor joint="{n}" gear="{e}" ctrlrange="-1 1"/>"#))
+        .collect();
+    let close = mjcf.rfind("</mujoco>").context("no </mujoco>")?;
+    mjcf.insert_str(close, &format!("<actuator>{motors}</actuator>"));
+    let opt = format!(r#"<option timestep="0.01" integrator="{integrator}"/>"#);
+    let head = mjcf.find('>').context("empty MJCF")? + 1;
+    mjcf.insert_str(head, &opt);
+    if print {
+        println!("{mjcf}");
+    }
+    let mut physics = MujocoPhysics::from_xml_string(mjcf, path.clone())?;
+    let nu = physics.n_actuators();
+    let mut rng = StdRng::seed_from_u64(seed);
+    let controls = (seconds / (physics.timestep() * SUBSTEPS as f64)).round() as usize;
+    let start = Instant::now();
+    let mut steps = 0;
+    let mut outcome = "stable".to_string();
+    for _ in 0..controls {
+        let u: Vec<f64> = (0..nu).map(|_| rng.random_range(-1.0..=1.0)).collect();
+        match physics
+            .set_control(&u)
+            .and_then(|()| physics.step(SUBSTEPS))
+        {
+            Ok(()) => steps += SUBSTEPS,
+            Err(e) => {
+                outcome = format!("diverged at {:.2} s: {e}", physics.time());
+                break;
+            }
+        }
+        if !physics.qvel().iter().all(|v| v.is_finite()) {
+            outcome = format!("non-finite at {:.2} s", physics.time());
+            break;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    println!(
+        "{path}: {nu} actuators, {} base, {integrator}: {outcome}, {:.1} s simulated, {:.0} steps/s",
+        if floating { "floating" } else { "fixed" },
+        steps as f64 * physics.timestep(),
+        steps as f64 / wall
+    );
+    Ok(())
+}
