@@ -7,6 +7,7 @@ use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResu
 use mac_rl::agent::{Agent, AgentError};
 use mac_rl::env::{EnvError, Step};
 use mac_rl::model::{Context, DynamicsModel, ModelError};
+use mac_rl::physics::PhysicsError;
 use mac_rl::planner::Planner;
 use mac_rl::policy::Policy;
 use mac_rl::task::Task;
@@ -50,8 +51,21 @@ pub struct EpisodeResult {
     /// `null` and read back as NaN.
     #[serde(default, deserialize_with = "nan_for_null")]
     pub predicted_rewards: Vec<f64>,
+    /// Steps whose simulation diverged (booked with reward 0 and followed by a reset, like a
+    /// fall) with the backend's reason; empty in results written before it was recorded.
+    #[serde(default)]
+    pub divergences: Vec<Divergence>,
     /// Wall time of the episode in seconds.
     pub seconds: f64,
+}
+
+/// A control step whose simulation diverged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    /// The step (0-based).
+    pub step: usize,
+    /// What the backend said.
+    pub reason: String,
 }
 
 /// Numbers that JSON wrote as `null` (serde_json's NaN and ±∞) read back as NaN, so that an
@@ -110,7 +124,36 @@ impl Promises {
     }
 }
 
+/// Whether a failed step ends the environment episode (the simulation diverged, or its state
+/// is no longer finite) rather than the run: the next step starts from a reset, as after a fall.
+fn ends_episode(e: &EnvError) -> bool {
+    matches!(
+        e,
+        EnvError::NonFiniteState { .. } | EnvError::Physics(PhysicsError::Diverged { .. })
+    )
+}
+
 impl EpisodeResult {
+    /// Books step `t` whose simulation diverged: reward 0, the posture of the state before it
+    /// (the probe cannot read a diverged one), a reset, and the reason in `divergences`.
+    /// Whether the caller must reset (not after the last step).
+    fn diverge(&mut self, spec: &EpisodeSpec<'_>, t: usize, e: &EnvError) -> bool {
+        self.rewards.push(0.0);
+        if let (Some(z), Some(r)) = (self.up_z.last().copied(), self.tilt_rate.last().copied()) {
+            self.up_z.push(z);
+            self.tilt_rate.push(r);
+        }
+        self.divergences.push(Divergence {
+            step: t,
+            reason: e.to_string(),
+        });
+        let again = t + 1 < spec.steps;
+        if again {
+            self.resets.push(t);
+        }
+        again
+    }
+
     /// Total reward.
     pub fn total(&self) -> f64 {
         self.rewards.iter().sum()
@@ -245,13 +288,24 @@ pub fn run_episode(
     let mut out = EpisodeResult::empty(spec, model_hash);
     for t in 0..spec.steps {
         let (action, ctx) = agent.act(&obs).map_err(fail)?;
-        let step = env.step(&action).map_err(|e| fail(AgentError::Env(e)))?;
+        let stepped = env.step(&action);
         let (promised, _) = predicted_step(model, &ctx, task, &obs, &action)
             .map_err(|e| fail(AgentError::Model(e)))?;
         out.predicted_rewards.push(promised);
-        agent.observe(&obs, &action, &step.obs);
         out.likely_task
             .push(ctx.likely_task.map_or(-1, |i| i as i32));
+        let step = match stepped {
+            Ok(step) => step,
+            Err(e) if ends_episode(&e) => {
+                on_step(t, 0.0);
+                if out.diverge(spec, t, &e) {
+                    obs = env.reset(None).map_err(|e| fail(AgentError::Env(e)))?;
+                }
+                continue;
+            }
+            Err(e) => return Err(fail(AgentError::Env(e))),
+        };
+        agent.observe(&obs, &action, &step.obs);
         on_step(t, step.reward);
         obs = match out.book(factory, spec, t, step) {
             Some(next) => next,
@@ -281,7 +335,17 @@ pub fn run_reference_episode(
     let mut obs = env.reset(Some(spec.seed)).map_err(fail)?;
     let mut out = EpisodeResult::empty(spec, model_hash);
     for t in 0..spec.steps {
-        let step = env.step(&policy.act(&obs)).map_err(fail)?;
+        let step = match env.step(&policy.act(&obs)) {
+            Ok(step) => step,
+            Err(e) if ends_episode(&e) => {
+                on_step(t, 0.0);
+                if out.diverge(spec, t, &e) {
+                    obs = env.reset(None).map_err(fail)?;
+                }
+                continue;
+            }
+            Err(e) => return Err(fail(e)),
+        };
         on_step(t, step.reward);
         obs = match out.book(factory, spec, t, step) {
             Some(next) => next,
@@ -310,6 +374,7 @@ impl EpisodeResult {
             tilt_rate: Vec::new(),
             likely_task: Vec::with_capacity(spec.steps),
             predicted_rewards: Vec::with_capacity(spec.steps),
+            divergences: Vec::new(),
             seconds: 0.0,
         }
     }
@@ -398,6 +463,81 @@ mod tests {
         .expect("episode")
     }
 
+    /// The toy environment, diverging at its `at`-th step after each reset.
+    struct Diverging {
+        inner: Box<dyn mac_rl::env::Environment + Send>,
+        at: usize,
+        since_reset: usize,
+    }
+
+    impl mac_rl::env::Environment for Diverging {
+        fn observation_dim(&self) -> usize {
+            self.inner.observation_dim()
+        }
+        fn action_space(&self) -> &mac_rl::env::BoxSpace {
+            self.inner.action_space()
+        }
+        fn control_dt(&self) -> f64 {
+            self.inner.control_dt()
+        }
+        fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f64>, EnvError> {
+            self.since_reset = 0;
+            self.inner.reset(seed)
+        }
+        fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+            self.since_reset += 1;
+            if self.since_reset == self.at {
+                return Err(EnvError::Physics(PhysicsError::Diverged {
+                    time: 0.5,
+                    reason: "injected".into(),
+                }));
+            }
+            self.inner.step(action)
+        }
+    }
+
+    #[test]
+    fn a_diverging_simulation_ends_its_episode_not_the_run() {
+        let task: Arc<dyn Task> = Arc::new(ToyReach::default());
+        let env = toy_env(task.clone(), &TaskParams::nominal()).expect("env");
+        use mac_rl::env::Environment as _;
+        let (n_obs, n_act) = (env.observation_dim(), env.action_dim());
+        let built = BuiltEnv {
+            env: Box::new(Diverging {
+                inner: Box::new(env),
+                at: 7,
+                since_reset: 0,
+            }),
+            model_hash: 0,
+        };
+        let spec = EpisodeSpec {
+            family: "toy",
+            method: Method::Reference,
+            task: (0, "nominal"),
+            seed: 2,
+            planner_seed: 0,
+            steps: 20,
+            window: 4,
+        };
+        let policy =
+            mac_rl::policy::FnPolicy::new(n_obs, n_act, move |_obs: &[f64]| vec![0.1; n_act]);
+        let ep = run_reference_episode(&spec, built, &ToyFactory, &policy, |_, _| {})
+            .expect("the run goes on");
+        assert_eq!(ep.rewards.len(), 20, "every step is booked");
+        // Steps 6 and 13 diverge (the 7th after the start and after the reset); 20 has no
+        // third because the episode ends first.
+        let at: Vec<usize> = ep.divergences.iter().map(|d| d.step).collect();
+        assert_eq!(at, vec![6, 13]);
+        assert_eq!(ep.rewards[6], 0.0);
+        assert_ne!(ep.rewards[5], 0.0);
+        assert!(
+            ep.resets.contains(&6) && ep.resets.contains(&13),
+            "{:?}",
+            ep.resets
+        );
+        assert!(ep.divergences[0].reason.contains("injected"));
+    }
+
     /// An episode of five steps: upright; upside down; rolling upright; both; upright with a
     /// diverged prediction.
     fn five_steps() -> EpisodeResult {
@@ -416,6 +556,7 @@ mod tests {
             tilt_rate: vec![0.1, 0.2, 6.0, 7.0, 0.1],
             likely_task: vec![0; 5],
             predicted_rewards: vec![1.5, 2.5, 3.5, 4.5, f64::NAN],
+            divergences: Vec::new(),
             seconds: 0.0,
         }
     }
