@@ -9,7 +9,8 @@
 # `package://` URIs are resolved against.
 #
 # Not part of `make test`: it downloads, and its run takes minutes.
-# Usage: bash scripts/urdf-corpus.sh [extra arguments for the urdf_corpus example, e.g. --seconds 5]
+# Usage: bash scripts/urdf-corpus.sh [--save NAME] [extra arguments for the urdf_corpus example,
+#        e.g. --seconds 5]
 set -euo pipefail
 
 VERSION=6.0.0
@@ -44,4 +45,33 @@ else
 fi
 
 cd "${ROOT}"
-exec "${CARGO:-cargo}" run --release -p mac-rapier --example urdf_corpus -- "${SHARE}" "$@"
+# `--save NAME` (first): the table also goes to results/urdf-corpus/NAME.md, headed by the
+# commit, the CPU and the arguments, where `mac-bench docs` renders it into
+# backends/rapier/README.md (`default` is the main table; every other file a row of the options
+# table). Run it on a quiet machine when steps per second matter.
+save=""
+if [[ "${1:-}" == "--save" ]]; then
+    [[ -n "${2:-}" ]] || die "--save needs a name"
+    save="$2"
+    shift 2
+fi
+if [[ -z "${save}" ]]; then
+    exec "${CARGO:-cargo}" run --release -p mac-rapier --example urdf_corpus -- "${SHARE}" "$@"
+fi
+commit="$(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)"
+if [[ -n "$(git status --porcelain --untracked-files=no -- . ':!results' 2>/dev/null)" ]]; then
+    commit="${commit}-dirty"
+fi
+cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)"
+mkdir -p results/urdf-corpus
+out="results/urdf-corpus/${save}.md"
+tmp="$(mktemp)"
+"${CARGO:-cargo}" run --release -p mac-rapier --example urdf_corpus -- "${SHARE}" "$@" >"${tmp}"
+{
+    printf 'commit: %s\n' "${commit}"
+    printf 'cpu: %s\n' "${cpu:-unknown}"
+    printf 'arguments: %s\n\n' "${*:-(none)}"
+    cat "${tmp}"
+} >"${out}"
+rm -f "${tmp}"
+say "table in ${out}"

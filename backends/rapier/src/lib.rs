@@ -27,8 +27,17 @@
 //!   (`q = multiplier × q_leader + offset`) through a stiff implicit motor; they keep their
 //!   place in `qpos` but are never actuators.
 //! - Actuators on named joints with gear and control range ([`ActuatorSpec`]); by default one
-//!   motor per revolute, continuous and prismatic joint that mimics nothing. Torques are
-//!   re-applied every substep (Rapier would otherwise keep stale user forces).
+//!   motor per revolute, continuous and prismatic joint that mimics nothing. By default
+//!   ([`Drive::RatedSpeed`]) an effort acts through an implicit motor capped at the joint's
+//!   URDF `<limit velocity>`, and actuated joints carry an armature of gear / 1000 rad/s²
+//!   ([`RapierOptions::rated_acceleration`]): what keeps robots from the wild stable under full
+//!   effort. [`Drive::Torque`] applies explicit torques, re-applied every substep (Rapier would
+//!   otherwise keep stale user forces); the shipped robots use it.
+//! - Inertias made usable: CAD rounding residues (negative moments down to −10⁻¹²) read as 0,
+//!   and principal moments of massive links raised to a small floor (a point mass or a rod with
+//!   no moment about its axis would make the mass matrix singular); a joint whose limits exclude
+//!   0 starts at its nearest limit; a joint that moves nothing (an empty child subtree) becomes
+//!   fixed. Each is a loader note.
 //! - `<dynamics damping friction>` (which `rapier3d-urdf` ignores) become the multibody's
 //!   implicit joint damping and dry friction; armature and joint springs, which URDF cannot
 //!   express, come from [`JointExtras`].
@@ -43,7 +52,8 @@
 //! - Lenient reading: a stray element inside `<geometry>` (such as `<material>`) is dropped, a
 //!   number such as `-1.57.` is read as C's `strtod` reads it (−1.57), as other simulators do, a
 //!   `<collision>` or `<visual>` whose `<mesh>` has no `filename` is skipped (and so is a
-//!   `<texture>` without one), a `<mimic>` on a fixed joint is dropped, and a joint limit with
+//!   `<texture>` without one), a `<mimic>` on a fixed joint is dropped, a `<mimic>` naming a
+//!   joint the file lacks reads it with the follower's prefix or is dropped, and a joint limit with
 //!   lower > upper is read as no limit; [`RapierPhysics::loader_notes`] lists these fixes.
 //!   `package:///pkg/path` is read as `package://pkg/path`, and a binary STL whose header
 //!   starts with `solid` is read as binary.
@@ -56,7 +66,8 @@
 //! - An optional floor ([`Floor`]). Start poses: a base pose and initial joint positions define
 //!   `qpos0`.
 //! - A watchdog: non-finite states, or velocities and positions beyond [`Watchdog`]'s bounds,
-//!   end the step with [`PhysicsError::Diverged`](mac_rl::physics::PhysicsError::Diverged).
+//!   end the step with [`PhysicsError::Diverged`](mac_rl::physics::PhysicsError::Diverged); so
+//!   does a panic of Rapier's solver on a state turned non-finite inside its substeps.
 //! - [`Physics::apply`](mac_rl::physics::Physics::apply) supports gravity, actuator gains, joint
 //!   damping and limb scaling (the multibody is rebuilt from the scaled URDF).
 //! - Errors name the file and the problem: malformed XML, xacro (expand it first), a joint naming
@@ -68,7 +79,9 @@
 //! - Refused with an error: `planar` and `floating` joints, kinematic loops, several root links,
 //!   actuators on ball or mimic joints, xacro files, mesh formats other than STL, OBJ
 //!   and Collada, URI schemes other than `package://` and `file://`.
-//! - Ignored: `<limit effort velocity>` (except as the default gear), `<safety_controller>`,
+//! - `<limit effort>` is the default gear and `<limit velocity>` the rated speed of
+//!   [`Drive::RatedSpeed`]; neither bounds an explicit [`Drive::Torque`]. Ignored:
+//!   `<safety_controller>`,
 //!   `<calibration>`, `<transmission>`, `<gazebo>`, visual shapes (their mesh files need not
 //!   exist), limits of ball joints, spring extras on ball joints.
 //! - A mimic joint pulls its follower only: the leader feels no reaction, and a follower pushed
