@@ -62,6 +62,7 @@
 
 pub mod backends;
 mod config;
+pub mod corpus;
 pub mod deviations;
 mod metatest;
 pub mod paper;

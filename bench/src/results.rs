@@ -10,7 +10,8 @@
 //!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`), `docs/results.md`
 //!   (`results`), `docs/deviations.md` (`deviations`), `docs/analysis/quick-preset.md`
 //!   (`quick-tuning`) and `docs/performance.md` (`performance`, from the benchmark summaries
-//!   of [`super::performance`]); `mac-bench docs` writes them, and a
+//!   of [`super::performance`]) and `backends/rapier/README.md` (`urdf-corpus`, from
+//!   [`super::corpus`]); `mac-bench docs` writes them, and a
 //!   test fails when the committed pages differ from what this renders.
 
 use std::fmt::Write as _;
@@ -453,7 +454,8 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
 
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
 /// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
-/// `docs/deviations.md`, `docs/analysis/quick-preset.md` and `docs/performance.md`.
+/// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md` and
+/// `backends/rapier/README.md` (the URDF corpus of [`super::corpus`]).
 pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let all = load(&repo.join("results"))?;
     let read = |rel: &str| {
@@ -480,6 +482,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "docs/performance.md",
             "performance",
             super::performance::page_block(&super::performance::load(&repo.join("results"))?),
+        ),
+        (
+            "backends/rapier/README.md",
+            "urdf-corpus",
+            super::corpus::page_block(&repo.join("results/urdf-corpus"))?,
         ),
     ] {
         let text = replace_block(&read(rel)?, name, &body, rel)?;

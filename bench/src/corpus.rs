@@ -1,0 +1,186 @@
+//! The URDF corpus tables of `backends/rapier/README.md`, rendered from the committed runs of
+//! `scripts/urdf-corpus.sh --save NAME` (`results/urdf-corpus/NAME.md`): `default.md` is the
+//! main table, every file a row of the table of option changes.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::{RunnerError, RunnerResult};
+
+/// One saved corpus run.
+struct CorpusRun {
+    name: String,
+    commit: String,
+    cpu: String,
+    arguments: String,
+    /// The table as the example printed it (header and rows).
+    table: Vec<String>,
+    summary: String,
+}
+
+/// What the rows of a run count.
+#[derive(Default)]
+struct Counts {
+    files: usize,
+    loaded: usize,
+    stable: usize,
+    floating: usize,
+    floating_stable: usize,
+    fixed: usize,
+    fixed_stable: usize,
+    diverged_early: usize,
+}
+
+fn bad(path: &Path, message: impl Into<String>) -> RunnerError {
+    RunnerError::File {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn read_run(path: &Path) -> RunnerResult<CorpusRun> {
+    let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
+    let field = |key: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(key))
+            .map(|v| v.trim().to_string())
+            .ok_or_else(|| bad(path, format!("no `{key}` line")))
+    };
+    let summary = text
+        .lines()
+        .find(|l| l.contains(" URDF files: "))
+        .ok_or_else(|| bad(path, "no summary line (`… URDF files: …`)"))?
+        .to_string();
+    Ok(CorpusRun {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        commit: field("commit:")?,
+        cpu: field("cpu:")?,
+        arguments: field("arguments:")?,
+        table: text
+            .lines()
+            .filter(|l| l.starts_with('|'))
+            .map(str::to_string)
+            .collect(),
+        summary,
+    })
+}
+
+fn counts(run: &CorpusRun) -> Counts {
+    let mut c = Counts::default();
+    for row in run.table.iter().skip(2) {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // | robot | base | dofs | result | simulated | steps/s | note |
+        let (base, result, simulated) = (cells[2], cells[4], cells[5]);
+        c.files += 1;
+        if result == "not loaded" {
+            continue;
+        }
+        c.loaded += 1;
+        let stable = result == "stable";
+        c.stable += usize::from(stable);
+        if base == "floating" {
+            c.floating += 1;
+            c.floating_stable += usize::from(stable);
+        } else if result != "loaded, no actuator" {
+            c.fixed += 1;
+            c.fixed_stable += usize::from(stable);
+        }
+        let early = simulated
+            .trim_end_matches(" s")
+            .parse::<f64>()
+            .is_ok_and(|t| t <= 0.02);
+        c.diverged_early += usize::from(result == "diverged" && early);
+    }
+    c
+}
+
+/// The block: where and how the main table was measured, the table of option changes (one row
+/// per saved run), then the main table.
+pub fn page_block(dir: &Path) -> RunnerResult<String> {
+    let mut runs = Vec::new();
+    let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
+    for e in entries {
+        let p = e.map_err(|e| bad(dir, e.to_string()))?.path();
+        if p.extension().is_some_and(|x| x == "md") {
+            runs.push(read_run(&p)?);
+        }
+    }
+    runs.sort_by(|a, b| (a.name != "default", &a.name).cmp(&(b.name != "default", &b.name)));
+    let main = runs
+        .first()
+        .filter(|r| r.name == "default")
+        .ok_or_else(|| {
+            bad(
+                dir,
+                "no default.md (bash scripts/urdf-corpus.sh --save default)",
+            )
+        })?;
+    let mut s = format!(
+        "Measured with `bash scripts/urdf-corpus.sh --save NAME` at commit {} on {} (files in \
+         `results/urdf-corpus/`; steps per second are of that sitting and show orders of \
+         magnitude, not a benchmark).\n\n**{}.**\n\n",
+        main.commit, main.cpu, main.summary
+    );
+    s.push_str(
+        "| run | arguments | commit | loaded | stable 10 s | floating stable | fixed stable | diverged in ≤ 0.02 s |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &runs {
+        let c = counts(r);
+        let _ = writeln!(
+            s,
+            "| {} | `{}` | {} | {} of {} | {} | {} of {} | {} of {} | {} |",
+            r.name,
+            r.arguments,
+            r.commit,
+            c.loaded,
+            c.files,
+            c.stable,
+            c.floating_stable,
+            c.floating,
+            c.fixed_stable,
+            c.fixed,
+            c.diverged_early
+        );
+    }
+    s.push('\n');
+    for line in &main.table {
+        s.push_str(line);
+        s.push('\n');
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_counted_by_base_and_outcome() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("default.md"),
+            "commit: abc\ncpu: Some CPU\narguments: (none)\n\n\
+             | robot | base | dofs | result | simulated | steps/s | note |\n|---|---|---|---|---|---|---|\n\
+             | a.urdf | floating | 18 | stable | 10.0 s | 900 |  |\n\
+             | b.urdf | fixed | 2 | diverged | 0.01 s | 0 | velocity |\n\
+             | c.urdf | - |  | not loaded | | | why |\n\
+             | d.urdf | fixed | 0 | loaded, no actuator | | |  |\n\n\
+             4 URDF files: 3 loaded, 1 stable for 10 s of simulated time\n",
+        )
+        .unwrap();
+        let block = page_block(dir.path()).unwrap();
+        assert!(
+            block.contains("**4 URDF files: 3 loaded, 1 stable"),
+            "{block}"
+        );
+        assert!(
+            block.contains("| default | `(none)` | abc | 3 of 4 | 1 | 1 of 1 | 0 of 1 | 1 |"),
+            "{block}"
+        );
+        assert!(block.contains("| c.urdf | - |"), "{block}");
+    }
+}
