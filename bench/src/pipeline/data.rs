@@ -86,7 +86,11 @@ impl Pipeline<'_, '_> {
         // Checked again once the stage's lock is held: another process may have finished it.
         let mut lock = None;
         loop {
-            if let Some(done) = read_json::<Done>(&done_path)? {
+            let done = match read_json::<Done>(&done_path)? {
+                Some(d) => self.trusted(&format!("{name} · data"), &done_path, d)?,
+                None => None,
+            };
+            if let Some(done) = done {
                 self.record_reused(name, "data", &key, started, &done)?;
                 return Ok((lazy, key));
             }
@@ -121,7 +125,11 @@ impl Pipeline<'_, '_> {
         for (i, t) in train.iter().enumerate() {
             let path = task_file(i);
             let side = dir.join(format!("task{i}.json"));
-            if let (true, Some(done)) = (path.exists(), read_json::<Done>(&side)?) {
+            let side_done = match read_json::<Done>(&side)? {
+                Some(d) => self.trusted(&format!("{name} · data"), &side, d)?,
+                None => None,
+            };
+            if let (true, Some(done)) = (path.exists(), side_done) {
                 data.push(load_dataset(&path, sd, ad)?);
                 work += done.seconds;
                 resumed = true;
@@ -161,23 +169,21 @@ impl Pipeline<'_, '_> {
             save_dataset(&path, &d)?;
             let secs = t0.elapsed().as_secs_f64();
             work += secs;
+            let file = format!("task{i}.safetensors");
             write_json(
                 &side,
-                &Done {
-                    seconds: secs,
-                    detail: format!("{} transitions", d.len()),
-                },
+                &Done::new(secs, format!("{} transitions", d.len())).sealing(&dir, &[file])?,
             )?;
             data.push(d);
         }
         let total: usize = data.iter().map(Dataset::len).sum();
         bar.finish(&format!("{total} transitions"));
+        let files: Vec<String> = (0..train.len())
+            .map(|i| format!("task{i}.safetensors"))
+            .collect();
         write_json(
             &done_path,
-            &Done {
-                seconds: work,
-                detail: format!("{total} transitions"),
-            },
+            &Done::new(work, format!("{total} transitions")).sealing(&dir, &files)?,
         )?;
         let status = if resumed {
             StageStatus::Resumed

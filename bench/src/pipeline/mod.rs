@@ -15,8 +15,9 @@ mod metatest;
 mod model;
 mod reference;
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
@@ -25,7 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use super::report::{self, FamilyOutcome, TaskRecord};
 use super::shard::{Scope, Shard};
-use super::store::{Layout, ensure_dir, write_text};
+use super::store::{Layout, ensure_dir, fnv1a, write_text};
 use super::{
     EnvFactory, FamilyConfig, Method, MpcConfig, Observer, Provenance, RunConfig, RunnerError,
     RunnerResult,
@@ -98,12 +99,52 @@ pub struct RunSummary {
     pub table_markdown: String,
 }
 
-/// Marker of a finished stage, with the wall time the work took.
+/// Marker of a finished stage, with the wall time the work took and the checksums of the files
+/// it vouches for.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Done {
     seconds: f64,
     #[serde(default)]
     detail: String,
+    /// FNV-1a (hex) of each output file, by name in the stage folder, checked before reuse;
+    /// empty in markers written before checksums were (then the files are trusted as before).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    checksums: BTreeMap<String, String>,
+}
+
+impl Done {
+    fn new(seconds: f64, detail: impl Into<String>) -> Self {
+        Self {
+            seconds,
+            detail: detail.into(),
+            checksums: BTreeMap::new(),
+        }
+    }
+
+    /// The marker with the checksums of `files` (names in `dir`) as they are now.
+    fn sealing(mut self, dir: &Path, files: &[String]) -> RunnerResult<Self> {
+        for f in files {
+            let path = dir.join(f);
+            let bytes = std::fs::read(&path).map_err(|e| RunnerError::File {
+                path: path.clone(),
+                message: format!("reading it for its checksum: {e}"),
+            })?;
+            self.checksums
+                .insert(f.clone(), format!("{:016x}", fnv1a(&bytes)));
+        }
+        Ok(self)
+    }
+
+    /// The sealed files that are missing, unreadable or changed since.
+    fn damaged(&self, dir: &Path) -> Vec<PathBuf> {
+        self.checksums
+            .iter()
+            .filter(|(f, sum)| {
+                std::fs::read(dir.join(f)).map_or(true, |b| format!("{:016x}", fnv1a(&b)) != **sum)
+            })
+            .map(|(f, _)| dir.join(f))
+            .collect()
+    }
 }
 
 /// Runs every stage of every family of the configuration and writes the reports.
@@ -346,6 +387,36 @@ impl<'a> Pipeline<'_, 'a> {
     }
 
     /// Records a stage an earlier run finished (its `done.json` says how long it took).
+    /// `done` (read from `marker`) when every file it seals is intact. Otherwise the damaged
+    /// files and the marker are removed and the damage is noted: the caller computes the stage
+    /// again, never using a truncated, changed or foreign file.
+    fn trusted(&self, what: &str, marker: &Path, done: Done) -> RunnerResult<Option<Done>> {
+        let dir = marker.parent().unwrap_or(Path::new("."));
+        let bad = done.damaged(dir);
+        if bad.is_empty() {
+            return Ok(Some(done));
+        }
+        for p in bad.iter().chain([&marker.to_path_buf()]) {
+            match std::fs::remove_file(p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(RunnerError::File {
+                        path: p.clone(),
+                        message: format!("removing a damaged file: {e}"),
+                    });
+                }
+            }
+        }
+        let names: Vec<String> = bad.iter().map(|p| p.display().to_string()).collect();
+        self.observer().note(&format!(
+            "{what}: {} does not match the checksum its stage recorded (truncated, changed or \
+             copied from another run): computed again",
+            names.join(", ")
+        ));
+        Ok(None)
+    }
+
     fn record_reused(
         &self,
         family: &str,

@@ -93,7 +93,11 @@ impl Pipeline<'_, '_> {
         // Checked again once the stage's lock is held: another process may have finished it.
         let mut lock = None;
         loop {
-            if let Some(done) = read_json::<Done>(&done_path)? {
+            let done = match read_json::<Done>(&done_path)? {
+                Some(d) => self.trusted(&format!("{name} · {stage}"), &done_path, d)?,
+                None => None,
+            };
+            if let Some(done) = done {
                 let model = if self.scope.survey() {
                     None
                 } else {
@@ -253,10 +257,8 @@ impl Pipeline<'_, '_> {
         )?;
         write_json(
             &done_path,
-            &Done {
-                seconds: work,
-                detail: format!("final inner loss {last}"),
-            },
+            &Done::new(work, format!("final inner loss {last}"))
+                .sealing(&dir, &["model.safetensors".to_string()])?,
         )?;
         if !keep_all {
             prune_checkpoints(&dir, usize::MAX)?;

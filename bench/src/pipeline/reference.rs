@@ -149,7 +149,19 @@ impl Pipeline<'_, '_> {
         // Checked again once the stage's lock is held: another process may have finished it.
         let mut lock = None;
         loop {
-            if let Some(done) = read_json::<Done>(&done_path)? {
+            let done = match read_json::<Done>(&done_path)? {
+                Some(d) => {
+                    let t = self.trusted(&format!("{name} · reference"), &done_path, d)?;
+                    if t.is_none() {
+                        // From scratch: the SAC state left beside a damaged file would resume
+                        // into other bytes than the run that wrote it.
+                        std::fs::remove_dir_all(&sac_dir).ok();
+                    }
+                    t
+                }
+                None => None,
+            };
+            if let Some(done) = done {
                 let p = SacPolicy::load(&sac_dir).map_err(|e| fail(e.to_string()))?;
                 return Ok((p, StageStatus::Reused, done.seconds, done.detail));
             }
@@ -199,10 +211,10 @@ impl Pipeline<'_, '_> {
                     bar.message(&last);
                 }
                 TrainEvent::Checkpoint { step, .. } => {
-                    let done = Done {
-                        seconds: prior + t0.elapsed().as_secs_f64(),
-                        detail: format!("checkpoint at step {step}"),
-                    };
+                    let done = Done::new(
+                        prior + t0.elapsed().as_secs_f64(),
+                        format!("checkpoint at step {step}"),
+                    );
                     if let Err(e) = write_json(&progress_path, &done) {
                         write_err = Some(e);
                         return ControlFlow::Break(());
@@ -223,10 +235,7 @@ impl Pipeline<'_, '_> {
                 .map_err(|e| fail(e.to_string()))?;
             write_json(
                 &progress_path,
-                &Done {
-                    seconds: work,
-                    detail: format!("interrupted at step {}", sac.step()),
-                },
+                &Done::new(work, format!("interrupted at step {}", sac.step())),
             )?;
             return Err(RunnerError::Interrupted);
         }
@@ -253,12 +262,23 @@ impl Pipeline<'_, '_> {
             format!("SAC {} steps", rc.steps)
         };
         bar.finish(&detail);
+        let mut files = Vec::new();
+        for e in std::fs::read_dir(&sac_dir).map_err(|e| RunnerError::File {
+            path: sac_dir.clone(),
+            message: e.to_string(),
+        })? {
+            let e = e.map_err(|e| RunnerError::File {
+                path: sac_dir.clone(),
+                message: e.to_string(),
+            })?;
+            if e.path().is_file() {
+                files.push(format!("sac/{}", e.file_name().to_string_lossy()));
+            }
+        }
+        files.sort();
         write_json(
             &done_path,
-            &Done {
-                seconds: work,
-                detail: detail.clone(),
-            },
+            &Done::new(work, detail.clone()).sealing(&dir, &files)?,
         )?;
         let status = if start > 0 {
             StageStatus::Resumed
