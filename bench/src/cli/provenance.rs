@@ -81,8 +81,14 @@ pub fn provenance(preset: Option<&Path>) -> Provenance {
         });
     Provenance {
         preset_hash,
-        git_commit: git(&["rev-parse", "HEAD"]),
-        git_dirty: git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
+        // The commit the program was built from; git at run time only for a build without one.
+        git_commit: option_env!("MAC_BENCH_BUILD_COMMIT")
+            .map(str::to_string)
+            .or_else(|| git(&["rev-parse", "HEAD"])),
+        git_dirty: match option_env!("MAC_BENCH_BUILD_DIRTY") {
+            Some(d) => Some(d == "true"),
+            None => git(&["status", "--porcelain"]).map(|s| !s.is_empty()),
+        },
         rustc: rustc_version(),
         crates: crate_versions(),
         command: std::env::args().collect(),
