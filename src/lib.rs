@@ -15,8 +15,9 @@
 //!   FAMLE online adaptation (most likely embedding, then gradient steps on weights and
 //!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
-//! - [`planner`]: random shooting and CEM MPC, MAC (paper Alg. 3) with a reference policy, and
-//!   [`planner::PolicyPlanner`], any policy behind the planner trait (the reference alone).
+//! - [`planner`]: random shooting, CEM, MPPI and iCEM MPC, MAC (paper Alg. 3) with a reference
+//!   policy, and [`planner::PolicyPlanner`], any policy behind the planner trait (the reference
+//!   alone).
 //! - [`agent`]: the meta-testing loop (adapt every step, plan, act).
 //! - [`policy`]: the `Policy` trait, closure policies, and soft actor-critic ([`policy::Sac`]),
 //!   which trains reference policies on any environment and saves them as [`policy::SacPolicy`].
@@ -76,8 +77,8 @@ pub mod prelude {
         Perturbation, Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams,
     };
     pub use crate::planner::{
-        Cem, CemConfig, Mac, MacConfig, PlanError, Planner, PolicyPlanner, RandomShooting,
-        ShootingConfig,
+        Cem, CemConfig, Icem, IcemConfig, Mac, MacConfig, Mppi, MppiConfig, PlanError, Planner,
+        PolicyPlanner, RandomShooting, ShootingConfig,
     };
     pub use crate::policy::{FnPolicy, Policy};
     pub use crate::task::generic::{JointReach, gravity_family};

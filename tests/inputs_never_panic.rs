@@ -63,6 +63,31 @@ fn planners() -> Vec<Box<dyn Planner>> {
             )
             .expect("cem"),
         ),
+        Box::new(
+            Mppi::new(
+                MppiConfig {
+                    population: 16,
+                    horizon: 3,
+                    iterations: 2,
+                    ..MppiConfig::default()
+                },
+                task.clone(),
+            )
+            .expect("mppi"),
+        ),
+        Box::new(
+            Icem::new(
+                IcemConfig {
+                    population: 16,
+                    horizon: 3,
+                    iterations: 2,
+                    elites: 4,
+                    ..IcemConfig::default()
+                },
+                task.clone(),
+            )
+            .expect("icem"),
+        ),
         Box::new(Mac::for_model(mac, task.clone(), policy.clone(), enn(), 0).expect("mac")),
         Box::new(PolicyPlanner::new(task, policy).expect("policy planner")),
     ]

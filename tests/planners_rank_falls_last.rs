@@ -7,7 +7,10 @@
 use std::sync::Arc;
 
 use mac_rl::model::{Context, DynamicsModel};
-use mac_rl::planner::{Cem, CemConfig, Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use mac_rl::planner::{
+    Cem, CemConfig, Icem, IcemConfig, Mac, MacConfig, Mppi, MppiConfig, Planner, RandomShooting,
+    ShootingConfig,
+};
 use mac_rl::policy::FnPolicy;
 use mac_rl::task::Task;
 use mac_rl::testing::{FnModel, RowDynamics, Switch, ToyTask};
@@ -64,6 +67,29 @@ fn planners_prefer_a_costly_life_to_a_cheap_fall() {
         ..CemConfig::default()
     };
     assert_stays("CEM", &mut Cem::new(cem, task.clone()).unwrap(), &moves());
+    let mppi = MppiConfig {
+        population: 200,
+        horizon: 8,
+        seed: 1,
+        ..MppiConfig::default()
+    };
+    assert_stays(
+        "MPPI",
+        &mut Mppi::new(mppi, task.clone()).unwrap(),
+        &moves(),
+    );
+    let icem = IcemConfig {
+        population: 200,
+        horizon: 8,
+        elites: 20,
+        seed: 1,
+        ..IcemConfig::default()
+    };
+    assert_stays(
+        "iCEM",
+        &mut Icem::new(icem, task.clone()).unwrap(),
+        &moves(),
+    );
 
     // The reference policy jumps: the most similar rows are the falling ones.
     let jump = Arc::new(FnPolicy::new(1, 1, |_: &[f64]| vec![1.0]));

@@ -31,8 +31,9 @@
 //! training) and resumes where it stopped.
 //!
 //! ## Outputs (in the run folder)
-//! - `table.md`, `table.csv`, `table.json`: Table I with our total reward (mean ± standard
-//!   deviation over seeds, on the paper's scale — see [`report`]) beside the paper's numbers;
+//! - `table.md`, `table.csv`, `table.json`: Table I with our total reward (with its 95 %
+//!   bootstrap interval over seeds, on the paper's scale — see [`stats`]) beside the paper's
+//!   numbers;
 //! - `rewards/<family>.csv`: per-step rewards of every episode, so anyone can recompute the table;
 //! - `plots/<family>-task<i>.svg`: reward per step of each method (mean over seeds);
 //! - `manifest.json`: git commit, crate and library versions, the resolved configuration of every
@@ -54,17 +55,21 @@
 //!   (byte for byte those of [`run`]) and lists what is missing ([`missing_work`]).
 //! - [`slurm`]: the stages as Slurm job arrays chained by `afterok`; resubmitting runs only the
 //!   unfinished work.
+//! - RMPC and FMPC plan with random shooting, CEM, MPPI or iCEM ([`MpcConfig`]); [`oracle`]
+//!   compares those planners on the engine's own dynamics at equal model rows.
 //!
 //! ## Limitations
 //! - In one process the meta-test episodes share one thread pool; to use more machines, run
 //!   shards (by hand or through [`slurm`]).
-//! - A stage folder is trusted once its completion marker exists; delete `cache/` to force a rerun.
+//! - A stage folder is trusted once its completion marker exists and its sealed files match
+//!   their checksums; delete `cache/` to force a rerun.
 
 pub mod backends;
 mod config;
 pub mod corpus;
 pub mod deviations;
 mod metatest;
+pub mod oracle;
 pub mod paper;
 pub mod performance;
 mod pipeline;
@@ -81,8 +86,8 @@ mod toy;
 
 pub use config::{
     AggregateConfig, CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig,
-    MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, RunConfig, Split,
-    TestConfig, VALIDATION_SEED_OFFSET,
+    MpcIcem, MpcMppi, MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind,
+    RunConfig, Split, TestConfig, VALIDATION_SEED_OFFSET,
 };
 pub use metatest::{EpisodeResult, predicted_step};
 pub use pipeline::{
@@ -278,6 +283,17 @@ pub trait EnvFactory: Sync {
     /// Versions of the engine and its crates for the manifest, e.g. `("mujoco library", "3.17.0")`.
     fn versions(&self) -> Vec<(String, String)> {
         Vec::new()
+    }
+    /// The engine's own dynamics of family `family` under `params` as a model
+    /// ([`mac_rl::model::PhysicsOracle`], `copies` engines), for planning without a learned
+    /// model (`mac-bench oracle`); `None` when the backend offers none.
+    fn oracle(
+        &self,
+        _family: &str,
+        _params: &TaskParams,
+        _copies: usize,
+    ) -> Option<RunnerResult<Box<dyn mac_rl::model::DynamicsModel>>> {
+        None
     }
 }
 

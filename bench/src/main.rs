@@ -56,6 +56,34 @@ enum Cmd {
     /// Regenerate the README's headline table, docs/results.md and docs/deviations.md from
     /// `results/` and the presets (`--check`: only report whether they are up to date).
     Docs(DocsArgs),
+    /// Compare planners (random shooting, CEM, MPPI, iCEM) on the engine's own dynamics, each
+    /// scoring at most the model rows of the preset's `[fmpc]` per control step, on the test
+    /// tasks and seeds of the split: what each planner earns with a perfect model.
+    Oracle(OracleArgs),
+}
+
+#[derive(Debug, Args)]
+struct OracleArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Planners, comma-separated, in table order (paired differences are against the first).
+    #[arg(long, value_delimiter = ',', default_value = "cem,icem,mppi,shooting")]
+    planners: Vec<mac_bench::oracle::OraclePlanner>,
+    /// Control steps per episode. Default the preset's `test.steps_per_task`.
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Environment seeds per task. Default the preset's `test.seeds`.
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Engine copies the oracle spreads its rows over. Default one per rayon thread.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also write the output to `results/oracle/NAME.md`.
+    #[arg(long, value_name = "NAME")]
+    save: Option<String>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -223,6 +251,7 @@ fn main() -> Result<()> {
         Some(Cmd::Deviations(a)) => cmd_deviations(&a),
         Some(Cmd::Publish(a)) => cmd_publish(&a),
         Some(Cmd::Docs(a)) => cmd_docs(&a),
+        Some(Cmd::Oracle(a)) => cli::oracle::cmd_oracle(&a),
     }
 }
 

@@ -142,6 +142,26 @@ impl<P: Physics + 'static> EnvFactory for PaperFactory<P> {
     fn versions(&self) -> Vec<(String, String)> {
         self.versions.clone()
     }
+
+    fn oracle(
+        &self,
+        family: &str,
+        params: &TaskParams,
+        copies: usize,
+    ) -> Option<RunnerResult<Box<dyn mac_rl::model::DynamicsModel>>> {
+        let build = || -> RunnerResult<Box<dyn mac_rl::model::DynamicsModel>> {
+            let b = self.benchmark(family)?;
+            let engines = (0..copies.max(1))
+                .map(|_| (self.load)(b.robot))
+                .collect::<PhysicsResult<Vec<P>>>()
+                .map_err(|e| RunnerError::Config(format!("oracle of {family}: {e}")))?;
+            let oracle =
+                mac_rl::model::PhysicsOracle::from_engines(engines, b.task.clone(), params)
+                    .map_err(|e| RunnerError::Config(format!("oracle of {family}: {e}")))?;
+            Ok(Box::new(oracle))
+        };
+        Some(build())
+    }
 }
 
 /// One row of the paper's Table I.

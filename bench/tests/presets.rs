@@ -161,6 +161,7 @@ fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
                         assert_ne!(name, "cpu", "{f}");
                         assert!(name != "quick" || f != "half_cheetah_disabled", "{f}");
                     }
+                    other => panic!("{name} {f}: Table I's baselines plan with {other:?}"),
                 }
             }
         }

@@ -40,9 +40,24 @@ impl<P: Physics> PhysicsOracle<P> {
         params: &TaskParams,
         copies: usize,
     ) -> Result<Self, ModelError> {
-        let engines = (0..copies.max(1))
-            .map(|_| {
-                ControlEnv::with_params(make(), task.clone(), params.clone())
+        let engines = (0..copies.max(1)).map(|_| make()).collect();
+        Self::from_engines(engines, task, params)
+    }
+
+    /// An oracle of `task` under `params` over the given engines (one per worker; at least
+    /// one), for engines whose loading can fail.
+    pub fn from_engines(
+        engines: Vec<P>,
+        task: Arc<dyn Task>,
+        params: &TaskParams,
+    ) -> Result<Self, ModelError> {
+        if engines.is_empty() {
+            return Err(ModelError::Config("oracle: no engine given".into()));
+        }
+        let engines = engines
+            .into_iter()
+            .map(|p| {
+                ControlEnv::with_params(p, task.clone(), params.clone())
                     .map(Mutex::new)
                     .map_err(|e| ModelError::Config(format!("oracle engine: {e}")))
             })

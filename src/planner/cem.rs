@@ -7,7 +7,9 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::{PlanError, Planner, Standing, check_observation, sequence_returns, top_k};
+use super::{
+    PlanError, Planner, Standing, check_observation, refit_to_elites, sequence_returns, top_k,
+};
 use crate::model::{Context, DynamicsModel};
 use crate::task::Task;
 
@@ -144,18 +146,10 @@ impl Planner for Cem {
                     best.1[t * ad..(t + 1) * ad].copy_from_slice(&actions[src..src + ad]);
                 }
             }
-            let m = elites.len() as f32;
-            for t in 0..h {
-                for k in 0..ad {
-                    let j = t * ad + k;
-                    let vals = elites.iter().map(|&e| actions[(t * n + e) * ad + k]);
-                    let mu = vals.clone().sum::<f32>() / m;
-                    let var = vals.map(|v| (v - mu) * (v - mu)).sum::<f32>() / m;
-                    let a = self.cfg.alpha;
-                    mean[j] = a * mean[j] + (1.0 - a) * mu;
-                    std[j] = a * std[j] + (1.0 - a) * var.sqrt();
-                }
-            }
+            refit_to_elites(&mut mean, &mut std, self.cfg.alpha, elites.len(), |i, j| {
+                let (t, k) = (j / ad, j % ad);
+                actions[(t * n + elites[i]) * ad + k]
+            });
         }
         // Warm start: the next step begins from this plan shifted by one.
         self.mean = mean[ad..].to_vec();

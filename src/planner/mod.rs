@@ -3,18 +3,24 @@
 //! Every planner scores its whole population with one batched model call per horizon step.
 //! - [`RandomShooting`]: uniform random action sequences, best discounted return.
 //! - [`Cem`]: the cross-entropy method with elites, smoothing and a warm start.
+//! - [`Mppi`]: model-predictive path integral control, the weighted average of noisy plans.
+//! - [`Icem`]: the improved CEM, with coloured noise, kept elites and a shrinking population.
 //! - [`Mac`]: the Meta Adaptation Controller (paper Alg. 3), ours and the paper's.
 //!
 //! All rank their rows the same way ([`Standing`]): a predicted fall below every longer life,
 //! a NaN prediction last.
 
 mod cem;
+mod icem;
 mod mac;
+mod mppi;
 mod policy;
 mod shooting;
 
 pub use cem::{Cem, CemConfig};
+pub use icem::{ColouredNoise, Icem, IcemConfig};
 pub use mac::{Mac, MacConfig, MacStats, Ranking, Sampler, Similarity};
+pub use mppi::{Mppi, MppiConfig};
 pub use policy::PolicyPlanner;
 pub use shooting::{RandomShooting, ShootingConfig};
 
@@ -151,6 +157,26 @@ pub fn sequence_returns(
         std::mem::swap(&mut s, &mut s2);
     }
     Ok(out)
+}
+
+/// CEM's update of a sampling distribution (`mean`, `std`, one value per horizon step and action
+/// component `j`) towards its `m` elites: `μ ← αμ + (1−α)·mean(elites)`, the same for the
+/// standard deviation. `value(i, j)` is component `j` of elite `i`.
+pub(crate) fn refit_to_elites(
+    mean: &mut [f32],
+    std: &mut [f32],
+    alpha: f32,
+    m: usize,
+    value: impl Fn(usize, usize) -> f32,
+) {
+    let count = m as f32;
+    for j in 0..mean.len() {
+        let vals = (0..m).map(|i| value(i, j));
+        let mu = vals.clone().sum::<f32>() / count;
+        let var = vals.map(|v| (v - mu) * (v - mu)).sum::<f32>() / count;
+        mean[j] = alpha * mean[j] + (1.0 - alpha) * mu;
+        std[j] = alpha * std[j] + (1.0 - alpha) * var.sqrt();
+    }
 }
 
 /// Indices of the `k` best rows by [`Standing::rank`], best first; ties go to the lower index so

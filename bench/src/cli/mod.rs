@@ -2,5 +2,6 @@
 //! provenance, and the commands over published results.
 
 pub mod docs;
+pub mod oracle;
 pub mod progress;
 pub mod provenance;

@@ -29,8 +29,9 @@ use loader::{insert, merge, remove};
 pub use loader::ConfigLoader;
 pub use method::Method;
 pub use stages::{
-    AggregateConfig, CheckpointConfig, FamilyConfig, MpcCem, MpcConfig, MpcPlanner, PlotConfig,
-    PostureConfig, ReferenceConfig, ReferenceKind, Split, TestConfig, VALIDATION_SEED_OFFSET,
+    AggregateConfig, CheckpointConfig, FamilyConfig, MpcCem, MpcConfig, MpcIcem, MpcMppi,
+    MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, Split, TestConfig,
+    VALIDATION_SEED_OFFSET,
 };
 
 /// The four families of the paper's Table I, in its row order.
@@ -215,6 +216,38 @@ mod tests {
             panic!("expected CEM")
         };
         assert_eq!((c.population, c.iterations, c.elites), (300, 3, 30));
+    }
+
+    #[test]
+    fn mppi_and_icem_are_configuration() {
+        let mut l = ConfigLoader::new();
+        l.set("rmpc.mppi.lambda=0.5").unwrap();
+        l.set("fmpc.population=200").unwrap();
+        l.set("fmpc.icem.iterations=4").unwrap();
+        let f = l.build().unwrap().resolve("toy").unwrap();
+        let MpcPlanner::Mppi(m) = f.rmpc.planner(2) else {
+            panic!("expected MPPI")
+        };
+        assert_eq!((m.lambda, m.seed), (0.5, 2));
+        let MpcPlanner::Icem(c) = f.fmpc.planner(1) else {
+            panic!("expected iCEM")
+        };
+        assert_eq!((c.population, c.iterations, c.elites), (200, 4, 20));
+        assert_eq!(f.fmpc.rows_per_step(), c.rows_per_step());
+        // Bad values and two planners at once are refused, naming the field.
+        for (set, field) in [
+            ("fmpc.icem.keep_elites=1.5", "fmpc.icem"),
+            ("fmpc.icem.noise_beta=-1", "fmpc.icem"),
+            ("rmpc.mppi.lambda=0", "rmpc.mppi"),
+            ("fmpc.mppi.lambda=1", "fmpc"),
+        ] {
+            let mut l = ConfigLoader::new();
+            l.set("fmpc.icem.iterations=2").unwrap();
+            l.set(set).unwrap();
+            let err = l.build().err().unwrap_or_else(|| panic!("{set} accepted"));
+            let err = err.to_string();
+            assert!(err.contains(field), "{set}: {err}");
+        }
     }
 
     #[test]

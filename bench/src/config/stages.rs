@@ -11,7 +11,7 @@ use crate::{RunnerError, RunnerResult};
 use mac_rl::data::CollectConfig;
 use mac_rl::meta::ReptileConfig;
 use mac_rl::model::{AdaptConfig, ModelConfig};
-use mac_rl::planner::{CemConfig, MacConfig, ShootingConfig};
+use mac_rl::planner::{CemConfig, IcemConfig, MacConfig, MppiConfig, ShootingConfig};
 use mac_rl::policy::SacConfig;
 
 /// Where MAC's reference policy comes from.
@@ -270,10 +270,11 @@ impl Default for PlotConfig {
     }
 }
 
-/// The planner of RMPC or FMPC: the paper's random shooting, or CEM when the `cem` table is
-/// given (`[fmpc.cem]`, or `--set fmpc.cem.iterations=5`). `population` is the number of
-/// sequences the model scores per iteration, so CEM costs `population × iterations` model
-/// rows per step against random shooting's `population`.
+/// The planner of RMPC or FMPC: the paper's random shooting, or CEM, MPPI or iCEM when its
+/// table is given (`[fmpc.cem]`, `[fmpc.mppi]`, `[fmpc.icem]`, or `--set
+/// fmpc.icem.iterations=3`; at most one). `population` is the number of sequences the model
+/// scores per iteration (iCEM: in its first iteration), so CEM and MPPI cost `population ×
+/// iterations` model rows per step against random shooting's `population`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MpcConfig {
@@ -288,6 +289,12 @@ pub struct MpcConfig {
     /// CEM's refinement; `None` (the default) is random shooting.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cem: Option<MpcCem>,
+    /// MPPI instead of random shooting.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mppi: Option<MpcMppi>,
+    /// iCEM instead of random shooting.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub icem: Option<MpcIcem>,
 }
 
 impl Default for MpcConfig {
@@ -299,6 +306,8 @@ impl Default for MpcConfig {
             discount: s.discount,
             seed: s.seed,
             cem: None,
+            mppi: None,
+            icem: None,
         }
     }
 }
@@ -333,6 +342,74 @@ impl Default for MpcCem {
     }
 }
 
+/// MPPI's settings beyond those it shares with random shooting (see [`MppiConfig`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcMppi {
+    /// Weighted-average updates per control step. Default 1.
+    pub iterations: usize,
+    /// Temperature λ, in units of the predicted discounted return. Default 1.0.
+    pub lambda: f32,
+    /// Perturbation standard deviation as a fraction of the action half-range. Default 0.5.
+    pub noise_std: f32,
+    /// Weight of the old plan in the update. Default 0.
+    pub alpha: f32,
+    /// Start from the previous plan shifted by one step. Default true.
+    pub warm_start: bool,
+}
+
+impl Default for MpcMppi {
+    fn default() -> Self {
+        let c = MppiConfig::default();
+        Self {
+            iterations: c.iterations,
+            lambda: c.lambda,
+            noise_std: c.noise_std,
+            alpha: c.alpha,
+            warm_start: c.warm_start,
+        }
+    }
+}
+
+/// iCEM's settings beyond those it shares with random shooting (see [`IcemConfig`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcIcem {
+    /// Refinement iterations per control step. Default 3.
+    pub iterations: usize,
+    /// Elites per iteration. Default a tenth of the population (at least 1) when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elites: Option<usize>,
+    /// Exponent β of the coloured noise (0 white). Default 2.0.
+    pub noise_beta: f32,
+    /// Population shrink factor per iteration. Default 1.25.
+    pub decay: f32,
+    /// Fraction of the elites kept across iterations and control steps. Default 0.3.
+    pub keep_elites: f32,
+    /// Weight of the old distribution in the update. Default 0.1.
+    pub alpha: f32,
+    /// Initial standard deviation as a fraction of the action half-range. Default 0.5.
+    pub init_std: f32,
+    /// Start from the previous plan shifted by one step. Default true.
+    pub warm_start: bool,
+}
+
+impl Default for MpcIcem {
+    fn default() -> Self {
+        let c = IcemConfig::default();
+        Self {
+            iterations: c.iterations,
+            elites: None,
+            noise_beta: c.noise_beta,
+            decay: c.decay,
+            keep_elites: c.keep_elites,
+            alpha: c.alpha,
+            init_std: c.init_std,
+            warm_start: c.warm_start,
+        }
+    }
+}
+
 /// The planner an [`MpcConfig`] builds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum MpcPlanner {
@@ -340,11 +417,46 @@ pub enum MpcPlanner {
     Shooting(ShootingConfig),
     /// The cross-entropy method.
     Cem(CemConfig),
+    /// Model-predictive path integral control.
+    Mppi(MppiConfig),
+    /// The improved cross-entropy method.
+    Icem(IcemConfig),
 }
 
 impl MpcConfig {
-    /// The planner's settings with sampler seed `seed`.
+    /// The planner's settings with sampler seed `seed` (when several tables are given, which
+    /// [`FamilyConfig::validate`] refuses, CEM's wins, then MPPI's).
     pub fn planner(&self, seed: u64) -> MpcPlanner {
+        let elites = |e: Option<usize>| e.unwrap_or((self.population / 10).max(1));
+        if let (None, Some(m)) = (&self.cem, &self.mppi) {
+            return MpcPlanner::Mppi(MppiConfig {
+                population: self.population,
+                horizon: self.horizon,
+                iterations: m.iterations,
+                lambda: m.lambda,
+                noise_std: m.noise_std,
+                alpha: m.alpha,
+                discount: self.discount,
+                warm_start: m.warm_start,
+                seed,
+            });
+        }
+        if let (None, None, Some(c)) = (&self.cem, &self.mppi, &self.icem) {
+            return MpcPlanner::Icem(IcemConfig {
+                population: self.population,
+                horizon: self.horizon,
+                iterations: c.iterations,
+                elites: elites(c.elites),
+                noise_beta: c.noise_beta,
+                decay: c.decay,
+                keep_elites: c.keep_elites,
+                alpha: c.alpha,
+                init_std: c.init_std,
+                discount: self.discount,
+                warm_start: c.warm_start,
+                seed,
+            });
+        }
         match &self.cem {
             None => MpcPlanner::Shooting(ShootingConfig {
                 population: self.population,
@@ -356,7 +468,7 @@ impl MpcConfig {
                 population: self.population,
                 horizon: self.horizon,
                 iterations: c.iterations,
-                elites: c.elites.unwrap_or((self.population / 10).max(1)),
+                elites: elites(c.elites),
                 alpha: c.alpha,
                 init_std: c.init_std,
                 discount: self.discount,
@@ -375,12 +487,19 @@ impl MpcConfig {
         Ok(match self.planner(seed) {
             MpcPlanner::Shooting(c) => Box::new(mac_rl::planner::RandomShooting::new(c, task)?),
             MpcPlanner::Cem(c) => Box::new(mac_rl::planner::Cem::new(c, task)?),
+            MpcPlanner::Mppi(c) => Box::new(mac_rl::planner::Mppi::new(c, task)?),
+            MpcPlanner::Icem(c) => Box::new(mac_rl::planner::Icem::new(c, task)?),
         })
     }
 
-    /// Model rows scored per control step (population × CEM iterations).
+    /// Model rows scored per control step (iCEM: at most).
     pub fn rows_per_step(&self) -> usize {
-        self.population * self.cem.as_ref().map_or(1, |c| c.iterations)
+        match self.planner(0) {
+            MpcPlanner::Shooting(_) => self.population,
+            MpcPlanner::Cem(c) => c.population * c.iterations,
+            MpcPlanner::Mppi(c) => c.rows_per_step(),
+            MpcPlanner::Icem(c) => c.rows_per_step(),
+        }
     }
 }
 

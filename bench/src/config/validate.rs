@@ -1,7 +1,7 @@
 //! What each configuration value must be: the checks of a family's resolved configuration and
 //! of a whole run, each error naming the field.
 
-use super::{FamilyConfig, ReferenceKind, RunConfig};
+use super::{FamilyConfig, MpcPlanner, ReferenceKind, RunConfig};
 use crate::{RunnerError, RunnerResult};
 use mac_rl::model::AdaptConfig;
 
@@ -96,6 +96,18 @@ impl FamilyConfig {
                 &format!("{name}.discount"),
                 "must be in (0, 1]",
             )?;
+            let given = [s.cem.is_some(), s.mppi.is_some(), s.icem.is_some()];
+            check(
+                given.iter().filter(|g| **g).count() <= 1,
+                name,
+                "give at most one of the `cem`, `mppi` and `icem` tables",
+            )?;
+            if let MpcPlanner::Mppi(c) = s.planner(0) {
+                c.validate().map_err(|e| format!("{name}.mppi: {e}"))?;
+            }
+            if let MpcPlanner::Icem(c) = s.planner(0) {
+                c.validate().map_err(|e| format!("{name}.icem: {e}"))?;
+            }
             if let Some(c) = &s.cem {
                 check(
                     c.iterations > 0,

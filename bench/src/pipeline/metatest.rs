@@ -18,7 +18,7 @@ use crate::{
     EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, RunnerError, RunnerResult,
 };
 use mac_rl::model::NeuralModel;
-use mac_rl::planner::{CemConfig, Mac, MacConfig, Planner, ShootingConfig};
+use mac_rl::planner::{CemConfig, IcemConfig, Mac, MacConfig, MppiConfig, Planner, ShootingConfig};
 use mac_rl::policy::Policy;
 
 impl Pipeline<'_, '_> {
@@ -45,6 +45,8 @@ impl Pipeline<'_, '_> {
             Mac(&'a MacConfig, &'a str),
             Cem(&'a CemConfig),
             Reference(&'a str),
+            Mppi(&'a MppiConfig),
+            Icem(&'a IcemConfig),
         }
         let started = Instant::now();
         // RMPC and FMPC do not read it.
@@ -55,6 +57,8 @@ impl Pipeline<'_, '_> {
         let planner_key = match &mpc_key {
             Some(MpcPlanner::Shooting(s)) => PlannerKey::Shooting(s),
             Some(MpcPlanner::Cem(c)) => PlannerKey::Cem(c),
+            Some(MpcPlanner::Mppi(c)) => PlannerKey::Mppi(c),
+            Some(MpcPlanner::Icem(c)) => PlannerKey::Icem(c),
             None if method == Method::Reference => PlannerKey::Reference(reference_key),
             None => PlannerKey::Mac(mac_cfg, reference_key),
         };
