@@ -174,43 +174,79 @@ fn resuming_with_another_environment_or_config_is_a_mismatch() {
 
 #[test]
 fn a_resumed_run_takes_the_evaluation_its_checkpoint_came_before() {
-    // Episodes of the toy end every 100 steps; checkpoints every 250 steps come before the
-    // evaluation of their period (at the episode end of step 300).
+    // Episodes of the toy end every 100 steps. With checkpoints every 40 steps, the one due at
+    // 40 waits for an episode end until the episode outlasts another period: it is written
+    // mid-episode at step 80, after the evaluation period of 50 ended but before that
+    // evaluation (taken at the episode end of step 100).
     let (dir, mut env, space) = resume_setup("sac-resume-eval");
     let tc = TrainConfig {
-        total_steps: 600,
-        checkpoint_every: 250,
+        total_steps: 300,
+        checkpoint_every: 40,
         checkpoint_dir: Some(dir.clone()),
-        eval_every: 250,
+        eval_every: 50,
         eval_episodes: 1,
         ..TrainConfig::default()
     };
     let mut sac = Sac::resume_or_new(&dir, 4, &space, small()).expect("new");
     sac.train(&mut env, &tc, |e| match e {
-        TrainEvent::Step { step: 320, .. } => ControlFlow::Break(()),
+        TrainEvent::Step { step: 90, .. } => ControlFlow::Break(()),
         _ => ControlFlow::Continue(()),
     })
     .expect("train");
-    let evals: Vec<usize> = sac.history().evals.iter().map(|e| e.step).collect();
-    assert_eq!(
-        evals,
-        [300],
-        "the evaluation came after the checkpoint of step 250"
-    );
+    assert!(sac.history().evals.is_empty());
     drop(sac);
 
     let mut sac = Sac::resume_or_new(&dir, 4, &space, small()).expect("resume");
-    assert_eq!(sac.step(), 250);
-    assert!(
-        sac.history().evals.is_empty(),
-        "the checkpoint came before it"
-    );
+    assert_eq!(sac.step(), 80, "the mid-episode checkpoint");
     sac.train(&mut env, &tc, |_| ControlFlow::Continue(()))
         .expect("resume training");
     let evals: Vec<usize> = sac.history().evals.iter().map(|e| e.step).collect();
-    // The owed one at the first episode end after resuming (step 350), then the next period's.
-    assert_eq!(evals, [350, 550]);
+    // The owed one at the first episode end after resuming (step 180), then the next period's.
+    assert_eq!(evals, [180, 280]);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_resumed_at_an_episode_end_is_the_uninterrupted_run() {
+    let tc = |dir: &Path| TrainConfig {
+        total_steps: 1000,
+        checkpoint_every: 300,
+        checkpoint_dir: Some(dir.to_path_buf()),
+        eval_every: 250,
+        eval_episodes: 1,
+        ..TrainConfig::default()
+    };
+    let (whole_dir, mut env, space) = resume_setup("sac-exact-whole");
+    let mut whole = Sac::resume_or_new(&whole_dir, 4, &space, small()).expect("new");
+    whole
+        .train(&mut env, &tc(&whole_dir), |_| ControlFlow::Continue(()))
+        .expect("train");
+
+    // Interrupted after the checkpoint of step 600 (an episode end), resumed, finished.
+    let (dir, mut env, _) = resume_setup("sac-exact-resumed");
+    let mut first = Sac::resume_or_new(&dir, 4, &space, small()).expect("new");
+    first
+        .train(&mut env, &tc(&dir), |e| match e {
+            TrainEvent::Step { step: 750, .. } => ControlFlow::Break(()),
+            _ => ControlFlow::Continue(()),
+        })
+        .expect("train");
+    drop(first);
+    let mut resumed = Sac::resume_or_new(&dir, 4, &space, small()).expect("resume");
+    assert_eq!(resumed.step(), 600);
+    resumed
+        .train(&mut env, &tc(&dir), |_| ControlFlow::Continue(()))
+        .expect("resume training");
+    assert_eq!(resumed.updates(), whole.updates());
+    assert_eq!(resumed.replay(), whole.replay());
+    assert_eq!(resumed.history(), whole.history());
+    assert_eq!(
+        actions(&resumed.policy().expect("policy")),
+        actions(&whole.policy().expect("policy")),
+        "the resumed learner differs from the uninterrupted one"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&whole_dir);
 }
 
 #[test]

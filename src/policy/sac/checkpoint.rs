@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use rand::SeedableRng;
-use rand::rngs::StdRng;
+use rand_chacha::ChaCha12Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -17,8 +17,9 @@ use crate::policy::replay::{ReplayBuffer, ReplayParts};
 
 /// Name of the metadata file inside a SAC folder.
 pub const META_FILE: &str = "sac.json";
-/// Version of the folder layout this build writes (it reads 1 and 2; 2 adds the Adam moments).
-pub const FORMAT: u32 = 2;
+/// Version of the folder layout this build writes (it reads 1 to 3; 2 adds the Adam moments, 3
+/// the position of the training generator).
+pub const FORMAT: u32 = 3;
 pub(super) const WEIGHTS_PREFIX: &str = "sac-weights-";
 const REPLAY_PREFIX: &str = "sac-replay-";
 
@@ -59,6 +60,11 @@ pub(super) struct SacMeta {
     /// Adam step counts (format 2; the moments are tensors of the weights file).
     #[serde(default)]
     pub(super) adam_steps: Option<AdamSteps>,
+    /// Position of the training generator in its stream, in 32-bit words, as a decimal string
+    /// (it is a 68-bit number; format 3). Without it the stream restarts from a seed derived
+    /// from the step, and a resumed run is not the uninterrupted one.
+    #[serde(default)]
+    pub(super) rng_word_pos: Option<String>,
 }
 
 /// Step counts of the four Adam optimisers.
@@ -179,6 +185,7 @@ impl Sac {
             replay,
             history: self.history.clone(),
             adam_steps,
+            rng_word_pos: Some(self.rng.get_word_pos().to_string()),
         };
         let meta_path = dir.join(META_FILE);
         let json = serde_json::to_vec_pretty(&meta)
@@ -269,7 +276,19 @@ impl Sac {
         sac.resets = meta.resets;
         sac.updates = meta.updates;
         sac.history = meta.history;
-        sac.rng = StdRng::seed_from_u64(derive_seed(sac.cfg.seed, SALT_TRAIN, meta.step as u64));
+        sac.rng = match &meta.rng_word_pos {
+            Some(pos) => {
+                let pos: u128 = pos.parse().map_err(|_| {
+                    file_err(&meta_path, format!("rng_word_pos `{pos}` is not a number"))
+                })?;
+                let mut rng = ChaCha12Rng::seed_from_u64(derive_seed(sac.cfg.seed, SALT_TRAIN, 0));
+                rng.set_word_pos(pos);
+                rng
+            }
+            None => {
+                ChaCha12Rng::seed_from_u64(derive_seed(sac.cfg.seed, SALT_TRAIN, meta.step as u64))
+            }
+        };
         Ok(sac)
     }
 }

@@ -137,8 +137,11 @@ pub struct TrainConfig {
     /// Environment step count at which training stops, counted from the start of training (a
     /// resumed run stops at the same step as an uninterrupted one). Default 1 000 000.
     pub total_steps: usize,
-    /// Checkpoint period in environment steps; 0 writes only the final checkpoint.
-    /// Default 50 000.
+    /// Checkpoint period in environment steps; 0 writes only the final checkpoint. A
+    /// checkpoint is written at the first episode end at or after each multiple (so that a
+    /// resumed run continues exactly as the uninterrupted one would), or mid-episode when an
+    /// episode outlasts a whole further period (then the resumed run starts a new episode
+    /// there). Default 50 000.
     pub checkpoint_every: usize,
     /// Folder for checkpoints; `None` writes none. Default `None`.
     pub checkpoint_dir: Option<PathBuf>,

@@ -53,6 +53,7 @@ use std::path::{Path, PathBuf};
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha12Rng;
 use rand_distr::StandardNormal;
 
 use super::eval::EvalError;
@@ -153,7 +154,9 @@ pub struct Sac {
     target_entropy: f64,
     nets: SacNets,
     replay: ReplayBuffer,
-    rng: StdRng,
+    /// The training stream (exploration, minibatches, policy noise); ChaCha12 like `StdRng`, so
+    /// the same seed gives the same stream, and its position is saved with every checkpoint.
+    rng: ChaCha12Rng,
     step: usize,
     resets: usize,
     updates: usize,
@@ -220,7 +223,7 @@ impl Sac {
         Ok(Self {
             target_entropy: cfg.target_entropy.unwrap_or(-(action_dim as f64)),
             replay: ReplayBuffer::new(observation_dim, action_dim, cfg.buffer_capacity),
-            rng: StdRng::seed_from_u64(derive_seed(cfg.seed, SALT_TRAIN, 0)),
+            rng: ChaCha12Rng::seed_from_u64(derive_seed(cfg.seed, SALT_TRAIN, 0)),
             observation_dim,
             action_dim,
             low: space.low.clone(),

@@ -64,9 +64,11 @@ impl Sac {
         }
         let mut last_saved = None;
         let mut next_eval = next_multiple(self.step, tc.eval_every);
-        // Evaluations wait for an episode's end, checkpoints do not, so a checkpoint can be
-        // taken after a period ended but before its evaluation: a run resumed from it owes that
-        // evaluation and takes it at its first episode end.
+        let mut next_checkpoint = next_multiple(self.step, tc.checkpoint_every);
+        // Checkpoints wait for an episode's end after its evaluation, except when an episode
+        // outlasts a further period: such a mid-episode checkpoint can come after a period
+        // ended but before its evaluation, and a run resumed from it owes that evaluation and
+        // takes it at its first episode end.
         if let Some(due) = self
             .step
             .checked_div(tc.eval_every)
@@ -143,23 +145,23 @@ impl Sac {
                 }
             }
 
-            if episode_over {
-                if self.step >= next_eval {
-                    next_eval = next_multiple(self.step, tc.eval_every);
-                    let rec = self.evaluate(env, tc)?;
-                    if progress(&TrainEvent::Eval(rec)).is_break() {
-                        return Ok(());
-                    }
+            if episode_over && self.step >= next_eval {
+                next_eval = next_multiple(self.step, tc.eval_every);
+                let rec = self.evaluate(env, tc)?;
+                if progress(&TrainEvent::Eval(rec)).is_break() {
+                    return Ok(());
                 }
-                obs = self.reset_env(env)?;
-                ep_return = 0.0;
-                ep_len = 0;
             }
-
+            // At an episode's end the checkpoint comes before the reset: the resumed run's first
+            // reset is then the one the uninterrupted run takes here, with the same counter.
+            let due = self.step >= next_checkpoint
+                && (episode_over
+                    || self.step >= next_checkpoint.saturating_add(tc.checkpoint_every));
             if let Some(dir) = &tc.checkpoint_dir
                 && tc.checkpoint_every > 0
-                && self.step.is_multiple_of(tc.checkpoint_every)
+                && due
             {
+                next_checkpoint = next_multiple(self.step, tc.checkpoint_every);
                 self.save_with(dir, tc.save_replay)?;
                 last_saved = Some(self.step);
                 tracing::info!(step = self.step, dir = %dir.display(), "SAC checkpoint");
@@ -170,6 +172,11 @@ impl Sac {
                 if progress(&ev).is_break() {
                     return Ok(());
                 }
+            }
+            if episode_over {
+                obs = self.reset_env(env)?;
+                ep_return = 0.0;
+                ep_len = 0;
             }
             let ev = TrainEvent::Step {
                 step: self.step,
