@@ -232,7 +232,11 @@ pub fn collect_policy<E: Environment + ?Sized>(
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, flushed, then renamed, so an
-/// interrupted run never leaves a half-written file under the final name.
+/// interrupted run never leaves a half-written file under the final name. On a failed write (a
+/// full disk) the temporary file is removed and whatever `path` held stays as it was.
+///
+/// Fault injection for tests: with `MAC_RL_FAIL_WRITE=N` in the environment, the `N`-th call of
+/// the process (counting from 1) writes half its bytes and then fails as a full disk would.
 pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -241,12 +245,37 @@ pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()>
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(format!(".tmp{}", std::process::id()));
     let tmp = std::path::PathBuf::from(tmp);
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp)?;
+        if injected_failure() {
+            f.write_all(&bytes[..bytes.len() / 2])?;
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::StorageFull,
+                "injected write failure (MAC_RL_FAIL_WRITE)",
+            ));
+        }
         f.write_all(bytes)?;
-        f.sync_all()?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        std::fs::remove_file(&tmp).ok();
+        return Err(e);
     }
     std::fs::rename(&tmp, path)
+}
+
+/// Whether this call of [`write_atomic`] is the one `MAC_RL_FAIL_WRITE` asks to fail.
+fn injected_failure() -> bool {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static TARGET: OnceLock<Option<usize>> = OnceLock::new();
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let target = *TARGET.get_or_init(|| {
+        std::env::var("MAC_RL_FAIL_WRITE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+    });
+    target.is_some_and(|n| CALLS.fetch_add(1, Ordering::Relaxed) + 1 == n)
 }
 
 #[cfg(test)]
