@@ -40,12 +40,16 @@ fn run(out: &Path, fail: Option<usize>) -> (bool, String) {
     for s in SETS {
         cmd.args(["--set", s]);
     }
-    cmd.env_remove("MAC_RL_FAIL_WRITE").env("RUST_BACKTRACE", "0");
+    cmd.env_remove("MAC_RL_FAIL_WRITE")
+        .env("RUST_BACKTRACE", "0");
     if let Some(n) = fail {
         cmd.env("MAC_RL_FAIL_WRITE", n.to_string());
     }
     let o = cmd.stdout(Stdio::null()).output().unwrap();
-    (o.status.success(), String::from_utf8_lossy(&o.stderr).into())
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
 }
 
 #[test]
