@@ -282,6 +282,65 @@ pub fn oracle_markdown(rows: &[OracleRow]) -> String {
     s
 }
 
+/// The block `oracle` of `docs/analysis/planners.md`: every saved comparison of `dir`
+/// (`results/oracle/NAME.md`, written by `mac-bench oracle --save NAME`), in name order, with
+/// its header lines (commit, CPU, command, episodes) and its table as the command printed them.
+pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
+    let mut files: Vec<std::path::PathBuf> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "md"))
+            .collect(),
+        Err(_) => Vec::new(),
+    };
+    files.sort();
+    if files.is_empty() {
+        return Ok("No comparison is saved yet (`mac-bench oracle … --save NAME`).\n".into());
+    }
+    let mut out = String::new();
+    for path in files {
+        let text = std::fs::read_to_string(&path).map_err(|e| RunnerError::File {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        let field = |key: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(key))
+                .map(|v| v.trim().to_string())
+                .ok_or_else(|| RunnerError::File {
+                    path: path.clone(),
+                    message: format!("no `{key}` line"),
+                })
+        };
+        let table: Vec<&str> = text.lines().filter(|l| l.starts_with('|')).collect();
+        if table.len() < 3 {
+            return Err(RunnerError::File {
+                path: path.clone(),
+                message: "no table".into(),
+            });
+        }
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let command = field("command:")?;
+        let command = command
+            .split_once("oracle")
+            .map_or(command.clone(), |(_, rest)| {
+                format!("mac-bench oracle{rest}")
+            });
+        out.push_str(&format!(
+            "### `{name}`\n\nCommit `{}`; {}; `{command}`.\n{}.\n\n{}\n\n",
+            field("commit:")?,
+            field("cpu:")?,
+            field("family:")?,
+            table.join("\n")
+        ));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;

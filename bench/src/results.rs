@@ -454,8 +454,9 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
 
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
 /// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
-/// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md` and
-/// `backends/rapier/README.md` (the URDF corpus of [`super::corpus`]).
+/// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md`,
+/// `backends/rapier/README.md` (the URDF corpus of [`super::corpus`]) and
+/// `docs/analysis/planners.md` (the planners on the true dynamics of [`super::oracle`]).
 pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let all = load(&repo.join("results"))?;
     let read = |rel: &str| {
@@ -487,6 +488,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "backends/rapier/README.md",
             "urdf-corpus",
             super::corpus::page_block(&repo.join("results/urdf-corpus"))?,
+        ),
+        (
+            "docs/analysis/planners.md",
+            "oracle",
+            super::oracle::page_block(&repo.join("results/oracle"))?,
         ),
     ] {
         let text = replace_block(&read(rel)?, name, &body, rel)?;

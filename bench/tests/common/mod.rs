@@ -47,27 +47,40 @@ pub fn stage_dir(run: &Path, family: &str, prefix: &str) -> PathBuf {
 /// The toy run's files whose bytes must not depend on how or where the run was split (the
 /// stage table of `table.md` holds wall times, so only the part above it).
 pub fn results(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    results_of(dir, "toy", 2)
+}
+
+/// [`results`] of a run of `family` with `tasks` test tasks.
+pub fn results_of(dir: &Path, family: &str, tasks: usize) -> Vec<(String, Vec<u8>)> {
+    let mut files = vec![
+        "table.md".to_string(),
+        "table.csv".to_string(),
+        format!("rewards/{family}.csv"),
+    ];
+    files.extend((0..tasks).map(|t| format!("plots/{family}-task{t}.svg")));
     let mut out = Vec::new();
-    for f in [
-        "table.md",
-        "table.csv",
-        "rewards/toy.csv",
-        "plots/toy-task0.svg",
-        "plots/toy-task1.svg",
-    ] {
-        let mut bytes = std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    for f in files {
+        let mut bytes = std::fs::read(dir.join(&f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         if f == "table.md" {
             let text = String::from_utf8(bytes).unwrap();
             bytes = text.split("## Wall time per stage").next().unwrap().into();
         }
-        out.push((f.to_string(), bytes));
+        out.push((f, bytes));
     }
     out
 }
 
 /// Asserts that two run folders hold the same results.
 pub fn assert_same_results(a: &Path, b: &Path, when: &str) {
-    for ((name, x), (_, y)) in results(a).iter().zip(results(b)) {
+    assert_same_results_of(a, b, "toy", 2, when);
+}
+
+/// [`assert_same_results`] for a run of `family` with `tasks` test tasks.
+pub fn assert_same_results_of(a: &Path, b: &Path, family: &str, tasks: usize, when: &str) {
+    for ((name, x), (_, y)) in results_of(a, family, tasks)
+        .iter()
+        .zip(results_of(b, family, tasks))
+    {
         assert!(*x == y, "{name} differs {when}");
     }
 }
