@@ -245,11 +245,12 @@ pub fn compare_on_oracle(
     })
 }
 
-/// The comparison as a Markdown table.
+/// The comparison as a Markdown table (without the wall times: they are the engine's, and only
+/// mean something on a machine doing nothing else).
 pub fn oracle_markdown(rows: &[OracleRow]) -> String {
     let first = rows.first().map_or("", |r| r.planner.label());
     let mut s = format!(
-        "| planner | model rows per step | total reward | per seed | − {first} (paired) | upside down or rolling | falls | ms per step |\n|---|---|---|---|---|---|---|---|\n",
+        "| planner | model rows per step | total reward | per seed | − {first} (paired) | upside down or rolling | falls |\n|---|---|---|---|---|---|---|\n",
     );
     let interval = |i: Option<Interval>| {
         i.map(|i| format!(" [{:.0}, {:.0}]", i.lo, i.hi))
@@ -270,13 +271,12 @@ pub fn oracle_markdown(rows: &[OracleRow]) -> String {
             .flipped_share
             .map_or("–".into(), |f| format!("{:.1} %", 100.0 * f));
         s.push_str(&format!(
-            "| {} | {} | {:.0}{total_interval} | {} | {paired} | {flipped} | {} | {:.0} |\n",
+            "| {} | {} | {:.0}{total_interval} | {} | {paired} | {flipped} | {} |\n",
             r.planner.label(),
             r.rows_per_step,
             r.total,
             seeds.join(", "),
             r.falls,
-            r.ms_per_step
         ));
     }
     s
@@ -313,7 +313,13 @@ pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
                     message: format!("no `{key}` line"),
                 })
         };
-        let table: Vec<&str> = text.lines().filter(|l| l.starts_with('|')).collect();
+        let table = without_column(
+            &text
+                .lines()
+                .filter(|l| l.starts_with('|'))
+                .collect::<Vec<_>>(),
+            "ms per step",
+        );
         if table.len() < 3 {
             return Err(RunnerError::File {
                 path: path.clone(),
@@ -339,6 +345,33 @@ pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
         ));
     }
     Ok(out)
+}
+
+/// The Markdown table `rows` without the column titled `title` (when it has one): wall times of
+/// runs that shared the machine are not figures.
+fn without_column(rows: &[&str], title: &str) -> Vec<String> {
+    let cells = |l: &str| -> Vec<String> {
+        l.trim()
+            .trim_matches('|')
+            .split('|')
+            .map(|c| c.trim().to_string())
+            .collect()
+    };
+    let Some(drop) = rows
+        .first()
+        .and_then(|h| cells(h).iter().position(|c| c == title))
+    else {
+        return rows.iter().map(|r| r.to_string()).collect();
+    };
+    rows.iter()
+        .map(|r| {
+            let mut c = cells(r);
+            if drop < c.len() {
+                c.remove(drop);
+            }
+            format!("| {} |", c.join(" | "))
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -443,6 +476,12 @@ mod tests {
         assert_eq!(rows[1].against_first.as_ref().unwrap().seeds, 5);
         let md = oracle_markdown(rows);
         assert!(md.contains("| iCEM |") && md.contains("| random shooting |"));
+        let rows: Vec<&str> =
+            ["| a | ms per step | b |", "|---|---|---|", "| 1 | 2 | 3 |"].to_vec();
+        assert_eq!(
+            without_column(&rows, "ms per step"),
+            ["| a | b |", "| --- | --- |", "| 1 | 3 |"]
+        );
     }
 
     fn toy_family_tests() -> usize {
