@@ -78,6 +78,12 @@ struct OracleArgs {
     /// Engine copies the oracle spreads its rows over. Default one per rayon thread.
     #[arg(long)]
     threads: Option<usize>,
+    /// iCEM's noise exponent β (default 2.0).
+    #[arg(long)]
+    icem_beta: Option<f32>,
+    /// MPPI's temperature λ (default 1.0).
+    #[arg(long)]
+    mppi_lambda: Option<f32>,
     /// Also write the output to `results/oracle/NAME.md`.
     #[arg(long, value_name = "NAME")]
     save: Option<String>,

@@ -37,9 +37,23 @@ impl OraclePlanner {
     }
 }
 
+/// Settings of the compared planners that differ from their defaults.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OracleSettings {
+    /// iCEM's settings (its `iterations` and `elites` are still CEM's).
+    pub icem: MpcIcem,
+    /// MPPI's settings (its `iterations` are still CEM's).
+    pub mppi: MpcMppi,
+}
+
 /// The planner settings `planner` gets at the scale of `fmpc`: the same horizon and discount
-/// and at most `fmpc.rows_per_step()` model rows per control step.
-pub fn oracle_planner_config(fmpc: &MpcConfig, planner: OraclePlanner) -> MpcConfig {
+/// and at most `fmpc.rows_per_step()` model rows per control step; iCEM and MPPI take
+/// `settings` beyond their iterations and elites.
+pub fn oracle_planner_config(
+    fmpc: &MpcConfig,
+    planner: OraclePlanner,
+    settings: &OracleSettings,
+) -> MpcConfig {
     let rows = fmpc.rows_per_step();
     let cem = fmpc.cem.clone().unwrap_or(MpcCem {
         elites: None,
@@ -73,7 +87,7 @@ pub fn oracle_planner_config(fmpc: &MpcConfig, planner: OraclePlanner) -> MpcCon
             population: (rows / iterations).max(1),
             mppi: Some(MpcMppi {
                 iterations,
-                ..MpcMppi::default()
+                ..settings.mppi.clone()
             }),
             ..base
         },
@@ -87,7 +101,7 @@ pub fn oracle_planner_config(fmpc: &MpcConfig, planner: OraclePlanner) -> MpcCon
                 icem: Some(MpcIcem {
                     iterations,
                     elites: Some(cem_elites.min(population)),
-                    ..MpcIcem::default()
+                    ..settings.icem.clone()
                 }),
                 ..base.clone()
             };
@@ -136,6 +150,8 @@ pub struct OracleRequest<'a> {
     pub steps: usize,
     /// Engine copies the oracle spreads its rows over.
     pub copies: usize,
+    /// iCEM's and MPPI's settings.
+    pub settings: OracleSettings,
 }
 
 /// The planners' lines and the episodes behind them.
@@ -170,7 +186,7 @@ pub fn compare_on_oracle(
     let episodes = tasks.len() * seeds.len();
     let mut out = Vec::new();
     for &planner in req.planners {
-        let mpc = oracle_planner_config(&cfg.fmpc, planner);
+        let mpc = oracle_planner_config(&cfg.fmpc, planner, &req.settings);
         let mut per_seed = vec![0.0; seeds.len()];
         let (mut flipped, mut probed, mut falls, mut seconds, mut steps) = (0, 0, 0, 0.0, 0);
         for (e, (&t, (k, &seed))) in tasks
@@ -434,7 +450,7 @@ mod tests {
             OraclePlanner::Mppi,
             OraclePlanner::Icem,
         ] {
-            let c = oracle_planner_config(&f, p);
+            let c = oracle_planner_config(&f, p, &OracleSettings::default());
             assert!(c.rows_per_step() <= 1000, "{p:?}: {}", c.rows_per_step());
             assert!(c.rows_per_step() >= 950, "{p:?}: {}", c.rows_per_step());
             assert_eq!(c.horizon, f.horizon);
@@ -459,6 +475,7 @@ mod tests {
                 planners: &planners,
                 steps: 10,
                 copies: 1,
+                settings: OracleSettings::default(),
             },
             |_, _, _| calls += 1,
         )
@@ -497,6 +514,7 @@ mod tests {
             planners: &[OraclePlanner::Cem],
             steps: 2,
             copies: 1,
+            settings: OracleSettings::default(),
         };
         let err = compare_on_oracle(&crate::ToyFactory, &req, |_, _, _| {}).unwrap_err();
         assert!(err.to_string().contains("offers no oracle"), "{err}");

@@ -1,7 +1,7 @@
 //! `mac-bench oracle`: the planners on the engine's own dynamics, at equal model rows.
 
 use anyhow::{Context, Result, bail};
-use mac_bench::oracle::{OracleRequest, compare_on_oracle, oracle_markdown};
+use mac_bench::oracle::{OracleRequest, OracleSettings, compare_on_oracle, oracle_markdown};
 
 use crate::cli::provenance::provenance;
 use crate::{OracleArgs, configure, preset, root};
@@ -35,6 +35,16 @@ pub fn cmd_oracle(args: &OracleArgs) -> Result<()> {
             planners: &args.planners,
             steps,
             copies,
+            settings: {
+                let mut s = OracleSettings::default();
+                if let Some(b) = args.icem_beta {
+                    s.icem.noise_beta = b;
+                }
+                if let Some(l) = args.mppi_lambda {
+                    s.mppi.lambda = l;
+                }
+                s
+            },
         },
         |planner, episode, episodes| {
             bar.set_length(episodes as u64);
