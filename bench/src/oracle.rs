@@ -352,9 +352,11 @@ pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
             .map_or(command.clone(), |(_, rest)| {
                 format!("mac-bench oracle{rest}")
             });
+        let commit = field("commit:")?;
+        let (hash, dirty) = commit.split_at(commit.find('-').unwrap_or(commit.len()));
         out.push_str(&format!(
-            "### `{name}`\n\nCommit `{}`; {}; `{command}`.\n{}.\n\n{}\n\n",
-            field("commit:")?,
+            "### `{name}`\n\nCommit `{}{dirty}`; {}; `{command}`.\n{}.\n\n{}\n\n",
+            &hash[..hash.len().min(7)],
             field("cpu:")?,
             field("family:")?,
             table.join("\n")
