@@ -9,8 +9,9 @@
 //!   meta-task family [`toy_family`].
 //! - `models`: the exact batched dynamics [`ToyModel`], [`Switch`] and [`FnModel`] for planner
 //!   tests; `learning`: the small ENN and REPTILE settings and toy datasets the learning tests share.
-//! - `conformance`: the suite [`check_physics`] and [`check_environment`] (what Gymnasium's env
-//!   checker does for Python envs) and [`check_reward_batch`]. A backend's `tests/` calls them on
+//! - `conformance`: the suite [`check_physics`], [`check_arbitrary_perturbations`] and
+//!   [`check_environment`] (what Gymnasium's env checker does for Python envs) and
+//!   [`check_reward_batch`]. A backend's `tests/` calls them on
 //!   its own engine; they panic with a message naming the backend and the broken rule.
 //!
 //! This file holds what the benchmark's toy backend runs (the physics, tasks and family), so
@@ -32,7 +33,8 @@ use crate::physics::{
 use crate::task::{MetaTask, Task, TaskFamily};
 
 pub use conformance::{
-    FreeFall, PhysicsClaims, check_environment, check_physics, check_physics_with,
+    FreeFall, PerturbationCounts, PhysicsClaims, arbitrary_task_params,
+    check_arbitrary_perturbations, check_environment, check_physics, check_physics_with,
     check_reward_batch, toy_claims,
 };
 pub use learning::{

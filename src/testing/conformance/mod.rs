@@ -1,7 +1,8 @@
 //! The conformance suite every backend runs on its own engine: [`check_physics`] (the
 //! [`Physics`] contract), [`check_physics_with`] (the same and what a backend claims on one
-//! model: its perturbations, free fall, passivity), [`check_environment`] (what Gymnasium's
-//! env checker does for Python envs) and [`check_reward_batch`]. Each panics with a message
+//! model: its perturbations, free fall, passivity), [`check_arbitrary_perturbations`] (arbitrary
+//! task parameters are applied or refused, never a panic), [`check_environment`] (what
+//! Gymnasium's env checker does for Python envs) and [`check_reward_batch`]. Each panics with a message
 //! that starts with the backend's name (for environments,
 //! [`Environment::name`](crate::env::Environment::name)) and names the
 //! broken rule.
@@ -23,8 +24,10 @@ macro_rules! ensure {
 }
 
 mod environment;
+mod perturbations;
 
 pub use environment::{check_environment, check_reward_batch};
+pub use perturbations::{PerturbationCounts, arbitrary_task_params, check_arbitrary_perturbations};
 
 /// What a backend claims on one model beyond the common contract, for [`check_physics_with`].
 pub struct PhysicsClaims<P> {
@@ -545,6 +548,12 @@ mod tests {
 
     use super::*;
     use crate::testing::{ToyReach, ToyRun, toy_env, toy_family};
+
+    #[test]
+    fn toy_physics_survives_arbitrary_perturbations() {
+        let c = check_arbitrary_perturbations(ToyPhysics::default, &["x", "y", "no_such"], 64, 3);
+        assert!(c.applied > 0 && c.refused > 0, "{c:?}");
+    }
 
     #[test]
     fn toy_physics_conforms() {
