@@ -90,6 +90,9 @@ struct OracleArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Load and validate the configuration and build every planner, then exit without running.
+    #[arg(long)]
+    check: bool,
 }
 
 #[derive(Debug, Args)]

@@ -21,6 +21,26 @@ pub fn cmd_oracle(args: &OracleArgs) -> Result<()> {
         );
     };
     let fc = cfg.resolve(family)?;
+    let settings = {
+        let mut s = OracleSettings::default();
+        if let Some(b) = args.icem_beta {
+            s.icem.noise_beta = b;
+        }
+        if let Some(l) = args.mppi_lambda {
+            s.mppi.lambda = l;
+        }
+        s
+    };
+    if args.check {
+        let task = factory.family(family)?.task;
+        for &p in &args.planners {
+            mac_bench::oracle::oracle_planner_config(&fc.fmpc, p, &settings)
+                .build(0, task.clone())
+                .with_context(|| format!("the {} planner", p.label()))?;
+        }
+        println!("configuration ok: {family}, planners {:?}", args.planners);
+        return Ok(());
+    }
     let steps = args.steps.unwrap_or(fc.test.steps_per_task);
     let copies = args.threads.unwrap_or_else(rayon::current_num_threads);
     let bar = indicatif::ProgressBar::new(0);
@@ -35,16 +55,7 @@ pub fn cmd_oracle(args: &OracleArgs) -> Result<()> {
             planners: &args.planners,
             steps,
             copies,
-            settings: {
-                let mut s = OracleSettings::default();
-                if let Some(b) = args.icem_beta {
-                    s.icem.noise_beta = b;
-                }
-                if let Some(l) = args.mppi_lambda {
-                    s.mppi.lambda = l;
-                }
-                s
-            },
+            settings,
         },
         |planner, episode, episodes| {
             bar.set_length(episodes as u64);
