@@ -348,9 +348,9 @@ pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
             .unwrap_or_default();
         let command = field("command:")?;
         let command = command
-            .split_once("oracle")
+            .split_once(" oracle ")
             .map_or(command.clone(), |(_, rest)| {
-                format!("mac-bench oracle{rest}")
+                format!("mac-bench oracle {rest}")
             });
         let commit = field("commit:")?;
         let (hash, dirty) = commit.split_at(commit.find('-').unwrap_or(commit.len()));
