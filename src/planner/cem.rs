@@ -8,7 +8,8 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    PlanError, Planner, Standing, check_observation, refit_to_elites, sequence_returns, top_k,
+    PlanError, Planner, Standing, centre, check_observation, refit_to_elites, sequence_returns,
+    shift_plan, top_k,
 };
 use crate::model::{Context, DynamicsModel};
 use crate::task::Task;
@@ -88,14 +89,6 @@ impl Cem {
             task,
         })
     }
-
-    fn centre(&self) -> Vec<f32> {
-        self.low
-            .iter()
-            .zip(&self.high)
-            .map(|(l, h)| 0.5 * (l + h))
-            .collect()
-    }
 }
 
 impl Planner for Cem {
@@ -107,7 +100,7 @@ impl Planner for Cem {
     ) -> Result<Vec<f64>, PlanError> {
         check_observation(obs, model.state_dim())?;
         let (n, h, ad) = (self.cfg.population, self.cfg.horizon, model.action_dim());
-        let centre = self.centre();
+        let centre = centre(&self.low, &self.high);
         if self.mean.len() != h * ad || !self.cfg.warm_start {
             self.mean = centre.iter().copied().cycle().take(h * ad).collect();
         }
@@ -152,8 +145,7 @@ impl Planner for Cem {
             });
         }
         // Warm start: the next step begins from this plan shifted by one.
-        self.mean = mean[ad..].to_vec();
-        self.mean.extend_from_slice(&centre);
+        self.mean = shift_plan(&mean, &centre);
         Ok(best.1[..ad].iter().map(|&v| f64::from(v)).collect())
     }
 

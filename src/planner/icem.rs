@@ -9,9 +9,9 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::mppi::{centre, shift_plan};
 use super::{
-    PlanError, Planner, Standing, check_observation, refit_to_elites, sequence_returns, top_k,
+    PlanError, Planner, Standing, centre, check_observation, refit_to_elites, sequence_returns,
+    shift_plan, top_k,
 };
 use crate::model::{Context, DynamicsModel};
 use crate::task::Task;

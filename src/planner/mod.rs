@@ -159,6 +159,19 @@ pub fn sequence_returns(
     Ok(out)
 }
 
+/// The plan shifted by one step, the freed last step set to `fill`.
+pub(crate) fn shift_plan(plan: &[f32], fill: &[f32]) -> Vec<f32> {
+    let ad = fill.len();
+    let mut out = plan[ad.min(plan.len())..].to_vec();
+    out.extend_from_slice(fill);
+    out
+}
+
+/// The centre of the action bounds.
+pub(crate) fn centre(low: &[f32], high: &[f32]) -> Vec<f32> {
+    low.iter().zip(high).map(|(l, h)| 0.5 * (l + h)).collect()
+}
+
 /// CEM's update of a sampling distribution (`mean`, `std`, one value per horizon step and action
 /// component `j`) towards its `m` elites: `μ ← αμ + (1−α)·mean(elites)`, the same for the
 /// standard deviation. `value(i, j)` is component `j` of elite `i`.

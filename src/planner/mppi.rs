@@ -8,7 +8,9 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::{PlanError, Planner, Standing, check_observation, sequence_returns};
+use super::{
+    PlanError, Planner, Standing, centre, check_observation, sequence_returns, shift_plan,
+};
 use crate::model::{Context, DynamicsModel};
 use crate::task::Task;
 
@@ -148,19 +150,6 @@ pub(crate) fn path_integral_weights(rows: &[Standing], lambda: f32) -> Vec<f32> 
         *wi /= total;
     }
     w
-}
-
-/// The plan shifted by one step, the freed last step set to `fill`.
-pub(crate) fn shift_plan(plan: &[f32], fill: &[f32]) -> Vec<f32> {
-    let ad = fill.len();
-    let mut out = plan[ad.min(plan.len())..].to_vec();
-    out.extend_from_slice(fill);
-    out
-}
-
-/// The centre of the action bounds.
-pub(crate) fn centre(low: &[f32], high: &[f32]) -> Vec<f32> {
-    low.iter().zip(high).map(|(l, h)| 0.5 * (l + h)).collect()
 }
 
 impl Planner for Mppi {
