@@ -248,6 +248,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
     }
     ratio_section(&mut s, rows, &methods);
     per_task_section(&mut s, rows, &methods);
+    per_task_posture_section(&mut s, rows, &methods);
 
     // MAC follows its reference: what the reference earns alone is the bar MAC has to clear.
     if methods.contains(&Method::Reference) && !macs.is_empty() {
@@ -422,6 +423,51 @@ fn per_task_section(s: &mut String, rows: &[TableRow], methods: &[Method]) {
     }
 }
 
+/// Each method's posture per test task: where it lies on its back, and from which step on.
+fn per_task_posture_section(s: &mut String, rows: &[TableRow], methods: &[Method]) {
+    let probed = |r: &TableRow| r.methods.iter().any(|m| !m.per_task_posture.is_empty());
+    if !rows.iter().any(probed) {
+        return;
+    }
+    let _ = write!(
+        s,
+        "\n## Per test task: steps upside down or rolling, and the first step upside down of \
+         each seed\n\nThe share of the task's steps with the torso upside down or rolling, then \
+         per seed the first step after which it was upside down (– when it never was).\n\n\
+         | Environment | task |"
+    );
+    for m in methods {
+        let _ = write!(s, " {m} |");
+    }
+    let _ = writeln!(s, "\n|{}", "---|".repeat(2 + methods.len()));
+    for r in rows.iter().filter(|r| probed(r)) {
+        for (i, name) in r.task_names.iter().enumerate() {
+            let _ = write!(s, "| {} | {name} |", r.title);
+            for m in methods {
+                let cell = r
+                    .methods
+                    .iter()
+                    .find(|x| x.method == *m)
+                    .and_then(|x| x.per_task_posture.get(i))
+                    .map_or("–".into(), |p| {
+                        let firsts: Vec<String> = p
+                            .first_upside_down
+                            .iter()
+                            .map(|f| f.map_or("–".into(), |t| t.to_string()))
+                            .collect();
+                        format!(
+                            "{:.1} % · {}",
+                            100.0 * p.counts.either as f64 / p.steps.max(1) as f64,
+                            firsts.join(", ")
+                        )
+                    });
+                let _ = write!(s, " {cell} |");
+            }
+            let _ = writeln!(s);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -446,6 +492,7 @@ mod tests {
             resets: 0,
             terminations: 0,
             posture: None,
+            per_task_posture: Vec::new(),
             promises: None,
         }
     }
@@ -476,6 +523,28 @@ mod tests {
             mac_paper_ge_fmpc: None,
             mac_paper_gt_rmpc: None,
         }
+    }
+
+    #[test]
+    fn per_task_posture_gives_the_share_and_each_seeds_first_flip() {
+        let mut mac = stats(Method::Mac, &[1.0, 2.0]);
+        mac.per_task_posture = vec![crate::report::TaskPosture {
+            steps: 1000,
+            counts: crate::metatest::PostureCounts {
+                upside_down: 300,
+                rolling: 50,
+                either: 325,
+            },
+            first_upside_down: vec![Some(56), None],
+        }];
+        let mut s = String::new();
+        per_task_posture_section(&mut s, &[row_of(vec![mac])], &[Method::Mac]);
+        assert!(s.contains("| F | t | 32.5 % · 56, – |"), "{s}");
+        // Summaries without the field (written before it) render no section.
+        let mut none = String::new();
+        let old = row_of(vec![stats(Method::Mac, &[1.0, 2.0])]);
+        per_task_posture_section(&mut none, &[old], &[Method::Mac]);
+        assert!(none.is_empty());
     }
 
     #[test]

@@ -123,10 +123,26 @@ pub struct MethodStats {
     pub terminations: usize,
     /// Upside-down / rolling steps, for robots with a posture probe.
     pub posture: Option<PostureCounts>,
+    /// The same per test task, in the order of [`TableRow::task_names`], with the first step
+    /// upside down of each seed (empty without a probe, and in summaries written before it).
+    #[serde(default)]
+    pub per_task_posture: Vec<TaskPosture>,
     /// The adapted model's predicted reward of the executed steps against the obtained one,
     /// when every episode recorded its predictions.
     #[serde(default)]
     pub promises: Option<Promises>,
+}
+
+/// A method's posture on one test task, over all its seeds.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TaskPosture {
+    /// Steps of the task's episodes.
+    pub steps: usize,
+    /// Their upside-down and rolling steps.
+    pub counts: PostureCounts,
+    /// Per seed, in seed order: the first step after which the torso was upside down (`None`
+    /// when it never was).
+    pub first_upside_down: Vec<Option<usize>>,
 }
 
 /// One row of the table.
@@ -222,6 +238,43 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+/// The first step (0-based) after which the episode's torso was upside down, if it ever was.
+/// (Here rather than on [`EpisodeResult`]: the meta-test's sources key its cached episodes,
+/// and a report needs no new episodes.)
+fn first_upside_down(e: &EpisodeResult, cfg: &crate::PostureConfig) -> Option<usize> {
+    e.up_z
+        .iter()
+        .position(|&u| f64::from(u) < cfg.upside_down_below)
+}
+
+/// The posture of the episodes of task `task`, with the first flip of each seed in `seeds`.
+fn task_posture(
+    eps: &[EpisodeResult],
+    task: usize,
+    seeds: &[u64],
+    cfg: &crate::PostureConfig,
+) -> TaskPosture {
+    let mine: Vec<&EpisodeResult> = eps.iter().filter(|e| e.task == task).collect();
+    let mut out = TaskPosture::default();
+    for e in &mine {
+        out.steps += e.rewards.len();
+        if let Some(p) = e.posture_counts(cfg) {
+            out.counts.upside_down += p.upside_down;
+            out.counts.rolling += p.rolling;
+            out.counts.either += p.either;
+        }
+    }
+    out.first_upside_down = seeds
+        .iter()
+        .map(|s| {
+            mine.iter()
+                .filter(|e| e.seed == *s)
+                .find_map(|e| first_upside_down(e, cfg))
+        })
+        .collect();
+    out
+}
+
 /// The table row of a family.
 pub fn table_row(o: &FamilyOutcome) -> TableRow {
     let seeds = o.config.test.env_seeds();
@@ -268,6 +321,14 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
         } else {
             None
         };
+        let per_task_posture = if o.has_posture {
+            o.tasks
+                .iter()
+                .map(|t| task_posture(eps, *t, &seeds, &o.config.posture))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let promises = eps.iter().try_fold(Promises::default(), |mut acc, e| {
             acc.merge(&e.promises(&o.config.posture)?);
             Some(acc)
@@ -287,6 +348,7 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
             resets: eps.iter().map(|e| e.resets.len()).sum(),
             terminations: eps.iter().map(|e| e.terminations).sum(),
             posture,
+            per_task_posture,
             promises,
         });
     }
@@ -333,6 +395,34 @@ pub fn table_row(o: &FamilyOutcome) -> TableRow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_flip_is_the_first_step_upside_down() {
+        let ep = |up_z: Vec<f32>| EpisodeResult {
+            family: "f".into(),
+            method: Method::Mac,
+            task: 0,
+            task_name: "t".into(),
+            seed: 0,
+            planner_seed: 0,
+            model_hash: String::new(),
+            rewards: vec![0.0; up_z.len()],
+            resets: Vec::new(),
+            terminations: 0,
+            tilt_rate: vec![0.0; up_z.len()],
+            up_z,
+            likely_task: Vec::new(),
+            predicted_rewards: Vec::new(),
+            divergences: Vec::new(),
+            seconds: 0.0,
+        };
+        let cfg = crate::PostureConfig::default();
+        assert_eq!(
+            first_upside_down(&ep(vec![0.9, 0.2, -0.5, 0.8]), &cfg),
+            Some(2)
+        );
+        assert_eq!(first_upside_down(&ep(vec![0.9, 0.2]), &cfg), None);
+    }
 
     #[test]
     fn mean_std_of_seeds() {
