@@ -13,7 +13,9 @@
 //!   online adaptation and SAC all train with.
 //! - [`model`]: running normaliser, MLP and Embedding Neural Network (ENN) dynamics models,
 //!   FAMLE online adaptation (most likely embedding, then gradient steps on weights and
-//!   embedding), and [`model::FrozenNet`], the fused inference network planners use.
+//!   embedding), [`model::Ensemble`], K members on bootstrapped data with PETS's propagations
+//!   (expectation, TS1, TS∞ with an optional `mean − κ·std` score), and [`model::FrozenNet`],
+//!   the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
 //! - [`planner`]: random shooting, CEM, MPPI and iCEM MPC, MAC (paper Alg. 3) with a reference
 //!   policy, and [`planner::PolicyPlanner`], any policy behind the planner trait (the reference
@@ -70,7 +72,8 @@ pub mod prelude {
     pub use crate::env::{ControlEnv, EnvError, Environment, Step};
     pub use crate::meta::{ReptileConfig, reptile_train};
     pub use crate::model::{
-        AdaptConfig, Context, DynamicsModel, EmbeddingSelection, ModelConfig, NeuralModel, Window,
+        AdaptConfig, Context, DynamicsModel, EmbeddingSelection, Ensemble, EnsembleConfig,
+        ModelConfig, NeuralModel, Propagation, Window,
     };
     pub use crate::nn::Activation;
     pub use crate::physics::{

@@ -312,6 +312,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
                 likely_task: likely,
                 loss_before: Some(loss_before),
                 loss_after: Some(loss_before),
+                members: Vec::new(),
             });
         }
         // φ starts from θ*, which stays untouched for the next control step. It is not copied:
@@ -372,6 +373,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
             likely_task: likely,
             loss_before: Some(loss_before),
             loss_after: Some(loss_after),
+            members: Vec::new(),
         })
     })
 }

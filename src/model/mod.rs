@@ -9,12 +9,14 @@
 
 mod adapt;
 mod dynamics;
+mod ensemble;
 mod frozen;
 mod normalizer;
 mod oracle;
 
 pub use adapt::{AdaptConfig, EmbeddingSelection, Window};
 pub use dynamics::{ModelConfig, NeuralModel, Prepared};
+pub use ensemble::{Ensemble, EnsembleConfig, Propagation, bootstrap, member_seed};
 pub use frozen::FrozenNet;
 pub(crate) use frozen::matmul_acc;
 pub use normalizer::Normalizer;
@@ -90,6 +92,20 @@ pub struct Context {
     pub loss_before: Option<f32>,
     /// The same after adaptation.
     pub loss_after: Option<f32>,
+    /// The members' own contexts, for an [`Ensemble`] (member `k` predicts with `members[k]`);
+    /// empty for a single model.
+    pub members: Vec<Context>,
+}
+
+/// How planners roll candidates out through a model's members separately (PETS's TS∞), from
+/// [`DynamicsModel::member_rollouts`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemberRollouts {
+    /// Number of members: each candidate is rolled out once per member, the member fixed over
+    /// the horizon.
+    pub members: usize,
+    /// Pessimism κ of the score `mean − κ·std` over the members' returns.
+    pub kappa: f32,
 }
 
 /// A learned or known model of `s' = f(s, a)` that predicts whole populations at once.
@@ -121,6 +137,31 @@ pub trait DynamicsModel: Send + Sync {
     /// [`NeuralModel`] answers its `adapt.window`; the default is [`AdaptConfig`]'s.
     fn adapt_window(&self) -> usize {
         AdaptConfig::default().window
+    }
+    /// Whether planners should roll each candidate out once per member ([`Ensemble`] under
+    /// [`Propagation::TsInf`]); `None`, the default, rolls every candidate out once through
+    /// `predict`.
+    fn member_rollouts(&self) -> Option<MemberRollouts> {
+        None
+    }
+    /// Member `member`'s own prediction, for the rollouts [`DynamicsModel::member_rollouts`]
+    /// asks for; the same contract as `predict`. The default, for a single model, is `predict`
+    /// for member 0 and [`ModelError::Context`] for any other.
+    fn predict_member(
+        &self,
+        ctx: &Context,
+        member: usize,
+        states: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ModelError> {
+        if member == 0 {
+            self.predict(ctx, states, actions, out)
+        } else {
+            Err(ModelError::Context(format!(
+                "member {member} of a model that has one"
+            )))
+        }
     }
 }
 

@@ -122,10 +122,55 @@ impl Standing {
 ///
 /// `actions` is laid out horizon-major (`horizon × n × action_dim`), so the actions of one
 /// horizon step are one contiguous batch for the model. A row that the task declares
-/// terminated earns nothing afterwards (see [`Standing`]).
+/// terminated earns nothing afterwards (see [`Standing`]). When the model asks for member
+/// rollouts ([`DynamicsModel::member_rollouts`], an [`crate::model::Ensemble`] under TS∞), each
+/// sequence is rolled out once per member: its score is `mean − κ·std` of the members'
+/// returns, its life the shortest of theirs.
 pub fn sequence_returns(
     model: &dyn DynamicsModel,
     ctx: &Context,
+    task: &dyn crate::task::Task,
+    obs: &[f32],
+    actions: &[f32],
+    horizon: usize,
+    discount: f32,
+) -> Result<Vec<Standing>, PlanError> {
+    let Some(rollouts) = model.member_rollouts() else {
+        let predict = |s: &[f32], a: &[f32], o: &mut [f32]| model.predict(ctx, s, a, o);
+        return rollout(model, predict, task, obs, actions, horizon, discount);
+    };
+    // TS∞: each candidate once per member, then `mean − κ·std` of the members' scores; a
+    // candidate lives as long as its shortest-lived member predicts (a fall any member
+    // foresees is a fall the model cannot rule out).
+    let per_member = (0..rollouts.members.max(1))
+        .map(|k| {
+            let predict =
+                |s: &[f32], a: &[f32], o: &mut [f32]| model.predict_member(ctx, k, s, a, o);
+            rollout(model, predict, task, obs, actions, horizon, discount)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let k = per_member.len() as f32;
+    Ok((0..per_member[0].len())
+        .map(|i| {
+            let mean = per_member.iter().map(|m| m[i].score).sum::<f32>() / k;
+            let var = per_member
+                .iter()
+                .map(|m| (m[i].score - mean) * (m[i].score - mean))
+                .sum::<f32>()
+                / k;
+            Standing {
+                lived: per_member.iter().map(|m| m[i].lived).min().unwrap_or(0),
+                score: mean - rollouts.kappa * var.sqrt(),
+                tie: 0.0,
+            }
+        })
+        .collect())
+}
+
+/// [`sequence_returns`] through one prediction function.
+fn rollout(
+    model: &dyn DynamicsModel,
+    predict: impl Fn(&[f32], &[f32], &mut [f32]) -> Result<(), ModelError>,
     task: &dyn crate::task::Task,
     obs: &[f32],
     actions: &[f32],
@@ -143,7 +188,7 @@ pub fn sequence_returns(
     let mut g = 1.0f32;
     for t in 0..horizon {
         let a = &actions[t * n * ad..(t + 1) * n * ad];
-        model.predict(ctx, &s, a, &mut s2)?;
+        predict(&s, a, &mut s2)?;
         task.reward_batch(&s, a, &s2, &mut r);
         task.terminated_batch(&s2, &mut term);
         for i in 0..n {
