@@ -4,7 +4,11 @@
 //!   actions, embedding 10) through the fused [`mac_rl::model::FrozenNet`] (the summary also
 //!   gives it with SiLU and tanh instead of ReLU).
 //! - `control_step`: one control step of random-shooting MPC and of MAC at population 1024 and
-//!   8192, horizon 10 and 20.
+//!   8192, horizon 10 and 20. The summary adds MPPI (one iteration), iCEM (three iterations
+//!   from the given population, shrinking by 1.25) and random shooting through a K = 5
+//!   ensemble under TS∞ (each sequence rolled out once per member: 5 × n × H rows) at 1024
+//!   and 8192, horizon 10; the ensemble's rows per second against the single network's show
+//!   what a member's row costs.
 //! - `reptile`: one REPTILE meta-iteration (k = 20 inner SGD steps at batch 32).
 //!
 //! Criterion's throughput is set to FLOPs, so its `elem/s` column reads as FLOP/s. A summary is
@@ -29,9 +33,13 @@ use common::{Summary, Torch, print_roofline, random_dataset, roofline_now};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
-use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
+use mac_rl::model::{
+    Context, DynamicsModel, Ensemble, EnsembleConfig, ModelConfig, NeuralModel, Propagation,
+};
 use mac_rl::nn::{Activation, Threads};
-use mac_rl::planner::{Mac, MacConfig, Planner, RandomShooting, ShootingConfig};
+use mac_rl::planner::{
+    Icem, IcemConfig, Mac, MacConfig, Mppi, MppiConfig, Planner, RandomShooting, ShootingConfig,
+};
 use mac_rl::policy::FnPolicy;
 use mac_rl::task::Task;
 use mac_rl::testing::ToyTask;
@@ -185,6 +193,71 @@ fn benches(c: &mut Criterion) {
             },
         );
     }
+    let (ens, ens_ctx) = ensemble(5);
+    for n in [1024usize, 8192] {
+        let h = 10;
+        let mut mppi = Mppi::new(
+            MppiConfig {
+                population: n,
+                horizon: h,
+                ..MppiConfig::default()
+            },
+            task.clone(),
+        )
+        .expect("mppi");
+        let rows = (n * h) as f64;
+        summary(
+            &mut out,
+            &torch,
+            (&format!("MPPI step n={n} H={h}"), &format!("mppi_{n}_h{h}")),
+            fpr * rows,
+            rows,
+            || {
+                black_box(mppi.plan(&obs, &m, &ctx).expect("plan"));
+            },
+        );
+        let icem_cfg = IcemConfig {
+            population: n,
+            horizon: h,
+            elites: n / 16,
+            ..IcemConfig::default()
+        };
+        let rows = (icem_cfg.rows_per_step() * h) as f64;
+        let mut icem = Icem::new(icem_cfg, task.clone()).expect("icem");
+        summary(
+            &mut out,
+            &torch,
+            (&format!("iCEM step n={n} H={h}"), &format!("icem_{n}_h{h}")),
+            fpr * rows,
+            rows,
+            || {
+                black_box(icem.plan(&obs, &m, &ctx).expect("plan"));
+            },
+        );
+        let mut mpc = RandomShooting::new(
+            ShootingConfig {
+                population: n,
+                horizon: h,
+                ..ShootingConfig::default()
+            },
+            task.clone(),
+        )
+        .expect("mpc");
+        let rows = (5 * n * h) as f64;
+        summary(
+            &mut out,
+            &torch,
+            (
+                &format!("MPC K=5 TS∞ n={n} H={h}"),
+                &format!("ensemble5_{n}_h{h}"),
+            ),
+            fpr * rows,
+            rows,
+            || {
+                black_box(mpc.plan(&obs, &ens, &ens_ctx).expect("plan"));
+            },
+        );
+    }
 
     out.write();
 
@@ -246,6 +319,34 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.finish();
+}
+
+/// K members of [`model`]'s shape (member k initialised from its own seed) under TS∞, with
+/// each member's context of training task 1.
+fn ensemble(k: usize) -> (Ensemble, Context) {
+    let cfg = ModelConfig {
+        embedding_dim: EMB,
+        ..ModelConfig::default()
+    };
+    let config = EnsembleConfig {
+        members: k,
+        propagation: Propagation::TsInf,
+        ..EnsembleConfig::default()
+    };
+    let mut ens = Ensemble::new(S, A, 5, &cfg, config).expect("ensemble");
+    for m in ens.members_mut() {
+        m.update_normalizer(&[random_dataset(S, A, 2000, 1)]);
+    }
+    let members = ens
+        .members()
+        .iter()
+        .map(|m| m.task_context(1).expect("context"))
+        .collect();
+    let ctx = Context {
+        members,
+        ..Context::default()
+    };
+    (ens, ctx)
 }
 
 fn mac_planner(

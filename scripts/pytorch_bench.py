@@ -18,7 +18,12 @@ would write them:
   Gaussian sampler with a quarter of rows on their reference action, elites = population / 16,
   beam refill) at populations 1024 and 8192, horizons 10 and 20: one batched ENN pass per horizon
   step (MAC: the reference pass over the distinct parent states and the population's pass, then
-  the cosine similarity).
+  the cosine similarity);
+- one control step of MPPI (one iteration, temperature 1, noise 0.5), of iCEM (three iterations
+  from the population, shrinking by 1.25, elites = population / 16, 30 % of them kept, coloured
+  noise of exponent 2, the mean scored too) and of random shooting through a K = 5 ensemble
+  under TS-infinity (every sequence rolled out once per member, the members' weights stacked
+  so that one batched matrix product per layer serves all five) at 1024 and 8192, horizon 10.
 
 Each figure is the median of --reps timed repetitions after one warm-up call. Prints a table and
 writes JSON (default target/pytorch-bench.json under the repository) with the figures, the torch
@@ -377,6 +382,125 @@ def mac_case(threads, reps, n, horizon):
     return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
 
 
+def rollout_returns(enn, h, obs, acts):
+    """Discounted returns of the sequences `acts` (horizon x n x A) from `obs`."""
+    horizon, n = acts.shape[0], acts.shape[1]
+    s = obs.expand(n, S)
+    ret = torch.zeros(n)
+    discount = 1.0
+    for t in range(horizon):
+        s2 = enn.predict(enn.net, h, s, acts[t])
+        ret += discount * reward(s, acts[t], s2)
+        discount *= 0.99
+        s = s2
+    return ret
+
+
+def mppi_case(threads, reps, n, horizon):
+    gen, enn, obs = planner_env(8)
+    h = enn.emb[1]
+    mean = torch.zeros(horizon, A)
+    torch.set_num_threads(threads)
+
+    def plan():
+        nonlocal mean
+        with torch.inference_mode():
+            acts = (mean[:, None] + 0.5 * torch.randn(horizon, n, A, generator=gen)).clamp(-1, 1)
+            ret = rollout_returns(enn, h, obs, acts)
+            w = torch.softmax((ret - ret.max()) / 1.0, 0)
+            new = (w[None, :, None] * acts).sum(1)
+            mean = torch.cat([new[1:], torch.zeros(1, A)])
+            return new[0]
+
+    return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
+
+
+def coloured_noise(beta, horizon, rows, gen):
+    """Noise with power spectrum 1/f^beta along the horizon, unit variance per step."""
+    freqs = torch.fft.rfftfreq(horizon)
+    freqs[0] = freqs[1]
+    scale = freqs ** (-beta / 2)
+    re = torch.randn(rows, A, freqs.shape[0], generator=gen) * scale
+    im = torch.randn(rows, A, freqs.shape[0], generator=gen) * scale
+    x = torch.fft.irfft(torch.complex(re, im), n=horizon)
+    x = x / x.std(-1, keepdim=True).clamp(min=1e-6)
+    return x.permute(2, 0, 1)
+
+
+def icem_case(threads, reps, n, horizon):
+    gen, enn, obs = planner_env(9)
+    h = enn.emb[1]
+    elites, iterations, decay, keep, alpha = n // 16, 3, 1.25, 0.3, 0.1
+    kept_n = round(keep * elites)
+    state = {"mean": torch.zeros(horizon, A), "kept": None}
+    torch.set_num_threads(threads)
+
+    def plan():
+        with torch.inference_mode():
+            mean, std = state["mean"], torch.full((horizon, A), 0.5)
+            kept = state["kept"]
+            best, best_ret = None, -math.inf
+            for i in range(iterations):
+                rows = max(round(n / decay**i), 2 * elites)
+                acts = (mean[:, None] + std[:, None] * coloured_noise(2.0, horizon, rows, gen))
+                parts = [acts.clamp(-1, 1)]
+                if kept is not None:
+                    parts.append(kept)
+                if i + 1 == iterations:
+                    parts.append(mean[:, None])
+                acts = torch.cat(parts, 1)
+                ret = rollout_returns(enn, h, obs, acts)
+                top = torch.topk(ret, elites).indices
+                el = acts[:, top]
+                mean = alpha * mean + (1 - alpha) * el.mean(1)
+                std = alpha * std + (1 - alpha) * el.std(1, unbiased=False)
+                kept = el[:, :kept_n]
+                if ret[top[0]] > best_ret:
+                    best, best_ret = el[:, 0], float(ret[top[0]])
+            state["mean"] = torch.cat([mean[1:], torch.zeros(1, A)])
+            state["kept"] = torch.cat([kept[1:], torch.zeros(1, kept_n, A)])
+            return best[0]
+
+    return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
+
+
+def ensemble_case(threads, reps, n, horizon, k=5):
+    gen, enn, obs = planner_env(10)
+    h = enn.emb[1]
+    # K members' weights stacked per layer, as ensemble libraries hold them, so that one
+    # batched product (baddbmm) per layer evaluates every member on its particles.
+    sizes = [S + A + EMB] + HIDDEN + [S]
+    weights = [torch.randn(k, sizes[i], sizes[i + 1], generator=gen) / math.sqrt(sizes[i])
+               for i in range(len(sizes) - 1)]
+    biases = [torch.zeros(k, 1, sizes[i + 1]) for i in range(len(sizes) - 1)]
+    torch.set_num_threads(threads)
+
+    def predict(s, a):
+        x = (torch.cat([s, a], 2) - enn.in_mean) / enn.in_std
+        x = torch.cat([x, h.expand(k, s.shape[1], EMB)], 2)
+        for i, (w, b) in enumerate(zip(weights, biases)):
+            x = torch.baddbmm(b, x, w)
+            if i + 1 < len(weights):
+                x = F.relu(x)
+        return s + x * enn.d_std + enn.d_mean
+
+    def plan():
+        with torch.inference_mode():
+            acts = torch.rand(horizon, n, A, generator=gen) * 2 - 1
+            s = obs.expand(k, n, S)
+            ret = torch.zeros(k, n)
+            discount = 1.0
+            for t in range(horizon):
+                a = acts[t].expand(k, n, A)
+                s2 = predict(s, a)
+                ret += discount * ((s2[..., 0] - s[..., 0]) / 0.05 - 0.05 * (a * a).sum(2))
+                discount *= 0.99
+                s = s2
+            return acts[0, int(ret.mean(0).argmax())]
+
+    return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
+
+
 # ---------------------------------------------------------------- main
 
 
@@ -409,6 +533,16 @@ def cases(all_threads, quick):
         )
         yield f"mac_{n}_h{hz}", f"MAC step n={n} H={hz}", (
             lambda r, n=n, hz=hz: mac_case(all_threads, r, n, hz)
+        )
+    for n in (1024, 8192):
+        yield f"mppi_{n}_h10", f"MPPI step n={n} H=10", (
+            lambda r, n=n: mppi_case(all_threads, r, n, 10)
+        )
+        yield f"icem_{n}_h10", f"iCEM step n={n} H=10", (
+            lambda r, n=n: icem_case(all_threads, r, n, 10)
+        )
+        yield f"ensemble5_{n}_h10", f"MPC K=5 TS-inf n={n} H=10", (
+            lambda r, n=n: ensemble_case(all_threads, r, n, 10)
         )
 
 
