@@ -303,6 +303,70 @@ pub trait Physics: Send {
     /// A stable hash of the model as compiled after the current perturbation (for provenance):
     /// see the contract above for what it is stable across.
     fn model_hash(&self) -> u64;
+    /// The model's quantities as the engine compiled them after the current perturbation, for
+    /// comparing one robot on two engines; `None` (the default) for an engine that does not
+    /// describe its model.
+    fn model_quantities(&self) -> Option<ModelQuantities> {
+        None
+    }
+}
+
+/// A robot's model as an engine compiled it ([`Physics::model_quantities`]): what has to agree
+/// for one robot to behave alike on two engines. SI units: kg, kg·m², m or rad, N·m·s/rad or
+/// N·s/m.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ModelQuantities {
+    /// The physics time step, s.
+    pub timestep: f64,
+    /// Solver sub-steps the engine takes inside one time step (1 when it takes none).
+    pub engine_substeps: usize,
+    /// World gravity, m/s².
+    pub gravity: [f64; 3],
+    /// Every body (link) with mass, in model order.
+    pub bodies: Vec<BodyQuantities>,
+    /// Every hinge or slide joint, in model order.
+    pub joints: Vec<JointQuantities>,
+    /// Every actuator, in control order.
+    pub actuators: Vec<ActuatorQuantities>,
+    /// Each collision shape's sliding friction coefficient, named by its body, in model order.
+    pub friction: Vec<(String, f64)>,
+}
+
+/// One body of [`ModelQuantities`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BodyQuantities {
+    /// The body's (link's) name.
+    pub name: String,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Principal moments of inertia about the centre of mass, ascending, kg·m².
+    pub inertia: [f64; 3],
+}
+
+/// One joint of [`ModelQuantities`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointQuantities {
+    /// The joint's name.
+    pub name: String,
+    /// Position limits (`None`: unlimited).
+    pub range: Option<[f64; 2]>,
+    /// Viscous damping.
+    pub damping: f64,
+    /// Armature (rotor inertia added to the joint's own), kg·m² or kg.
+    pub armature: f64,
+    /// Spring stiffness towards the joint's reference position.
+    pub stiffness: f64,
+}
+
+/// One actuator of [`ModelQuantities`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorQuantities {
+    /// The joint it drives.
+    pub joint: String,
+    /// Gear: torque or force per unit of control.
+    pub gear: f64,
+    /// Control range.
+    pub ctrl_range: [f64; 2],
 }
 
 /// Checks that `values` has length `expected` and is finite.

@@ -71,6 +71,7 @@ pub mod deviations;
 mod metatest;
 pub mod oracle;
 pub mod paper;
+pub mod parity;
 pub mod performance;
 mod pipeline;
 mod plot;

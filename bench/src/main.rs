@@ -60,6 +60,29 @@ enum Cmd {
     /// scoring at most the model rows of the preset's `[fmpc]` per control step, on the test
     /// tasks and seeds of the split: what each planner earns with a perfect model.
     Oracle(OracleArgs),
+    /// One paper robot on MuJoCo and on Rapier: the model quantities both engines compiled
+    /// (masses, inertias, joint ranges, damping, armature, springs, gears, friction, time step)
+    /// side by side, on the nominal model or a family's test task.
+    Parity(ParityArgs),
+}
+
+#[derive(Debug, Args)]
+struct ParityArgs {
+    /// The family whose robot to compare (`half_cheetah_disabled`, `half_cheetah_pier`,
+    /// `ant_disabled`, `ant_gravity`).
+    #[arg(long, default_value = "half_cheetah_disabled")]
+    family: String,
+    /// A test task of the family (index) whose perturbations both engines apply; none: the
+    /// nominal model.
+    #[arg(long)]
+    task: Option<usize>,
+    /// Also write the quantities to `results/parity/<robot>-<task>.json`, which `mac-bench docs`
+    /// renders into docs/backends.md.
+    #[arg(long)]
+    save: bool,
+    /// Load both robots and check the family and task, then exit without printing the tables.
+    #[arg(long)]
+    check: bool,
 }
 
 #[derive(Debug, Args)]
@@ -261,6 +284,7 @@ fn main() -> Result<()> {
         Some(Cmd::Publish(a)) => cmd_publish(&a),
         Some(Cmd::Docs(a)) => cmd_docs(&a),
         Some(Cmd::Oracle(a)) => cli::oracle::cmd_oracle(&a),
+        Some(Cmd::Parity(a)) => cmd_parity(&a),
     }
 }
 
@@ -481,6 +505,51 @@ fn split_folders(
             (out.join(Split::Validation.as_str()), Some(cache))
         }
     })
+}
+
+fn cmd_parity(args: &ParityArgs) -> Result<()> {
+    let Some(b) = mac_rl::task::paper::benchmark(&args.family) else {
+        bail!(
+            "unknown family `{}`: one of {}",
+            args.family,
+            mac_rl::task::paper::BENCHMARKS.join(", ")
+        );
+    };
+    let (task, params) = match args.task {
+        None => (
+            "nominal".to_string(),
+            mac_rl::physics::TaskParams::nominal(),
+        ),
+        Some(i) => {
+            let t = b.family.test.get(i).with_context(|| {
+                format!("{} has {} test tasks", args.family, b.family.test.len())
+            })?;
+            (t.name.clone(), t.params.clone())
+        }
+    };
+    let mut p = mac_bench::parity::parity(b.robot, &task, &params)?;
+    if args.check {
+        println!("parity ok: {} on both engines, task {task}", b.robot);
+        return Ok(());
+    }
+    let prov = provenance(None);
+    let dirty = if prov.git_dirty == Some(true) {
+        "-dirty"
+    } else {
+        ""
+    };
+    p.commit = prov.git_commit.map(|c| format!("{c}{dirty}"));
+    print!("{}", mac_bench::parity::parity_markdown(&p));
+    if args.save {
+        let dir = root().join("results/parity");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join(mac_bench::parity::file_name(&p));
+        let json = serde_json::to_string_pretty(&p)? + "\n";
+        mac_rl::data::write_atomic(&path, json.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("saved {}", path.display());
+    }
+    Ok(())
 }
 
 fn cmd_report(args: &ReportArgs) -> Result<()> {

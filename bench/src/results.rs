@@ -456,7 +456,8 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
 /// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
 /// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md`,
 /// `backends/rapier/README.md` (the URDF corpus of [`super::corpus`]) and
-/// `docs/analysis/planners.md` (the planners on the true dynamics of [`super::oracle`]).
+/// `docs/analysis/planners.md` (the planners on the true dynamics of [`super::oracle`]) and
+/// `docs/backends.md` (one robot on both engines, [`super::parity`]).
 pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let all = load(&repo.join("results"))?;
     let read = |rel: &str| {
@@ -493,6 +494,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "docs/analysis/planners.md",
             "oracle",
             super::oracle::page_block(&repo.join("results/oracle"))?,
+        ),
+        (
+            "docs/backends.md",
+            "parity",
+            super::parity::page_block(&repo.join("results/parity"))?,
         ),
     ] {
         let text = replace_block(&read(rel)?, name, &body, rel)?;

@@ -9,7 +9,7 @@ use std::path::Path;
 fn the_committed_pages_are_the_generated_ones() {
     let repo = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let pages = mac_bench::results::generated_pages(repo).expect("pages render");
-    assert_eq!(pages.len(), 7);
+    assert_eq!(pages.len(), 8);
     let stale: Vec<String> = pages
         .iter()
         .filter(|(rel, text)| {

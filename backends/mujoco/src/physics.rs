@@ -4,7 +4,8 @@ use std::cell::{Cell, RefCell};
 use std::path::{Path, PathBuf};
 
 use mac_rl::physics::{
-    Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector, unknown_actuator,
+    ActuatorQuantities, BodyQuantities, JointQuantities, ModelQuantities, Physics, PhysicsError,
+    PhysicsResult, Snapshot, TaskParams, check_vector, unknown_actuator,
 };
 use mujoco_rs::mujoco_c;
 use mujoco_rs::prelude::*;
@@ -452,6 +453,69 @@ impl Physics for MujocoPhysics {
 
     fn model_hash(&self) -> u64 {
         self.hash
+    }
+
+    fn model_quantities(&self) -> Option<ModelQuantities> {
+        let d = self.data.borrow();
+        let m = d.model();
+        let f = m.ffi();
+        let name =
+            |kind: MjtObjBase, i: usize| m.id_to_name(kind, i).unwrap_or_default().to_string();
+        let bodies = (1..f.nbody as usize)
+            .filter(|&b| m.body_mass()[b] > 0.0)
+            .map(|b| {
+                let mut inertia = m.body_inertia()[b];
+                inertia.sort_by(f64::total_cmp);
+                BodyQuantities {
+                    name: name(MjtObjBase::mjOBJ_BODY, b),
+                    mass: m.body_mass()[b],
+                    inertia,
+                }
+            })
+            .collect();
+        let joints = (0..f.njnt as usize)
+            .filter(|&j| {
+                matches!(
+                    m.jnt_type()[j],
+                    MjtJoint::mjJNT_HINGE | MjtJoint::mjJNT_SLIDE
+                )
+            })
+            .map(|j| {
+                let dof = m.jnt_dofadr()[j] as usize;
+                JointQuantities {
+                    name: name(MjtObjBase::mjOBJ_JOINT, j),
+                    range: m.jnt_limited()[j].then(|| m.jnt_range()[j]),
+                    damping: m.dof_damping()[dof],
+                    armature: m.dof_armature()[dof],
+                    stiffness: m.jnt_stiffness()[j],
+                }
+            })
+            .collect();
+        let actuators = (0..f.nu as usize)
+            .map(|a| ActuatorQuantities {
+                joint: name(
+                    MjtObjBase::mjOBJ_JOINT,
+                    m.actuator_trnid()[a][0].max(0) as usize,
+                ),
+                gear: m.actuator_gear()[a][0] * self.gains.get(a).copied().unwrap_or(1.0),
+                ctrl_range: m.actuator_ctrlrange()[a],
+            })
+            .collect();
+        let friction = (0..f.ngeom as usize)
+            .map(|g| {
+                let body = m.geom_bodyid()[g] as usize;
+                (name(MjtObjBase::mjOBJ_BODY, body), m.geom_friction()[g][0])
+            })
+            .collect();
+        Some(ModelQuantities {
+            timestep: m.opt().timestep,
+            engine_substeps: 1,
+            gravity: m.opt().gravity,
+            bodies,
+            joints,
+            actuators,
+            friction,
+        })
     }
 }
 

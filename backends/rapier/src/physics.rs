@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use mac_rl::physics::{
-    Perturbation, Physics, PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector,
+    ActuatorQuantities, BodyQuantities, JointQuantities, ModelQuantities, Perturbation, Physics,
+    PhysicsError, PhysicsResult, Snapshot, TaskParams, check_vector,
 };
 use rapier3d::prelude::*;
 
@@ -733,5 +734,90 @@ impl Physics for RapierPhysics {
 
     fn model_hash(&self) -> u64 {
         self.hash
+    }
+
+    fn model_quantities(&self) -> Option<ModelQuantities> {
+        let mut slots: Vec<(&String, &urdf::BodySlot)> = self.model.bodies.iter().collect();
+        slots.sort_by_key(|(_, b)| b.link);
+        let bodies = slots
+            .into_iter()
+            .filter_map(|(name, b)| {
+                let rb = &self.world.bodies[b.handle];
+                let mass = f64::from(rb.mass());
+                let i = rb.mass_properties().local_mprops.principal_inertia();
+                let mut inertia = [i.x, i.y, i.z].map(f64::from);
+                inertia.sort_by(f64::total_cmp);
+                (mass > 0.0).then(|| BodyQuantities {
+                    name: name.clone(),
+                    mass,
+                    inertia,
+                })
+            })
+            .collect();
+        let mb = self.world.multibody(self.model.multibody);
+        let joints = self
+            .model
+            .joints
+            .iter()
+            .filter(|j| j.kind != JointKind::Ball)
+            .map(|j| {
+                let axis = crate::urdf::joint_axis(j.axis);
+                let range = mb.link(j.link).and_then(|l| {
+                    let data = &l.joint.data;
+                    data.limit_axes
+                        .contains(JointAxesMask::from(axis))
+                        .then(|| {
+                            let lim = data.limits[j.axis];
+                            [f64::from(lim.min), f64::from(lim.max)]
+                        })
+                });
+                let extras = self.options.joints.get(&j.name);
+                JointQuantities {
+                    name: j.name.clone(),
+                    range,
+                    damping: f64::from(mb.damping()[j.dof]),
+                    armature: f64::from(mb.armature()[j.dof]),
+                    stiffness: extras.and_then(|e| e.stiffness).unwrap_or(0.0),
+                }
+            })
+            .collect();
+        let actuators = self
+            .model
+            .actuators
+            .iter()
+            .zip(&self.gains)
+            .map(|(a, g)| ActuatorQuantities {
+                joint: self.model.joints[a.joint].name.clone(),
+                gear: a.gear * g,
+                ctrl_range: a.range,
+            })
+            .collect();
+        let names: std::collections::HashMap<RigidBodyHandle, &String> = self
+            .model
+            .bodies
+            .iter()
+            .map(|(n, b)| (b.handle, n))
+            .collect();
+        let friction = self
+            .world
+            .colliders
+            .iter()
+            .map(|(_, c)| {
+                let body = c
+                    .parent()
+                    .and_then(|h| names.get(&h))
+                    .map_or("(none)".into(), |n| (*n).clone());
+                (body, f64::from(c.friction()))
+            })
+            .collect();
+        Some(ModelQuantities {
+            timestep: self.options.timestep,
+            engine_substeps: self.options.solver_iterations,
+            gravity: self.gravity,
+            bodies,
+            joints,
+            actuators,
+            friction,
+        })
     }
 }

@@ -1,0 +1,83 @@
+//! The shipped robots carry the same model on both engines: every body's mass and inertia,
+//! every joint's damping, armature and spring, every actuator's gear and range agree between
+//! MuJoCo's MJCF and Rapier's URDF (the engines' contact and solver models are what differ).
+
+use mac_bench::parity::{differ, parity};
+use mac_rl::physics::TaskParams;
+
+fn assert_same(robot: &str, task: &str, params: &TaskParams) {
+    let p = parity(robot, task, params).expect("both engines load the robot");
+    let (m, r) = (&p.mujoco, &p.rapier);
+    assert!(!differ(m.timestep, r.timestep), "{robot}: time step");
+    assert_eq!(m.gravity, r.gravity, "{robot}: gravity");
+    assert_eq!(m.bodies.len(), r.bodies.len(), "{robot}: bodies");
+    for (a, b) in m.bodies.iter().zip(&r.bodies) {
+        assert_eq!(a.name, b.name, "{robot}: body order");
+        assert!(
+            !differ(a.mass, b.mass),
+            "{robot} {}: mass {} vs {}",
+            a.name,
+            a.mass,
+            b.mass
+        );
+        for k in 0..3 {
+            assert!(
+                !differ(a.inertia[k], b.inertia[k]),
+                "{robot} {}: inertia {:?} vs {:?}",
+                a.name,
+                a.inertia,
+                b.inertia
+            );
+        }
+    }
+    for a in &m.joints {
+        let b = r.joints.iter().find(|b| b.name == a.name).expect(&a.name);
+        for (what, x, y) in [
+            ("damping", a.damping, b.damping),
+            ("armature", a.armature, b.armature),
+            ("stiffness", a.stiffness, b.stiffness),
+        ] {
+            assert!(
+                !differ(x, y),
+                "{robot} {task} {}: {what} {x} vs {y}",
+                a.name
+            );
+        }
+        // MuJoCo's unlimited planar root slides are Rapier's ±1000 m guards.
+        if let (Some(x), Some(y)) = (a.range, b.range) {
+            assert!(
+                !differ(x[0], y[0]) && !differ(x[1], y[1]),
+                "{robot} {}",
+                a.name
+            );
+        }
+    }
+    assert_eq!(m.actuators.len(), r.actuators.len());
+    for (a, b) in m.actuators.iter().zip(&r.actuators) {
+        assert_eq!(a.joint, b.joint, "{robot}: actuator order");
+        assert!(
+            !differ(a.gear, b.gear),
+            "{robot} {task} {}: gear {} vs {}",
+            a.joint,
+            a.gear,
+            b.gear
+        );
+        assert_eq!(a.ctrl_range, b.ctrl_range, "{robot} {}", a.joint);
+    }
+}
+
+#[test]
+fn the_paper_robots_have_one_model_on_both_engines() {
+    assert_same("half_cheetah", "nominal", &TaskParams::nominal());
+    assert_same("ant", "nominal", &TaskParams::nominal());
+    // A perturbed task too: the disabled joint's gain reaches both gears.
+    let b = mac_rl::task::paper::benchmark("half_cheetah_disabled").expect("family");
+    let t = &b.family.test[0];
+    assert_same("half_cheetah", &t.name, &t.params);
+    let p = parity("half_cheetah", &t.name, &t.params).unwrap();
+    assert!(
+        p.mujoco.actuators.iter().any(|a| a.gear == 0.0),
+        "{}: a blocked actuator has gear 0",
+        t.name
+    );
+}
