@@ -74,6 +74,9 @@ fn the_paper_robots_have_one_model_on_both_engines() {
     let b = mac_rl::task::paper::benchmark("half_cheetah_disabled").expect("family");
     let t = &b.family.test[0];
     assert_same("half_cheetah", &t.name, &t.params);
+    let ant = mac_rl::task::paper::benchmark("ant_disabled").expect("family");
+    let halved = &ant.family.test[0];
+    assert_same("ant", &halved.name, &halved.params);
     let p = parity("half_cheetah", &t.name, &t.params).unwrap();
     assert!(
         p.mujoco.actuators.iter().any(|a| a.gear == 0.0),
