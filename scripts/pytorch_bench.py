@@ -306,6 +306,20 @@ def planner_env(seed):
     return gen, enn, obs
 
 
+def rollout_returns(enn, h, obs, acts):
+    """Discounted returns of the sequences `acts` (horizon x n x A) from `obs`."""
+    horizon, n = acts.shape[0], acts.shape[1]
+    s = obs.expand(n, S)
+    ret = torch.zeros(n)
+    discount = 1.0
+    for t in range(horizon):
+        s2 = enn.predict(enn.net, h, s, acts[t])
+        ret += discount * reward(s, acts[t], s2)
+        discount *= 0.99
+        s = s2
+    return ret
+
+
 def mpc_case(threads, reps, n, horizon):
     gen, enn, obs = planner_env(6)
     h = enn.emb[1]
@@ -314,14 +328,7 @@ def mpc_case(threads, reps, n, horizon):
     def plan():
         with torch.inference_mode():
             acts = torch.rand(horizon, n, A, generator=gen) * 2 - 1
-            s = obs.expand(n, S)
-            ret = torch.zeros(n)
-            discount = 1.0
-            for t in range(horizon):
-                s2 = enn.predict(enn.net, h, s, acts[t])
-                ret += discount * reward(s, acts[t], s2)
-                discount *= 0.99
-                s = s2
+            ret = rollout_returns(enn, h, obs, acts)
             return acts[0, int(ret.argmax())]
 
     return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
@@ -380,20 +387,6 @@ def mac_case(threads, reps, n, horizon):
             return hist[top[0], 0]
 
     return {"ms": median_secs(plan, reps) * 1e3, "threads": threads}
-
-
-def rollout_returns(enn, h, obs, acts):
-    """Discounted returns of the sequences `acts` (horizon x n x A) from `obs`."""
-    horizon, n = acts.shape[0], acts.shape[1]
-    s = obs.expand(n, S)
-    ret = torch.zeros(n)
-    discount = 1.0
-    for t in range(horizon):
-        s2 = enn.predict(enn.net, h, s, acts[t])
-        ret += discount * reward(s, acts[t], s2)
-        discount *= 0.99
-        s = s2
-    return ret
 
 
 def mppi_case(threads, reps, n, horizon):

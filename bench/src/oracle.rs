@@ -302,24 +302,12 @@ pub fn oracle_markdown(rows: &[OracleRow]) -> String {
 /// (`results/oracle/NAME.md`, written by `mac-bench oracle --save NAME`), in name order, with
 /// its header lines (commit, CPU, command, episodes) and its table as the command printed them.
 pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
-    let mut files: Vec<std::path::PathBuf> = match std::fs::read_dir(dir) {
-        Ok(entries) => entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "md"))
-            .collect(),
-        Err(_) => Vec::new(),
-    };
-    files.sort();
+    let files = crate::results::saved_files(dir, "md")?;
     if files.is_empty() {
         return Ok("No comparison is saved yet (`mac-bench oracle … --save NAME`).\n".into());
     }
     let mut out = String::new();
-    for path in files {
-        let text = std::fs::read_to_string(&path).map_err(|e| RunnerError::File {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+    for (path, text) in files {
         let field = |key: &str| {
             text.lines()
                 .find_map(|l| l.strip_prefix(key))

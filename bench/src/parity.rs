@@ -276,24 +276,12 @@ pub fn file_name(p: &Parity) -> String {
 /// The docs block of every comparison saved in `dir` (`mac-bench parity … --save`), in file
 /// order, each with the commit it was read at.
 pub fn page_block(dir: &std::path::Path) -> RunnerResult<String> {
-    let mut files: Vec<std::path::PathBuf> = match std::fs::read_dir(dir) {
-        Ok(entries) => entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "json"))
-            .collect(),
-        Err(_) => Vec::new(),
-    };
-    files.sort();
+    let files = crate::results::saved_files(dir, "json")?;
     if files.is_empty() {
         return Ok("No comparison is saved yet (`mac-bench parity … --save`).\n".into());
     }
     let mut out = String::new();
-    for path in files {
-        let text = std::fs::read_to_string(&path).map_err(|e| RunnerError::File {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+    for (path, text) in files {
         let p: Parity = serde_json::from_str(&text).map_err(|e| RunnerError::File {
             path: path.clone(),
             message: e.to_string(),

@@ -246,6 +246,30 @@ pub(crate) fn date_of(secs: u64) -> String {
     format!("{year:04}-{month:02}-{day:02}")
 }
 
+/// The files of `dir` whose names end in `.ext`, sorted by path, with their text (none when
+/// `dir` does not exist): the saved comparisons the oracle and parity blocks render.
+pub fn saved_files(dir: &Path, ext: &str) -> RunnerResult<Vec<(PathBuf, String)>> {
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == ext))
+            .collect(),
+        Err(_) => Vec::new(),
+    };
+    files.sort();
+    files
+        .into_iter()
+        .map(|path| {
+            let text = std::fs::read_to_string(&path).map_err(|e| RunnerError::File {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            Ok((path, text))
+        })
+        .collect()
+}
+
 /// The README's headline: the published test-split rows of the `quick` and `cpu` presets, each
 /// total with its interval, the ordering verdicts and where the figures come from.
 pub fn headline(all: &[Published]) -> String {
