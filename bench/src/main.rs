@@ -62,7 +62,8 @@ enum Cmd {
     Oracle(OracleArgs),
     /// One paper robot on MuJoCo and on Rapier: the model quantities both engines compiled
     /// (masses, inertias, joint ranges, damping, armature, springs, gears, friction, time step)
-    /// side by side, on the nominal model or a family's test task.
+    /// side by side, on the nominal model or a family's test task, then the torso's open-loop
+    /// response to the same random actions on both.
     Parity(ParityArgs),
 }
 
@@ -527,7 +528,7 @@ fn cmd_parity(args: &ParityArgs) -> Result<()> {
             (t.name.clone(), t.params.clone())
         }
     };
-    let mut p = mac_bench::parity::parity(b.robot, &task, &params)?;
+    let mut p = mac_bench::parity::parity(b.robot, &task, &params, Some(b.task.control_dt()))?;
     if args.check {
         println!("parity ok: {} on both engines, task {task}", b.robot);
         return Ok(());

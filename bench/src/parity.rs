@@ -4,7 +4,9 @@
 //! What has to agree for the robot to behave alike: the time step and the engine's sub-steps,
 //! gravity, every body's mass and principal inertia, every joint's range, damping, armature and
 //! spring, every actuator's gear and control range, and the contact friction. Each table marks
-//! the rows where the engines differ by more than [`TOLERANCE`] (relative).
+//! the rows where the engines differ by more than [`TOLERANCE`] (relative). Then behaviour: the
+//! torso's response to the same random actions from the same start on both engines
+//! ([`open_loop`]).
 
 use std::fmt::Write as _;
 
@@ -30,6 +32,58 @@ pub struct Parity {
     pub mujoco: ModelQuantities,
     /// Rapier's.
     pub rapier: ModelQuantities,
+    /// MuJoCo's open-loop response to [`OPEN_LOOP_SEED`]'s actions (absent in files saved
+    /// before it existed).
+    #[serde(default)]
+    pub mujoco_open_loop: Option<Trajectory>,
+    /// Rapier's response to the same actions from the same start.
+    #[serde(default)]
+    pub rapier_open_loop: Option<Trajectory>,
+}
+
+/// Seed of the uniform random actions both engines receive in the open-loop comparison.
+pub const OPEN_LOOP_SEED: u64 = 0;
+
+/// Control steps of the open-loop comparison, each `control_dt` long.
+pub const OPEN_LOOP_STEPS: usize = 20;
+
+/// A torso's response to an action sequence from the model's nominal pose, after each control
+/// step.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Simulated time, s.
+    pub time: Vec<f64>,
+    /// Torso height (world z), m.
+    pub height: Vec<f64>,
+    /// Torso pitch (rotation about the world y axis), rad.
+    pub pitch: Vec<f64>,
+    /// Torso forward speed (world x), m/s.
+    pub forward_speed: Vec<f64>,
+}
+
+/// Runs `p` from its nominal pose under `actions` (one control vector per control step of
+/// `substeps` physics steps) and records the torso after every control step.
+pub fn open_loop(
+    p: &mut dyn Physics,
+    actions: &[Vec<f64>],
+    substeps: usize,
+) -> RunnerResult<Trajectory> {
+    let backend = p.backend();
+    let err = |e: mac_rl::physics::PhysicsError| RunnerError::Config(format!("{backend}: {e}"));
+    p.reset().map_err(err)?;
+    let mut t = Trajectory::default();
+    for a in actions {
+        p.set_control(a).map_err(err)?;
+        p.step(substeps).map_err(err)?;
+        let [w, x, y, z] = p.body_orientation("torso").map_err(err)?;
+        t.time.push(p.time());
+        t.height.push(p.body_position("torso").map_err(err)?[2]);
+        t.pitch
+            .push((2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin());
+        t.forward_speed
+            .push(p.body_linear_velocity("torso").map_err(err)?[0]);
+    }
+    Ok(t)
 }
 
 fn quantities(p: &mut dyn Physics, params: &TaskParams) -> RunnerResult<ModelQuantities> {
@@ -41,18 +95,40 @@ fn quantities(p: &mut dyn Physics, params: &TaskParams) -> RunnerResult<ModelQua
     })
 }
 
-/// Loads `robot` on both engines, applies `params` on each and reads their model quantities.
-pub fn parity(robot: &str, task: &str, params: &TaskParams) -> RunnerResult<Parity> {
+/// Loads `robot` on both engines, applies `params` on each and reads their model quantities;
+/// with `control_dt` (the task's control period), also their open-loop responses to the same
+/// [`OPEN_LOOP_STEPS`] uniform random actions ([`OPEN_LOOP_SEED`]).
+pub fn parity(
+    robot: &str,
+    task: &str,
+    params: &TaskParams,
+    control_dt: Option<f64>,
+) -> RunnerResult<Parity> {
+    use rand::{Rng, SeedableRng};
     let load = |e: mac_rl::physics::PhysicsError| RunnerError::Config(format!("{robot}: {e}"));
     let mut mujoco = mac_mujoco::robots::load(robot).map_err(load)?;
     let mut rapier = mac_rapier::robots::load(robot).map_err(load)?;
-    Ok(Parity {
+    let mut out = Parity {
         commit: None,
         robot: robot.to_string(),
         task: task.to_string(),
         mujoco: quantities(&mut mujoco, params)?,
         rapier: quantities(&mut rapier, params)?,
-    })
+        mujoco_open_loop: None,
+        rapier_open_loop: None,
+    };
+    if let Some(dt) = control_dt {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(OPEN_LOOP_SEED);
+        let nu = mujoco.n_actuators();
+        let actions: Vec<Vec<f64>> = (0..OPEN_LOOP_STEPS)
+            .map(|_| (0..nu).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let substeps = |p: &dyn Physics| (dt / p.timestep()).round().max(1.0) as usize;
+        let (sm, sr) = (substeps(&mujoco), substeps(&rapier));
+        out.mujoco_open_loop = Some(open_loop(&mut mujoco, &actions, sm)?);
+        out.rapier_open_loop = Some(open_loop(&mut rapier, &actions, sr)?);
+    }
+    Ok(out)
 }
 
 /// Whether `a` and `b` differ by more than [`TOLERANCE`] relative to the larger.
@@ -248,6 +324,29 @@ pub fn parity_markdown(p: &Parity) -> String {
             mark(different)
         );
     }
+    if let (Some(a), Some(b)) = (&p.mujoco_open_loop, &p.rapier_open_loop) {
+        let _ = writeln!(
+            s,
+            "\n### Open loop: the same random actions from the same start\n\n{} control steps \
+             of uniform random actions (seed {}) from the nominal pose; the torso every second \
+             step.\n\n| time (s) | height MuJoCo | height Rapier | pitch MuJoCo | pitch Rapier | \
+             forward speed MuJoCo | forward speed Rapier |\n|---|---|---|---|---|---|---|",
+            OPEN_LOOP_STEPS, OPEN_LOOP_SEED
+        );
+        for i in (1..a.time.len().min(b.time.len())).step_by(2) {
+            let _ = writeln!(
+                s,
+                "| {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                a.time[i],
+                a.height[i],
+                b.height[i],
+                a.pitch[i],
+                b.pitch[i],
+                a.forward_speed[i],
+                b.forward_speed[i]
+            );
+        }
+    }
     s
 }
 
@@ -337,6 +436,8 @@ mod tests {
             task: "nominal".into(),
             mujoco: q(6.25, 0.1),
             rapier: q(6.25, 0.0),
+            mujoco_open_loop: None,
+            rapier_open_loop: None,
         };
         let md = parity_markdown(&p);
         assert!(md.contains("| torso | 6.25 | 6.25 |"), "{md}");

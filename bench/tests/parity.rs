@@ -6,7 +6,7 @@ use mac_bench::parity::{differ, parity};
 use mac_rl::physics::TaskParams;
 
 fn assert_same(robot: &str, task: &str, params: &TaskParams) {
-    let p = parity(robot, task, params).expect("both engines load the robot");
+    let p = parity(robot, task, params, None).expect("both engines load the robot");
     let (m, r) = (&p.mujoco, &p.rapier);
     assert!(!differ(m.timestep, r.timestep), "{robot}: time step");
     assert_eq!(m.gravity, r.gravity, "{robot}: gravity");
@@ -77,10 +77,42 @@ fn the_paper_robots_have_one_model_on_both_engines() {
     let ant = mac_rl::task::paper::benchmark("ant_disabled").expect("family");
     let halved = &ant.family.test[0];
     assert_same("ant", &halved.name, &halved.params);
-    let p = parity("half_cheetah", &t.name, &t.params).unwrap();
+    let p = parity("half_cheetah", &t.name, &t.params, None).unwrap();
     assert!(
         p.mujoco.actuators.iter().any(|a| a.gear == 0.0),
         "{}: a blocked actuator has gear 0",
         t.name
+    );
+}
+
+#[test]
+fn both_engines_answer_the_same_actions_on_the_same_clock() {
+    let b = mac_rl::task::paper::benchmark("half_cheetah_disabled").expect("family");
+    let p = parity(
+        "half_cheetah",
+        "nominal",
+        &TaskParams::nominal(),
+        Some(b.task.control_dt()),
+    )
+    .expect("both engines run");
+    let (m, r) = (p.mujoco_open_loop.unwrap(), p.rapier_open_loop.unwrap());
+    assert_eq!(m.time.len(), mac_bench::parity::OPEN_LOOP_STEPS);
+    assert_eq!(m.time, r.time, "one control period on both engines");
+    for t in [&m, &r] {
+        assert!(
+            t.height
+                .iter()
+                .chain(&t.pitch)
+                .chain(&t.forward_speed)
+                .all(|v| v.is_finite())
+        );
+    }
+    // Equal models from an equal start: after the first control step the torsos are within a
+    // centimetre (the engines part later, as chaotic contact dynamics do).
+    assert!(
+        (m.height[0] - r.height[0]).abs() < 0.01,
+        "{} vs {}",
+        m.height[0],
+        r.height[0]
     );
 }
