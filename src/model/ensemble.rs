@@ -235,6 +235,25 @@ impl<M: DynamicsModel> Ensemble<M> {
         Ok(())
     }
 
+    /// Every member's prediction into a fresh member-major buffer (returned) and their mean
+    /// into `mean` (`n × state_dim`, checked by the caller).
+    fn members_mean(
+        &self,
+        ctx: &Context,
+        states: &[f32],
+        actions: &[f32],
+        mean: &mut [f32],
+    ) -> Result<Vec<f32>, ModelError> {
+        let len = mean.len();
+        let mut all = vec![0.0f32; self.members.len() * len];
+        self.predict_all(ctx, states, actions, &mut all)?;
+        let k = self.members.len() as f32;
+        for (j, m) in mean.iter_mut().enumerate() {
+            *m = all.iter().skip(j).step_by(len).sum::<f32>() / k;
+        }
+        Ok(all)
+    }
+
     /// The members' mean and standard deviation (over members, per component) of the next
     /// state: the ensemble's disagreement, large where the training data was thin.
     pub fn mean_and_std(
@@ -254,11 +273,10 @@ impl<M: DynamicsModel> Ensemble<M> {
             });
         }
         let len = mean.len();
-        let mut all = vec![0.0f32; self.members.len() * len];
-        self.predict_all(ctx, states, actions, &mut all)?;
+        let all = self.members_mean(ctx, states, actions, mean)?;
         let k = self.members.len() as f32;
         for j in 0..len {
-            let m = all.iter().skip(j).step_by(len).sum::<f32>() / k;
+            let m = mean[j];
             let v = all
                 .iter()
                 .skip(j)
@@ -266,7 +284,6 @@ impl<M: DynamicsModel> Ensemble<M> {
                 .map(|x| (x - m) * (x - m))
                 .sum::<f32>()
                 / k;
-            mean[j] = m;
             std[j] = v.sqrt();
         }
         Ok(())
@@ -411,13 +428,7 @@ impl<M: DynamicsModel> DynamicsModel for Ensemble<M> {
         match self.config.propagation {
             Propagation::Ts1 => self.predict_ts1(ctx, states, actions, out),
             Propagation::Expectation | Propagation::TsInf => {
-                let len = out.len();
-                let mut all = vec![0.0f32; self.members.len() * len];
-                self.predict_all(ctx, states, actions, &mut all)?;
-                let k = self.members.len() as f32;
-                for (j, o) in out.iter_mut().enumerate() {
-                    *o = all.iter().skip(j).step_by(len).sum::<f32>() / k;
-                }
+                self.members_mean(ctx, states, actions, out)?;
                 Ok(())
             }
         }
