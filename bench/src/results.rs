@@ -476,6 +476,33 @@ pub fn replace_block(text: &str, name: &str, body: &str, page: &str) -> RunnerRe
     Ok(format!("{}\n{body}\n{}", &text[..b], &text[e..]))
 }
 
+/// The quick preset's tuning steps of every family that has some (`<family>/steps/` under
+/// `validation_root`): HalfCheetah-disabled first (the family `make run` runs), then the others
+/// in the paper's order, each under its own heading.
+pub fn quick_tuning_block(validation_root: &Path) -> RunnerResult<String> {
+    let mut families: Vec<&str> = vec!["half_cheetah_disabled"];
+    families.extend(
+        super::config::PAPER_FAMILIES
+            .iter()
+            .copied()
+            .filter(|f| *f != "half_cheetah_disabled"),
+    );
+    let mut s = String::new();
+    for family in families {
+        let dir = validation_root.join(family).join("steps");
+        if !dir.join("steps.toml").is_file() {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "### {}\n\n{}",
+            super::paper::title(family),
+            steps_table(&dir)?
+        );
+    }
+    Ok(s)
+}
+
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
 /// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
 /// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md`,
@@ -502,7 +529,7 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
         (
             "docs/analysis/quick-preset.md",
             "quick-tuning",
-            steps_table(&repo.join("results/quick/validation/half_cheetah_disabled/steps"))?,
+            quick_tuning_block(&repo.join("results/quick/validation"))?,
         ),
         (
             "docs/performance.md",

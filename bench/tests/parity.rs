@@ -115,4 +115,23 @@ fn both_engines_answer_the_same_actions_on_the_same_clock() {
         m.height[0],
         r.height[0]
     );
+    // The random-rollout statistics: the same count of steps on both, every actuated joint's
+    // share of its range in (0, 1.2] (MuJoCo's soft limits let a joint pass its range a little),
+    // and on the flat ground the cheetah stays within a metre of its standing height.
+    let (m, r) = (p.mujoco_rollouts.unwrap(), p.rapier_rollouts.unwrap());
+    let n =
+        mac_bench::parity::rollouts::ROLLOUT_EPISODES * mac_bench::parity::rollouts::ROLLOUT_STEPS;
+    assert_eq!((m.steps, r.steps), (n, n));
+    for s in [&m, &r] {
+        assert_eq!(s.joints.len(), 6);
+        assert!(
+            s.joints.iter().all(|j| j.span > 0.0 && j.span <= 1.2),
+            "{s:?}"
+        );
+        assert!(s.height_mean > 0.2 && s.height_mean < 1.5, "{s:?}");
+        assert!(
+            s.speed_quantiles[0] <= s.speed_quantiles[1]
+                && s.speed_quantiles[1] <= s.speed_quantiles[2]
+        );
+    }
 }

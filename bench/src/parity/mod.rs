@@ -6,7 +6,7 @@
 //! spring, every actuator's gear and control range, and the contact friction. Each table marks
 //! the rows where the engines differ by more than [`TOLERANCE`] (relative). Then behaviour: the
 //! torso's response to the same random actions from the same start on both engines
-//! ([`open_loop`]).
+//! ([`open_loop`]), and statistics of random-action rollouts on both ([`rollouts`]).
 
 use std::fmt::Write as _;
 
@@ -14,6 +14,10 @@ use mac_rl::physics::{ModelQuantities, Physics, TaskParams};
 use serde::{Deserialize, Serialize};
 
 use crate::{RunnerError, RunnerResult};
+
+pub mod rollouts;
+
+pub use rollouts::{RolloutStats, random_rollouts};
 
 /// Relative difference beyond which two quantities count as different.
 pub const TOLERANCE: f64 = 1e-3;
@@ -39,6 +43,12 @@ pub struct Parity {
     /// Rapier's response to the same actions from the same start.
     #[serde(default)]
     pub rapier_open_loop: Option<Trajectory>,
+    /// MuJoCo's random-rollout statistics ([`random_rollouts`]; absent in older files).
+    #[serde(default)]
+    pub mujoco_rollouts: Option<RolloutStats>,
+    /// Rapier's, under the same actions.
+    #[serde(default)]
+    pub rapier_rollouts: Option<RolloutStats>,
 }
 
 /// Seed of the uniform random actions both engines receive in the open-loop comparison.
@@ -116,6 +126,8 @@ pub fn parity(
         rapier: quantities(&mut rapier, params)?,
         mujoco_open_loop: None,
         rapier_open_loop: None,
+        mujoco_rollouts: None,
+        rapier_rollouts: None,
     };
     if let Some(dt) = control_dt {
         let mut rng = rand::rngs::StdRng::seed_from_u64(OPEN_LOOP_SEED);
@@ -127,6 +139,8 @@ pub fn parity(
         let (sm, sr) = (substeps(&mujoco), substeps(&rapier));
         out.mujoco_open_loop = Some(open_loop(&mut mujoco, &actions, sm)?);
         out.rapier_open_loop = Some(open_loop(&mut rapier, &actions, sr)?);
+        out.mujoco_rollouts = Some(random_rollouts(&mut mujoco, &out.mujoco, sm)?);
+        out.rapier_rollouts = Some(random_rollouts(&mut rapier, &out.rapier, sr)?);
     }
     Ok(out)
 }
@@ -347,6 +361,9 @@ pub fn parity_markdown(p: &Parity) -> String {
             );
         }
     }
+    if let (Some(a), Some(b)) = (&p.mujoco_rollouts, &p.rapier_rollouts) {
+        s.push_str(&rollouts::markdown(a, b));
+    }
     s
 }
 
@@ -438,6 +455,8 @@ mod tests {
             rapier: q(6.25, 0.0),
             mujoco_open_loop: None,
             rapier_open_loop: None,
+            mujoco_rollouts: None,
+            rapier_rollouts: None,
         };
         let md = parity_markdown(&p);
         assert!(md.contains("| torso | 6.25 | 6.25 |"), "{md}");
