@@ -57,7 +57,7 @@ pub const OPEN_LOOP_SEED: u64 = 0;
 /// Control steps of the open-loop comparison, each `control_dt` long.
 pub const OPEN_LOOP_STEPS: usize = 20;
 
-/// A torso's response to an action sequence from the model's nominal pose, after each control
+/// A torso's response to an action sequence from a start state, after each control
 /// step.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
@@ -71,16 +71,33 @@ pub struct Trajectory {
     pub forward_speed: Vec<f64>,
 }
 
-/// Runs `p` from its nominal pose under `actions` (one control vector per control step of
-/// `substeps` physics steps) and records the torso after every control step.
+/// A robot's state, `(qpos, qvel)`, in the layout both engines share.
+pub type Start = (Vec<f64>, Vec<f64>);
+
+/// Resets `p`, then, with `start`, sets that state (the same start on both engines: their
+/// nominal poses differ where MuJoCo starts a joint outside its range and lets the soft limit
+/// push it in, the Ant's ankles).
+pub fn start_from(p: &mut dyn Physics, start: Option<&Start>) -> RunnerResult<()> {
+    let backend = p.backend();
+    let err = |e: mac_rl::physics::PhysicsError| RunnerError::Config(format!("{backend}: {e}"));
+    p.reset().map_err(err)?;
+    if let Some((q, v)) = start {
+        p.set_state(q, v).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Runs `p` from `start` (its nominal pose when `None`) under `actions` (one control vector per
+/// control step of `substeps` physics steps) and records the torso after every control step.
 pub fn open_loop(
     p: &mut dyn Physics,
     actions: &[Vec<f64>],
     substeps: usize,
+    start: Option<&Start>,
 ) -> RunnerResult<Trajectory> {
     let backend = p.backend();
     let err = |e: mac_rl::physics::PhysicsError| RunnerError::Config(format!("{backend}: {e}"));
-    p.reset().map_err(err)?;
+    start_from(p, start)?;
     let mut t = Trajectory::default();
     for a in actions {
         p.set_control(a).map_err(err)?;
@@ -137,10 +154,16 @@ pub fn parity(
             .collect();
         let substeps = |p: &dyn Physics| (dt / p.timestep()).round().max(1.0) as usize;
         let (sm, sr) = (substeps(&mujoco), substeps(&rapier));
-        out.mujoco_open_loop = Some(open_loop(&mut mujoco, &actions, sm)?);
-        out.rapier_open_loop = Some(open_loop(&mut rapier, &actions, sr)?);
-        out.mujoco_rollouts = Some(random_rollouts(&mut mujoco, &out.mujoco, sm)?);
-        out.rapier_rollouts = Some(random_rollouts(&mut rapier, &out.rapier, sr)?);
+        // Both from Rapier's nominal state, which starts every joint inside its range.
+        rapier
+            .reset()
+            .map_err(|e| RunnerError::Config(format!("rapier: {e}")))?;
+        let start = (rapier.qpos(), rapier.qvel());
+        let s = Some(&start);
+        out.mujoco_open_loop = Some(open_loop(&mut mujoco, &actions, sm, s)?);
+        out.rapier_open_loop = Some(open_loop(&mut rapier, &actions, sr, s)?);
+        out.mujoco_rollouts = Some(random_rollouts(&mut mujoco, &out.mujoco, sm, s)?);
+        out.rapier_rollouts = Some(random_rollouts(&mut rapier, &out.rapier, sr, s)?);
     }
     Ok(out)
 }
@@ -342,7 +365,8 @@ pub fn parity_markdown(p: &Parity) -> String {
         let _ = writeln!(
             s,
             "\n### Open loop: the same random actions from the same start\n\n{} control steps \
-             of uniform random actions (seed {}) from the nominal pose; the torso every second \
+             of uniform random actions (seed {}) from the same start (Rapier's nominal state, which \
+             holds every joint inside its range); the torso every second \
              step.\n\n| time (s) | height MuJoCo | height Rapier | pitch MuJoCo | pitch Rapier | \
              forward speed MuJoCo | forward speed Rapier |\n|---|---|---|---|---|---|---|",
             OPEN_LOOP_STEPS, OPEN_LOOP_SEED

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Posture, RunnerError, RunnerResult};
 
-/// Episodes of the random-rollout statistics, each from the nominal pose.
+/// Episodes of the random-rollout statistics, each from the same start.
 pub const ROLLOUT_EPISODES: usize = 20;
 
 /// Control steps per episode.
@@ -80,13 +80,15 @@ fn posture(qpos: &[f64], qvel: &[f64]) -> Posture {
 }
 
 /// Runs [`ROLLOUT_EPISODES`] episodes of [`ROLLOUT_STEPS`] uniform random control steps of
-/// `substeps` physics steps each, from the nominal pose, and summarises them. The actuated
+/// `substeps` physics steps each, from `start` (the nominal pose when `None`), and summarises
+/// them. The actuated
 /// joints are the last `n_actuators` position coordinates (true of both paper robots); their
 /// ranges come from `quantities`. A divergence is an error naming the episode and step.
 pub fn random_rollouts(
     p: &mut dyn Physics,
     quantities: &ModelQuantities,
     substeps: usize,
+    start: Option<&super::Start>,
 ) -> RunnerResult<RolloutStats> {
     use rand::{Rng, SeedableRng};
     let backend = p.backend();
@@ -97,8 +99,7 @@ pub fn random_rollouts(
     let mut action = vec![0.0; nu];
     for e in 0..ROLLOUT_EPISODES {
         let mut rng = rand::rngs::StdRng::seed_from_u64(ROLLOUT_SEED + e as u64);
-        p.reset()
-            .map_err(|err| RunnerError::Config(format!("{backend}: {err}")))?;
+        super::start_from(p, start)?;
         for t in 0..ROLLOUT_STEPS {
             let err = |err: mac_rl::physics::PhysicsError| {
                 RunnerError::Config(format!("{backend}: episode {e}, step {t}: {err}"))
@@ -189,7 +190,7 @@ pub fn markdown(m: &RolloutStats, r: &RolloutStats) -> String {
     use std::fmt::Write as _;
     let mut s = format!(
         "\n### Random actions: statistics\n\n{ROLLOUT_EPISODES} episodes of {ROLLOUT_STEPS} control \
-         steps of uniform random actions (seeds {ROLLOUT_SEED}-{}) from the nominal pose, the \
+         steps of uniform random actions (seeds {ROLLOUT_SEED}-{}) from the same start, the \
          same actions on both engines ({} steps each). Marked: more than 10 % apart and by more \
          than 0.05 m/s, 0.01 m or 0.01 of the steps.\n\n| statistic | MuJoCo | Rapier | |\n|---|---|---|---|\n",
         ROLLOUT_SEED + ROLLOUT_EPISODES as u64 - 1,
