@@ -28,7 +28,8 @@ fn presets_resolve_for_every_family() {
                 if name == "toy" { 200 } else { 500 }
             );
             let mut methods = Method::TABLE.to_vec();
-            if name == "cpu" || (name == "quick" && f == "half_cheetah_disabled") {
+            let quick_with_reference = ["half_cheetah_disabled", "ant_disabled"];
+            if name == "cpu" || (name == "quick" && quick_with_reference.contains(&f.as_str())) {
                 methods.push(Method::Reference);
             }
             assert_eq!(fc.test.methods, methods, "{name} {f}");
