@@ -174,6 +174,8 @@ fn pipeline_writes_the_table_and_resumes() {
         "rewards/toy.csv",
         "plots/toy-task0.svg",
         "plots/toy-task1.svg",
+        "plots/toy-totals.svg",
+        "plots/toy-promise.svg",
     ] {
         assert!(fresh.join(f).is_file(), "missing {f}");
     }
@@ -221,6 +223,21 @@ fn pipeline_writes_the_table_and_resumes() {
     assert!(md.contains("| toy | 2 | 80 |"), "{md}");
     assert!(md.contains("Reward per step: predicted"), "{md}");
     assert!(read(&fresh.join("plots/toy-task0.svg")).contains("<svg"));
+    // The totals: both tasks and all of them, a bar per method in each (and one in the legend).
+    let totals = read(&fresh.join("plots/toy-totals.svg"));
+    assert!(totals.contains("all test tasks"), "{totals}");
+    assert_eq!(
+        totals.matches("fill=\"#2CA02C\"").count(),
+        3 + 1,
+        "MAC's bars"
+    );
+    // The promise: a point per step of every model-based method (3 × 80 < the cap).
+    let promise = read(&fresh.join("plots/toy-promise.svg"));
+    assert_eq!(
+        promise.matches("<circle").count(),
+        3 * 80 + 3,
+        "points and legend"
+    );
     let manifest: serde_json::Value =
         serde_json::from_str(&read(&fresh.join("manifest.json"))).unwrap();
     let fam = &manifest["families"][0];

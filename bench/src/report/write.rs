@@ -12,7 +12,8 @@ use super::{
 };
 use crate::paper::title;
 use crate::pipeline::StageRecord;
-use crate::plot::plot_rewards;
+use crate::plot::{Bar, plot_bars, plot_promises, plot_rewards};
+use crate::stats::bootstrap_sum;
 use crate::store::{derive_seed, ensure_dir, write_json, write_text};
 use crate::{EnvFactory, EpisodeResult, FamilyConfig, Method, Provenance, RunConfig, RunnerResult};
 
@@ -118,6 +119,7 @@ pub fn write_reports(
             plot_rewards(&out.join(&rel), &caption, &series, o.config.plot.smooth)?;
             outputs.push(rel);
         }
+        outputs.extend(write_summary_plots(out, o)?);
         let c = &o.config;
         let mut planner_base = BTreeMap::new();
         planner_base.insert("rmpc".to_string(), c.rmpc.seed);
@@ -177,6 +179,99 @@ pub fn write_reports(
     };
     write_json(&out.join("manifest.json"), &manifest)?;
     Ok(md)
+}
+
+/// The family's bar and promise plots (`plots/<family>-totals.svg`, `-promise.svg`); returns
+/// the files written, relative to `out`.
+fn write_summary_plots(out: &Path, o: &FamilyOutcome) -> RunnerResult<Vec<String>> {
+    let mut written = Vec::new();
+    let seed = o.config.plot.bootstrap_seed;
+    // Each test task's total over seeds, then all tasks: the figure Table I shows.
+    // With one test task its bar would repeat the total's.
+    let tasks: &[usize] = if o.tasks.len() > 1 { &o.tasks } else { &[] };
+    let mut groups: Vec<String> = tasks
+        .iter()
+        .map(|&t| {
+            o.test
+                .get(t)
+                .map_or(format!("task {t}"), |r| r.name.clone())
+        })
+        .collect();
+    groups.push("all test tasks".into());
+    let mut bars = Vec::new();
+    let mut marks = Vec::new();
+    let paper = crate::paper::paper_row(&o.name);
+    for (j, (m, eps)) in o.episodes.iter().enumerate() {
+        let totals_of = |task: Option<usize>| -> Vec<f64> {
+            // Per seed: the sum over the chosen tasks' episodes of that seed.
+            let mut by_seed: BTreeMap<u64, f64> = BTreeMap::new();
+            for e in eps.iter().filter(|e| task.is_none_or(|t| e.task == t)) {
+                *by_seed.entry(e.seed).or_default() += e.total();
+            }
+            by_seed.into_values().collect()
+        };
+        let bar = |per_seed: Vec<f64>, k: u64| {
+            let interval = bootstrap_sum(&per_seed, derive_seed(seed, &[*m as u64, 1000 + k]))
+                .map(|i| (i.lo, i.hi));
+            Bar {
+                value: per_seed.iter().sum(),
+                interval,
+            }
+        };
+        let mut v: Vec<Bar> = tasks
+            .iter()
+            .map(|&t| bar(totals_of(Some(t)), t as u64))
+            .collect();
+        v.push(bar(totals_of(None), u64::MAX >> 1));
+        if let Some(x) = paper.and_then(|p| p.total(*m)) {
+            marks.push((tasks.len(), j, x));
+        }
+        bars.push((*m, v));
+    }
+    let rel = format!("plots/{}-totals.svg", o.name);
+    let caption = format!(
+        "{}: total reward per test task and in all, {} seeds (whiskers: 95 % bootstrap; ticks: \
+         the paper)",
+        title(&o.name),
+        o.config.test.seeds
+    );
+    plot_bars(
+        &out.join(&rel),
+        &caption,
+        "total reward",
+        &groups,
+        &bars,
+        &marks,
+    )?;
+    written.push(rel);
+    // Predicted against obtained reward of every executed step, for the model-based methods.
+    let series: Vec<(Method, Vec<(f64, f64)>)> = o
+        .episodes
+        .iter()
+        .filter(|(_, eps)| eps.iter().any(|e| !e.predicted_rewards.is_empty()))
+        .map(|(m, eps)| {
+            let pairs = eps
+                .iter()
+                .flat_map(|e| {
+                    e.predicted_rewards
+                        .iter()
+                        .copied()
+                        .zip(e.rewards.iter().copied())
+                })
+                .collect();
+            (*m, pairs)
+        })
+        .collect();
+    if !series.is_empty() {
+        let rel = format!("plots/{}-promise.svg", o.name);
+        let caption = format!(
+            "{}: reward per step, predicted by the adapted model when planned, against earned",
+            title(&o.name)
+        );
+        plot_promises(&out.join(&rel), &caption, &series)?;
+        written.push(rel);
+    }
+    Ok(written)
 }
 
 /// Mean over seeds of the per-step reward of test task `task`.
