@@ -427,6 +427,8 @@ fn cmd_run(args: &RunArgs) -> Result<()> {
         out.display()
     ));
     let summary = run(&run_spec)?;
+    // A finished run is complete: a list of what an earlier `report` found missing is stale.
+    std::fs::remove_file(summary.out_dir.join("missing.txt")).ok();
     println!("{}", summary.table_markdown);
     println!(
         "episodes: {} computed, {} reused · results in {} (table.md, table.csv, table.json, \
