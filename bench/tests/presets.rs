@@ -28,7 +28,7 @@ fn presets_resolve_for_every_family() {
                 if name == "toy" { 200 } else { 500 }
             );
             let mut methods = Method::TABLE.to_vec();
-            let quick_with_reference = ["half_cheetah_disabled", "ant_disabled"];
+            let quick_with_reference = ["half_cheetah_disabled", "ant_disabled", "ant_gravity"];
             if name == "cpu" || (name == "quick" && quick_with_reference.contains(&f.as_str())) {
                 methods.push(Method::Reference);
             }
