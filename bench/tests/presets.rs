@@ -28,8 +28,7 @@ fn presets_resolve_for_every_family() {
                 if name == "toy" { 200 } else { 500 }
             );
             let mut methods = Method::TABLE.to_vec();
-            let quick_with_reference = ["half_cheetah_disabled", "ant_disabled", "ant_gravity"];
-            if name == "cpu" || (name == "quick" && quick_with_reference.contains(&f.as_str())) {
+            if name == "cpu" || name == "quick" {
                 methods.push(Method::Reference);
             }
             assert_eq!(fc.test.methods, methods, "{name} {f}");
@@ -40,8 +39,8 @@ fn presets_resolve_for_every_family() {
 /// The `cpu` preset aggregates the planners' own rollouts on the two cheetahs only (the Ants'
 /// budget is spent): five rounds of 500 planner steps per training task on
 /// HalfCheetah-disabled (5 tasks) and six of 250 on the pier (9 tasks), each weighted as 5000
-/// transitions of the task's 100 000. The quick preset runs one round of 500 steps on
-/// HalfCheetah-disabled (chosen on validation episodes), the paper preset none.
+/// transitions of the task's 100 000. The quick preset runs one round of 500 steps on both
+/// cheetahs (chosen on validation episodes), the paper preset none.
 #[test]
 fn only_the_cpu_and_quick_presets_aggregate_and_only_on_the_cheetahs() {
     for name in ["quick", "cpu", "paper"] {
@@ -49,7 +48,7 @@ fn only_the_cpu_and_quick_presets_aggregate_and_only_on_the_cheetahs() {
         for f in &cfg.families {
             let ag = cfg.resolve(f).unwrap().aggregate;
             if name == "quick" {
-                let want = if f == "half_cheetah_disabled" { 1 } else { 0 };
+                let want = if f.starts_with("half_cheetah") { 1 } else { 0 };
                 assert_eq!(ag.rounds, want, "{name} {f}");
                 if want > 0 {
                     assert_eq!(
@@ -137,8 +136,9 @@ fn paper_and_quick_presets_agree_on_what_the_network_sees_and_mac_paper_is_the_p
 }
 
 /// The `cpu` preset plans RMPC and FMPC with CEM at random shooting's model cost (1000 rows per
-/// control step) on every family, the quick preset on HalfCheetah-disabled (500 rows, as its
-/// random shooting elsewhere); the paper preset keeps the paper's random shooting.
+/// control step) on every family, the quick preset on both cheetahs (500 rows, as its random
+/// shooting on the Ants, where CEM did not hold on validation); the paper preset keeps the
+/// paper's random shooting.
 #[test]
 fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
     use mac_bench::MpcPlanner;
@@ -149,7 +149,7 @@ fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
             for mpc in [&fc.rmpc, &fc.fmpc] {
                 match mpc.planner(0) {
                     MpcPlanner::Cem(c) if name == "quick" => {
-                        assert_eq!(f, "half_cheetah_disabled", "{name} {f}");
+                        assert!(f.starts_with("half_cheetah"), "{name} {f}");
                         assert_eq!((c.population, c.iterations, c.elites), (100, 5, 10));
                         assert_eq!(mpc.rows_per_step(), 500);
                     }
@@ -160,7 +160,7 @@ fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
                     }
                     MpcPlanner::Shooting(_) => {
                         assert_ne!(name, "cpu", "{f}");
-                        assert!(name != "quick" || f != "half_cheetah_disabled", "{f}");
+                        assert!(name != "quick" || f.starts_with("ant"), "{f}");
                     }
                     other => panic!("{name} {f}: Table I's baselines plan with {other:?}"),
                 }
