@@ -176,6 +176,7 @@ fn pipeline_writes_the_table_and_resumes() {
         "plots/toy-task1.svg",
         "plots/toy-totals.svg",
         "plots/toy-promise.svg",
+        "index.html",
     ] {
         assert!(fresh.join(f).is_file(), "missing {f}");
     }

@@ -5,17 +5,18 @@
 //! The paper's Table I gives, per environment, the number of test tasks `j`, the environment
 //! steps `j × 500 × 5` and one "total reward during meta-testing" per method. We read that figure
 //! as the sum of the rewards of **all** those steps: every test task, every one of the 5 seeds,
-//! 500 control steps each. Our headline number is computed the same way. For the spread we take,
-//! for every seed `k`, the total `T_k` over all test tasks' steps run with that seed, scale it to
-//! the table (`seeds × T_k`, what the table would show if every seed behaved like seed `k`) and
-//! report the mean ± sample standard deviation of those: the mean equals the sum over all steps,
-//! and the deviation is `seeds × std(T_k)`. The CSV and JSON also give the per-seed figures.
+//! 500 control steps each. Our headline number is computed the same way. Seeds are the
+//! independent unit: for every seed `k` the total `T_k` over all test tasks' steps run with it;
+//! the interval of the total is a 95 % percentile bootstrap of `Σ T_k` over seeds
+//! ([`crate::stats`]), paired differences of two methods resample the per-seed differences of
+//! the same (task, seed) episodes, and the CSV and JSON also give the per-seed figures.
 //!
 //! This file holds the figures ([`table_row`]: a family's outcome into one row of the table);
-//! `markdown` writes `table.md`, `csv` the CSV files and `write` the run folder's reports and
-//! manifest.
+//! `markdown` writes `table.md`, `csv` the CSV files, `html` the run folder's `index.html` and
+//! `write` the run folder's reports and manifest.
 
 mod csv;
+pub mod html;
 mod markdown;
 mod write;
 

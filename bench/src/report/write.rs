@@ -161,6 +161,7 @@ pub fn write_reports(
         });
     }
     outputs.push("manifest.json".into());
+    outputs.push("index.html".into());
     let manifest = Manifest {
         format: REPORT_FORMAT,
         created_unix_seconds: std::time::SystemTime::now()
@@ -178,6 +179,36 @@ pub fn write_reports(
         outputs,
     };
     write_json(&out.join("manifest.json"), &manifest)?;
+    // The page a browser opens: the same report, the plots inline, the manifest.
+    let mut plots = Vec::new();
+    for rel in manifest.outputs.iter().filter(|f| f.ends_with(".svg")) {
+        let path = out.join(rel);
+        let svg = std::fs::read_to_string(&path).map_err(|e| crate::RunnerError::File {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        plots.push(super::html::PagePlot {
+            file: rel.clone(),
+            svg,
+        });
+    }
+    // The totals and promise plots of each family first, then its reward curves.
+    plots.sort_by_key(|p| !(p.file.ends_with("-totals.svg") || p.file.ends_with("-promise.svg")));
+    let manifest_json = serde_json::to_string_pretty(&manifest).unwrap_or_default();
+    let page_title = rows
+        .iter()
+        .map(|r| r.title.as_str())
+        .collect::<Vec<_>>()
+        .join(", ");
+    write_text(
+        &out.join("index.html"),
+        &super::html::index_html(
+            &format!("mac-bench: {page_title}"),
+            &md,
+            &plots,
+            &manifest_json,
+        ),
+    )?;
     Ok(md)
 }
 
