@@ -432,7 +432,11 @@ pub fn steps_table(dir: &Path) -> RunnerResult<String> {
                 .iter()
                 .find(|x| x.method == m)
                 .map_or("–".into(), |x| {
-                    match super::stats::bootstrap_sum(&x.per_seed, m as u64) {
+                    // The run's own interval; files written before it was stored get one here.
+                    let interval = x
+                        .interval
+                        .or_else(|| super::stats::bootstrap_sum(&x.per_seed, m as u64));
+                    match interval {
                         Some(i) => format!("{:.0} [{:.0}, {:.0}]", x.total, i.lo, i.hi),
                         None => format!("{:.0}", x.total),
                     }
