@@ -34,6 +34,44 @@ fn color(m: Method) -> RGBColor {
     }
 }
 
+/// The drawing area of one SVG page.
+type Page<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// Draws an SVG page of `size` pixels with `draw` on white and writes it to `path`.
+fn write_svg(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Page<'_>) -> Result<(), String>,
+) -> RunnerResult<()> {
+    let mut svg = String::new();
+    {
+        let page = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        page.fill(&WHITE)
+            .map_err(|e| e.to_string())
+            .and_then(|()| draw(&page))
+            .and_then(|()| page.present().map_err(|e| e.to_string()))
+            .map_err(|message| RunnerError::Plot {
+                path: path.to_path_buf(),
+                message,
+            })?;
+    }
+    write_text(path, &svg)
+}
+
+/// The legend of a chart's labelled series at `position`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// Draws one line per method (reward per step, smoothed over `smooth_width` steps) into an SVG.
 pub fn plot_rewards(
     path: &Path,
@@ -41,10 +79,6 @@ pub fn plot_rewards(
     series: &[(Method, Vec<f64>)],
     smooth_width: usize,
 ) -> RunnerResult<()> {
-    let err = |e: String| RunnerError::Plot {
-        path: path.to_path_buf(),
-        message: e,
-    };
     let lines: Vec<(Method, Vec<f64>)> = series
         .iter()
         .map(|(m, v)| (*m, smooth(v, smooth_width)))
@@ -62,23 +96,20 @@ pub fn plot_rewards(
     }
     let pad = ((hi - lo) * 0.05).max(1e-3);
     let (lo, hi) = (lo - pad, hi + pad);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (960, 540)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
+    write_svg(path, (960, 540), |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(caption, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(0f64..(steps - 1) as f64, lo..hi)
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .x_desc("control step")
             .y_desc("reward per step")
             .draw()
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         for (m, v) in &lines {
             let c = color(*m);
             chart
@@ -86,19 +117,12 @@ pub fn plot_rewards(
                     v.iter().enumerate().map(|(i, y)| (i as f64, *y)),
                     c.stroke_width(2),
                 ))
-                .map_err(|e| err(e.to_string()))?
+                .map_err(|e| e.to_string())?
                 .label(m.label())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    write_text(path, &svg)
+        legend(&mut chart, SeriesLabelPosition::MiddleRight)
+    })
 }
 
 /// One bar: a value and, when there are enough seeds, its 95 % interval.
@@ -144,10 +168,6 @@ pub fn plot_bars(
     bars: &[(Method, Vec<Bar>)],
     marks: &[(usize, usize, f64)],
 ) -> RunnerResult<()> {
-    let err = |e: String| RunnerError::Plot {
-        path: path.to_path_buf(),
-        message: e,
-    };
     let n = groups.len().max(1);
     let k = bars.len().max(1);
     let marked: Vec<f64> = marks.iter().map(|m| m.2).collect();
@@ -155,17 +175,14 @@ pub fn plot_bars(
     // Bar j of group i spans [i - 0.4 + j w, i - 0.4 + (j + 1) w].
     let w = 0.8 / k as f64;
     let left = |i: usize, j: usize| i as f64 - 0.4 + j as f64 * w;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (960, 540)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
+    write_svg(path, (960, 540), |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(caption, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(70)
             .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), lo..hi)
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         let label = |x: &f64| {
             let i = x.round();
             if (x - i).abs() < 1e-6 && i >= 0.0 {
@@ -181,7 +198,7 @@ pub fn plot_bars(
             .x_label_formatter(&label)
             .y_desc(y_desc)
             .draw()
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         for (j, (m, v)) in bars.iter().enumerate() {
             let c = color(*m);
             chart
@@ -189,7 +206,7 @@ pub fn plot_bars(
                     let x0 = left(i, j);
                     Rectangle::new([(x0, 0.0), (x0 + w * 0.9, b.value)], c.filled())
                 }))
-                .map_err(|e| err(e.to_string()))?
+                .map_err(|e| e.to_string())?
                 .label(m.label())
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
             chart
@@ -201,23 +218,16 @@ pub fn plot_bars(
                         BLACK.stroke_width(1),
                     ))
                 }))
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| e.to_string())?;
         }
         chart
             .draw_series(marks.iter().map(|&(i, j, y)| {
                 let x0 = left(i, j);
                 PathElement::new(vec![(x0, y), (x0 + w * 0.9, y)], BLACK.stroke_width(3))
             }))
-            .map_err(|e| err(e.to_string()))?;
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    write_text(path, &svg)
+            .map_err(|e| e.to_string())?;
+        legend(&mut chart, SeriesLabelPosition::MiddleRight)
+    })
 }
 
 /// Most points drawn per method in [`plot_promises`] (evenly thinned beyond it), which keeps
@@ -232,10 +242,6 @@ pub fn plot_promises(
     caption: &str,
     series: &[(Method, Vec<(f64, f64)>)],
 ) -> RunnerResult<()> {
-    let err = |e: String| RunnerError::Plot {
-        path: path.to_path_buf(),
-        message: e,
-    };
     let thin = |v: &[(f64, f64)]| -> Vec<(f64, f64)> {
         let finite: Vec<(f64, f64)> = v
             .iter()
@@ -258,29 +264,26 @@ pub fn plot_promises(
     }
     let pad = ((hi - lo) * 0.05).max(1e-3);
     let (lo, hi) = (lo - pad, hi + pad);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 720)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
+    write_svg(path, (720, 720), |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(caption, ("sans-serif", 15))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(lo..hi, lo..hi)
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .x_desc("reward the step earned")
             .y_desc("reward the adapted model predicted")
             .draw()
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         chart
             .draw_series(std::iter::once(PathElement::new(
                 vec![(lo, lo), (hi, hi)],
                 BLACK.stroke_width(1),
             )))
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
         for (m, v) in &points {
             let c = color(*m);
             chart
@@ -288,20 +291,12 @@ pub fn plot_promises(
                     v.iter()
                         .map(|&(pred, obt)| Circle::new((obt, pred), 2, c.mix(0.5).filled())),
                 )
-                .map_err(|e| err(e.to_string()))?
+                .map_err(|e| e.to_string())?
                 .label(m.label())
                 .legend(move |(x, y)| Circle::new((x + 6, y), 4, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    write_text(path, &svg)
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)
+    })
 }
 
 #[cfg(test)]
