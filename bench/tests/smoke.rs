@@ -385,6 +385,33 @@ fn the_sac_reference_stage_trains_resumes_and_is_reused() {
     let s = go(&cfg, &out, &Silent).unwrap();
     assert_eq!(status(&s, "reference"), StageStatus::Reused);
     assert_eq!(s.episodes_computed, 0);
+    // The trained policy loaded as a shipped one: its key is its files, so the preset's SAC
+    // training fields, which do not shape a loaded policy, recompute nothing.
+    let trained = stage_dir(&out, "reference-").join("sac");
+    let load = format!("reference.load={:?}", trained.display().to_string());
+    let loaded = |batch: &str| {
+        let mut sets = vec![
+            "reference.kind=\"sac\"",
+            "test.methods=[\"mac\"]",
+            "test.seeds=1",
+            load.as_str(),
+        ];
+        sets.push(batch);
+        tiny(&sets)
+    };
+    let s = go(&loaded("reference.sac.batch_size=32"), &out, &Silent).unwrap();
+    assert_eq!(status(&s, "reference"), StageStatus::Loaded);
+    let key = |s: &RunSummary| {
+        s.stages
+            .iter()
+            .find(|st| st.stage == "meta-test mac")
+            .map(|st| st.key.clone())
+            .unwrap()
+    };
+    let first = key(&s);
+    let s = go(&loaded("reference.sac.batch_size=16"), &out, &Silent).unwrap();
+    assert_eq!(key(&s), first, "a SAC training field changed MAC's key");
+    assert_eq!(status(&s, "meta-test mac"), StageStatus::Reused);
     std::fs::remove_dir_all(&out).ok();
 }
 

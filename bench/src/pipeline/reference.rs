@@ -38,10 +38,22 @@ impl Pipeline<'_, '_> {
                 &self.run.provenance.code.reference,
             ),
         );
-        // A loaded policy's files are part of the key (a replaced file recomputes the
-        // meta-tests); a trained one keeps the key it always had, so its cache stays valid.
+        // A loaded policy is its files: they are the key (a replaced file recomputes the
+        // meta-tests), and the preset's SAC training fields, which do not shape it, are not.
+        // A trained one keeps the key it always had, so its cache stays valid.
         let key = match (rc.kind, &rc.load) {
-            (ReferenceKind::Sac, Some(path)) => stage_key(&(parts, policy_fingerprint(path)?))?,
+            (ReferenceKind::Sac, Some(path)) => stage_key(&(
+                (
+                    parts.0,
+                    parts.1,
+                    parts.2,
+                    parts.3,
+                    parts.4,
+                    (rc.kind, path),
+                    parts.6,
+                ),
+                policy_fingerprint(path)?,
+            ))?,
             _ => stage_key(&parts)?,
         };
         let fail = |message: String| RunnerError::Reference {
