@@ -8,13 +8,17 @@
 
 CARGO ?= cargo
 
-.PHONY: run test setup setup-slurm bench bench-publish lint
+.PHONY: run test setup setup-slurm setup-chromium bench bench-publish lint
 
 setup:
 	@bash scripts/setup-mujoco.sh
 
 setup-slurm:
 	@bash scripts/setup-slurm.sh
+
+# The headless browser of the report-page test (scripts/setup-chromium.sh).
+setup-chromium:
+	@bash scripts/setup-chromium.sh
 
 # The main job: the paper benchmark (Table I) with the CPU-sized quick preset on
 # HalfCheetah-disabled; results in runs/quick/. Rerunning reuses finished stages.
@@ -23,7 +27,7 @@ FAMILIES ?= half_cheetah_disabled
 run: setup
 	$(CARGO) run --release -p mac-bench -- --preset quick --env $(FAMILIES) --out runs/quick
 
-test: setup setup-slurm
+test: setup setup-slurm setup-chromium
 	$(CARGO) test --workspace
 
 # PyTorch's side first (scripts/pytorch-bench.sh: torch into .venv-bench/ from PyPI when missing,

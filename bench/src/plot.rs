@@ -226,7 +226,7 @@ pub fn plot_bars(
                 PathElement::new(vec![(x0, y), (x0 + w * 0.9, y)], BLACK.stroke_width(3))
             }))
             .map_err(|e| e.to_string())?;
-        legend(&mut chart, SeriesLabelPosition::MiddleRight)
+        legend(&mut chart, SeriesLabelPosition::UpperMiddle)
     })
 }
 
