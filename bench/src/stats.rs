@@ -78,7 +78,7 @@ fn resampled_sums(values: &[f64], seed: u64) -> Vec<f64> {
 }
 
 /// The `p`-quantile of sorted values, interpolated linearly between order statistics.
-fn quantile(sorted: &[f64], p: f64) -> f64 {
+pub(crate) fn quantile(sorted: &[f64], p: f64) -> f64 {
     let pos = p * (sorted.len() - 1) as f64;
     let (i, frac) = (pos.floor() as usize, pos.fract());
     match sorted.get(i + 1) {

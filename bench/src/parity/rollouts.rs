@@ -8,6 +8,7 @@
 use mac_rl::physics::{ModelQuantities, Physics};
 use serde::{Deserialize, Serialize};
 
+use crate::stats::quantile;
 use crate::{Posture, RunnerError, RunnerResult};
 
 /// Episodes of the random-rollout statistics, each from the same start.
@@ -52,30 +53,14 @@ pub struct RolloutStats {
     pub joints: Vec<JointUse>,
 }
 
-/// Linear-interpolation quantile of sorted `v`.
-fn quantile(v: &[f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let x = q * (v.len() - 1) as f64;
-    let (i, f) = (x.floor() as usize, x - x.floor());
-    let j = (i + 1).min(v.len() - 1);
-    v[i] + f * (v[j] - v[i])
-}
-
-/// The torso's posture from the robot's state: a free joint (the Ant: quaternion at
-/// `qpos[3..7]`, body angular velocity at `qvel[3..6]`) or the planar cheetah's pitch `qpos[2]`.
-fn posture(qpos: &[f64], qvel: &[f64]) -> Posture {
-    if qpos.len() >= 7 && qvel.len() + 1 == qpos.len() {
-        Posture::from_free_joint(
-            [qpos[3], qpos[4], qpos[5], qpos[6]],
-            [qvel[3], qvel[4], qvel[5]],
-        )
+/// The torso's posture from the robot's state, through the benchmarks' own probes: a free
+/// joint (the Ant: `qpos` one longer than `qvel`) or the planar cheetah.
+fn posture(qpos: &[f64], qvel: &[f64]) -> Option<Posture> {
+    let obs: Vec<f64> = qpos.iter().chain(qvel).copied().collect();
+    if qpos.len() == qvel.len() + 1 {
+        crate::paper::free_joint_posture(&obs, qpos.len())
     } else {
-        Posture {
-            up_z: qpos.get(2).copied().unwrap_or(0.0).cos(),
-            tilt_rate: qvel.get(2).copied().unwrap_or(0.0).abs(),
-        }
+        crate::paper::planar_posture(&obs)
     }
 }
 
@@ -97,6 +82,7 @@ pub fn random_rollouts(
     let (mut upside, mut rolling, mut height) = (0usize, 0usize, 0.0);
     let mut positions: Vec<Vec<f64>> = vec![Vec::new(); nu];
     let mut action = vec![0.0; nu];
+    let probe = crate::PostureConfig::default();
     for e in 0..ROLLOUT_EPISODES {
         let mut rng = rand::rngs::StdRng::seed_from_u64(ROLLOUT_SEED + e as u64);
         super::start_from(p, start)?;
@@ -110,9 +96,10 @@ pub fn random_rollouts(
             p.set_control(&action).map_err(err)?;
             p.step(substeps).map_err(err)?;
             let (qpos, qvel) = (p.qpos(), p.qvel());
-            let pose = posture(&qpos, &qvel);
-            upside += usize::from(pose.up_z < 0.0);
-            rolling += usize::from(pose.tilt_rate > 4.0);
+            if let Some(pose) = posture(&qpos, &qvel) {
+                upside += usize::from(pose.up_z < probe.upside_down_below);
+                rolling += usize::from(pose.tilt_rate > probe.rolling_rate);
+            }
             speeds.push(p.body_linear_velocity("torso").map_err(err)?[0]);
             height += p.body_position("torso").map_err(err)?[2];
             let first = qpos.len().saturating_sub(nu);
@@ -257,10 +244,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quantiles_interpolate_and_departures_need_a_share_and_a_floor() {
-        let v = [0.0, 1.0, 2.0, 3.0, 4.0];
-        assert_eq!(quantile(&v, 0.5), 2.0);
-        assert!((quantile(&v, 0.1) - 0.4).abs() < 1e-12);
+    fn departures_need_a_share_and_a_floor() {
         assert!(!departs(2.0, 2.1, 0.01));
         assert!(departs(2.0, 2.3, 0.01));
         assert!(!departs(0.016, 0.018, 0.01));

@@ -98,7 +98,7 @@ pub fn write_reports(
     ensure_dir(&out.join("rewards"))?;
     ensure_dir(&out.join("plots"))?;
     let mut families = Vec::new();
-    for o in outcomes {
+    for (o, row) in outcomes.iter().zip(&rows) {
         let rel = format!("rewards/{}.csv", o.name);
         write_text(&out.join(&rel), &rewards_csv(o))?;
         outputs.push(rel);
@@ -119,7 +119,7 @@ pub fn write_reports(
             plot_rewards(&out.join(&rel), &caption, &series, o.config.plot.smooth)?;
             outputs.push(rel);
         }
-        outputs.extend(write_summary_plots(out, o)?);
+        outputs.extend(write_summary_plots(out, o, row)?);
         let c = &o.config;
         let mut planner_base = BTreeMap::new();
         planner_base.insert("rmpc".to_string(), c.rmpc.seed);
@@ -214,7 +214,7 @@ pub fn write_reports(
 
 /// The family's bar and promise plots (`plots/<family>-totals.svg`, `-promise.svg`); returns
 /// the files written, relative to `out`.
-fn write_summary_plots(out: &Path, o: &FamilyOutcome) -> RunnerResult<Vec<String>> {
+fn write_summary_plots(out: &Path, o: &FamilyOutcome, row: &TableRow) -> RunnerResult<Vec<String>> {
     let mut written = Vec::new();
     let seed = o.config.plot.bootstrap_seed;
     // Each test task's total over seeds, then all tasks: the figure Table I shows.
@@ -233,10 +233,10 @@ fn write_summary_plots(out: &Path, o: &FamilyOutcome) -> RunnerResult<Vec<String
     let mut marks = Vec::new();
     let paper = crate::paper::paper_row(&o.name);
     for (j, (m, eps)) in o.episodes.iter().enumerate() {
-        let totals_of = |task: Option<usize>| -> Vec<f64> {
-            // Per seed: the sum over the chosen tasks' episodes of that seed.
+        let totals_of = |task: usize| -> Vec<f64> {
+            // Per seed: the total of that task's episode(s) with that seed.
             let mut by_seed: BTreeMap<u64, f64> = BTreeMap::new();
-            for e in eps.iter().filter(|e| task.is_none_or(|t| e.task == t)) {
+            for e in eps.iter().filter(|e| e.task == task) {
                 *by_seed.entry(e.seed).or_default() += e.total();
             }
             by_seed.into_values().collect()
@@ -249,11 +249,18 @@ fn write_summary_plots(out: &Path, o: &FamilyOutcome) -> RunnerResult<Vec<String
                 interval,
             }
         };
-        let mut v: Vec<Bar> = tasks
-            .iter()
-            .map(|&t| bar(totals_of(Some(t)), t as u64))
-            .collect();
-        v.push(bar(totals_of(None), u64::MAX >> 1));
+        let mut v: Vec<Bar> = tasks.iter().map(|&t| bar(totals_of(t), t as u64)).collect();
+        // The total and its interval as the table gives them.
+        v.push(match row.methods.iter().find(|x| x.method == *m) {
+            Some(x) => Bar {
+                value: x.total,
+                interval: x.interval.map(|i| (i.lo, i.hi)),
+            },
+            None => Bar {
+                value: eps.iter().map(EpisodeResult::total).sum(),
+                interval: None,
+            },
+        });
         if let Some(x) = paper.and_then(|p| p.total(*m)) {
             marks.push((tasks.len(), j, x));
         }
