@@ -90,7 +90,7 @@ pub use config::{
     MpcIcem, MpcMppi, MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind,
     RunConfig, Split, TestConfig, VALIDATION_SEED_OFFSET,
 };
-pub use metatest::{EpisodeResult, predicted_step};
+pub use metatest::{EpisodeResult, predicted_step, replay};
 pub use pipeline::{
     FolderReport, Run, RunSummary, StageRecord, StageStatus, missing_work, report_folder, run,
     run_shard,

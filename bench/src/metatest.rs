@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{BuiltEnv, EnvFactory, Method, PostureConfig, RunnerError, RunnerResult};
 use mac_rl::agent::{Agent, AgentError};
-use mac_rl::env::{EnvError, Step};
+use mac_rl::env::{EnvError, Environment, Step};
 use mac_rl::model::{Context, DynamicsModel, ModelError};
 use mac_rl::physics::PhysicsError;
 use mac_rl::planner::Planner;
@@ -55,6 +55,11 @@ pub struct EpisodeResult {
     /// fall) with the backend's reason; empty in results written before it was recorded.
     #[serde(default)]
     pub divergences: Vec<Divergence>,
+    /// The action sent to the environment at every control step (empty in results written
+    /// before it was recorded). With `seed` and `resets` it is all a replay needs: the engines
+    /// are deterministic, so replaying it earns `rewards` again to the bit ([`crate::video`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actions: Vec<Vec<f64>>,
     /// Wall time of the episode in seconds.
     pub seconds: f64,
 }
@@ -289,6 +294,7 @@ pub fn run_episode(
     for t in 0..spec.steps {
         let (action, ctx) = agent.act(&obs).map_err(fail)?;
         let stepped = env.step(&action);
+        out.actions.push(action.clone());
         let (promised, _) = predicted_step(model, &ctx, task, &obs, &action)
             .map_err(|e| fail(AgentError::Model(e)))?;
         out.predicted_rewards.push(promised);
@@ -335,7 +341,10 @@ pub fn run_reference_episode(
     let mut obs = env.reset(Some(spec.seed)).map_err(fail)?;
     let mut out = EpisodeResult::empty(spec, model_hash);
     for t in 0..spec.steps {
-        let step = match env.step(&policy.act(&obs)) {
+        let action = policy.act(&obs);
+        let stepped = env.step(&action);
+        out.actions.push(action);
+        let step = match stepped {
             Ok(step) => step,
             Err(e) if ends_episode(&e) => {
                 on_step(t, 0.0);
@@ -354,6 +363,52 @@ pub fn run_reference_episode(
     }
     out.finish(start);
     Ok(out)
+}
+
+/// Replays the recorded episode `ep` in `env` (built for the episode's task): the reset with
+/// `ep.seed`, then the recorded actions, resetting where the meta-test reset (after a fall, a
+/// time limit or a divergence). `after_step` sees each step's index, reward and environment
+/// before any reset, so that a renderer can draw the fall itself. Returns the rewards earned;
+/// the engines are deterministic, so they equal `ep.rewards` to the bit when `env` is the
+/// episode's environment.
+pub fn replay<E: Environment + ?Sized>(
+    ep: &EpisodeResult,
+    env: &mut E,
+    mut after_step: impl FnMut(usize, f64, &E) -> RunnerResult<()>,
+) -> RunnerResult<Vec<f64>> {
+    let fail = |e: EnvError| RunnerError::Env {
+        family: ep.family.clone(),
+        task: ep.task_name.clone(),
+        source: Box::new(e),
+    };
+    if ep.actions.len() != ep.rewards.len() {
+        return Err(RunnerError::Config(format!(
+            "episode {} {} task {} seed {} holds {} actions for {} steps: it was recorded before \
+             episodes kept their actions; run its meta-test again to replay it",
+            ep.family,
+            ep.method.as_str(),
+            ep.task,
+            ep.seed,
+            ep.actions.len(),
+            ep.rewards.len()
+        )));
+    }
+    env.reset(Some(ep.seed)).map_err(fail)?;
+    let resets: std::collections::BTreeSet<usize> = ep.resets.iter().copied().collect();
+    let mut rewards = Vec::with_capacity(ep.actions.len());
+    for (t, action) in ep.actions.iter().enumerate() {
+        let reward = match env.step(action) {
+            Ok(step) => step.reward,
+            Err(e) if ends_episode(&e) => 0.0,
+            Err(e) => return Err(fail(e)),
+        };
+        rewards.push(reward);
+        after_step(t, reward, env)?;
+        if resets.contains(&t) {
+            env.reset(None).map_err(fail)?;
+        }
+    }
+    Ok(rewards)
 }
 
 impl EpisodeResult {
@@ -375,6 +430,7 @@ impl EpisodeResult {
             likely_task: Vec::with_capacity(spec.steps),
             predicted_rewards: Vec::with_capacity(spec.steps),
             divergences: Vec::new(),
+            actions: Vec::with_capacity(spec.steps),
             seconds: 0.0,
         }
     }
@@ -538,6 +594,62 @@ mod tests {
         assert!(ep.divergences[0].reason.contains("injected"));
     }
 
+    #[test]
+    fn a_replay_earns_the_recorded_rewards_to_the_bit_through_resets() {
+        let ep = episode(&TaskParams::nominal());
+        assert_eq!(ep.actions.len(), 40, "every executed action is recorded");
+        let task: Arc<dyn Task> = Arc::new(ToyReach::default());
+        let mut env = toy_env(task.clone(), &TaskParams::nominal()).expect("env");
+        let mut seen = Vec::new();
+        let rewards = replay(&ep, &mut env, |t, r, _| {
+            seen.push((t, r));
+            Ok(())
+        })
+        .expect("replay");
+        assert_eq!(rewards.len(), 40);
+        for (a, b) in rewards.iter().zip(&ep.rewards) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        assert_eq!(seen.len(), 40);
+
+        // Through divergences and their resets: the same diverging world, replayed.
+        let diverging = || Diverging {
+            inner: Box::new(toy_env(task.clone(), &TaskParams::nominal()).expect("env")),
+            at: 7,
+            since_reset: 0,
+        };
+        let spec = EpisodeSpec {
+            family: "toy",
+            method: Method::Reference,
+            task: (0, "nominal"),
+            seed: 3,
+            planner_seed: 0,
+            steps: 20,
+            window: 4,
+        };
+        let policy = mac_rl::policy::FnPolicy::new(4, 2, |obs: &[f64]| {
+            vec![(obs[0] * 3.0).sin(), (obs[1] * 2.0).cos()]
+        });
+        let built = BuiltEnv {
+            env: Box::new(diverging()),
+            model_hash: 0,
+        };
+        let rec =
+            run_reference_episode(&spec, built, &ToyFactory, &policy, |_, _| {}).expect("episode");
+        assert!(!rec.resets.is_empty());
+        let again = replay(&rec, &mut diverging(), |_, _, _| Ok(())).expect("replay");
+        assert_eq!(again, rec.rewards);
+        // Another seed is another episode: the replay is not trivially equal.
+        let mut other = rec.clone();
+        other.seed = 4;
+        let moved = replay(&other, &mut diverging(), |_, _, _| Ok(())).expect("replay");
+        assert_ne!(moved, rec.rewards);
+        // An episode without its actions is refused with the reason.
+        other.actions.clear();
+        let err = replay(&other, &mut diverging(), |_, _, _| Ok(())).unwrap_err();
+        assert!(err.to_string().contains("run its meta-test again"), "{err}");
+    }
+
     /// An episode of five steps: upright; upside down; rolling upright; both; upright with a
     /// diverged prediction.
     fn five_steps() -> EpisodeResult {
@@ -557,6 +669,7 @@ mod tests {
             likely_task: vec![0; 5],
             predicted_rewards: vec![1.5, 2.5, 3.5, 4.5, f64::NAN],
             divergences: Vec::new(),
+            actions: Vec::new(),
             seconds: 0.0,
         }
     }

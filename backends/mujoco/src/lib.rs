@@ -30,6 +30,9 @@
 //!   file. Neither panics.
 //! - [`Physics::model_hash`](mac_rl::physics::Physics::model_hash) hashes the compiled model's
 //!   binary image (and the actuator gains), so two runs can prove they simulated the same robot.
+//! - Feature `render` (off by default: it brings glutin): `render` draws frames offscreen with
+//!   MuJoCo's own renderer over EGL, headless, with a camera that follows a body, and draws
+//!   robots another engine simulates as posed mocap bodies.
 //!
 //! ## Setup
 //! mujoco-rs links the MuJoCo 3.17.0 shared library dynamically. `bash scripts/setup-mujoco.sh`
@@ -50,6 +53,8 @@
 
 mod edit;
 mod physics;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod robots;
 
 pub use mujoco_rs;

@@ -165,6 +165,13 @@ impl MujocoPhysics {
         f(&self.data.borrow())
     }
 
+    /// Runs `f` on the MuJoCo data for the renderer, which needs it mutable for scene updates
+    /// that write only derived quantities.
+    #[cfg(feature = "render")]
+    pub(crate) fn with_data_mut<R>(&self, f: impl FnOnce(&mut MjData<Box<MjModel>>) -> R) -> R {
+        f(&mut self.data.borrow_mut())
+    }
+
     /// Brings body poses and velocities up to date with the current `qpos`/`qvel`.
     pub fn refresh_kinematics(&self) {
         if self.kinematics_stale.get() {

@@ -415,6 +415,7 @@ mod tests {
             likely_task: Vec::new(),
             predicted_rewards: Vec::new(),
             divergences: Vec::new(),
+            actions: Vec::new(),
             seconds: 0.0,
         };
         let cfg = crate::PostureConfig::default();
