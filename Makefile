@@ -4,11 +4,12 @@
 #   make bench — PyTorch's side of the benches (scripts/pytorch-bench.sh), then every bench
 # Set-up (idempotent, reused when present): the MuJoCo 3.17.0 library from the pinned PyPI wheel
 # into .mujoco/lib (scripts/setup-mujoco.sh); for `make test` also Debian's slurm-wlm and munge,
-# which the Slurm test runs on loopback (scripts/setup-slurm.sh).
+# which the Slurm test runs on loopback (scripts/setup-slurm.sh), Chromium for the report page's
+# test and headless EGL with ffmpeg for the video test (scripts/setup-{chromium,video}.sh).
 
 CARGO ?= cargo
 
-.PHONY: run test setup setup-slurm setup-chromium bench bench-publish lint
+.PHONY: run test setup setup-slurm setup-chromium setup-video video bench bench-publish lint
 
 setup:
 	@bash scripts/setup-mujoco.sh
@@ -20,6 +21,15 @@ setup-slurm:
 setup-chromium:
 	@bash scripts/setup-chromium.sh
 
+# Headless EGL (Mesa) and ffmpeg for `mac-bench video` and its test (scripts/setup-video.sh).
+setup-video:
+	@bash scripts/setup-video.sh
+
+# Videos of the main job's episodes: one MP4 and one contact sheet per method of
+# HalfCheetah-disabled in runs/quick/videos/ (after `make run`).
+video: setup setup-video
+	$(CARGO) run --release -p mac-bench -- video runs/quick
+
 # The main job: the paper benchmark (Table I) with the CPU-sized quick preset on
 # HalfCheetah-disabled; results in runs/quick/. Rerunning reuses finished stages.
 # FAMILIES=all runs the four environments.
@@ -27,7 +37,7 @@ FAMILIES ?= half_cheetah_disabled
 run: setup
 	$(CARGO) run --release -p mac-bench -- --preset quick --env $(FAMILIES) --out runs/quick
 
-test: setup setup-slurm setup-chromium
+test: setup setup-slurm setup-chromium setup-video
 	$(CARGO) test --workspace
 
 # PyTorch's side first (scripts/pytorch-bench.sh: torch into .venv-bench/ from PyPI when missing,

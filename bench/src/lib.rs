@@ -57,10 +57,16 @@
 //!   unfinished work.
 //! - RMPC and FMPC plan with random shooting, CEM, MPPI or iCEM ([`MpcConfig`]); [`oracle`]
 //!   compares those planners on the engine's own dynamics at equal model rows.
+//! - Every meta-test episode keeps its actions, and [`replay`] earns its rewards again to the
+//!   bit. Feature `video` (default; it brings glutin through mac-mujoco's `render`): `video`
+//!   draws a replayed episode with MuJoCo's renderer, headless over EGL, into an MP4 and a
+//!   contact sheet; Rapier episodes are drawn as the collision shapes Rapier simulates.
 //!
 //! ## Limitations
 //! - In one process the meta-test episodes share one thread pool; to use more machines, run
 //!   shards (by hand or through [`slurm`]).
+//! - Videos need Debian's `libegl1`, `libegl-mesa0`, `libgl1-mesa-dri` and `ffmpeg`
+//!   (`scripts/setup-video.sh`); episodes recorded before actions were kept cannot be replayed.
 //! - A stage folder is trusted once its completion marker exists and its sealed files match
 //!   their checksums; delete `cache/` to force a rerun.
 
@@ -84,13 +90,15 @@ pub mod source_hash;
 pub mod stats;
 mod store;
 mod toy;
+#[cfg(feature = "video")]
+pub mod video;
 
 pub use config::{
     AggregateConfig, CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig,
     MpcIcem, MpcMppi, MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind,
     RunConfig, Split, TestConfig, VALIDATION_SEED_OFFSET,
 };
-pub use metatest::{EpisodeResult, predicted_step, replay};
+pub use metatest::{EpisodeResult, EpisodeSpec, predicted_step, replay, run_reference_episode};
 pub use pipeline::{
     FolderReport, Run, RunSummary, StageRecord, StageStatus, missing_work, report_folder, run,
     run_shard,

@@ -65,6 +65,11 @@ enum Cmd {
     /// side by side, on the nominal model or a family's test task, then the torso's open-loop
     /// response to the same random actions on both.
     Parity(ParityArgs),
+    /// Replay finished meta-test episodes from their recorded actions and draw them with
+    /// MuJoCo's renderer, headless: an MP4 and a contact sheet PNG per episode in
+    /// `<dir>/videos/` (a Rapier run is drawn as the collision shapes Rapier simulates).
+    #[cfg(feature = "video")]
+    Video(cli::video::VideoArgs),
 }
 
 #[derive(Debug, Args)]
@@ -286,6 +291,8 @@ fn main() -> Result<()> {
         Some(Cmd::Docs(a)) => cmd_docs(&a),
         Some(Cmd::Oracle(a)) => cli::oracle::cmd_oracle(&a),
         Some(Cmd::Parity(a)) => cmd_parity(&a),
+        #[cfg(feature = "video")]
+        Some(Cmd::Video(a)) => cli::video::cmd_video(&a),
     }
 }
 

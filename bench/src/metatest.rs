@@ -323,7 +323,7 @@ pub fn run_episode(
 }
 
 /// Runs one episode of `policy` alone ([`Method::Reference`]): no model, no planner, no
-/// adaptation, the same resets and bookkeeping as [`run_episode`] (no predictions, no
+/// adaptation, the same resets and bookkeeping as the meta-test of a method (no predictions, no
 /// embedding choice).
 pub fn run_reference_episode(
     spec: &EpisodeSpec<'_>,

@@ -49,6 +49,22 @@ impl<P> PaperFactory<P> {
             })
     }
 
+    /// The environment of `family` under `params`, with its engine in reach: what
+    /// [`EnvFactory::make`] boxes, and what a replay that renders needs.
+    pub fn make_env(&self, family: &str, params: &TaskParams) -> RunnerResult<ControlEnv<P>>
+    where
+        P: Physics,
+    {
+        let b = self.benchmark(family)?;
+        let env_err = |e: EnvError| RunnerError::Env {
+            family: family.to_string(),
+            task: format!("{params:?}"),
+            source: Box::new(e),
+        };
+        let physics = (self.load)(b.robot).map_err(|e| env_err(EnvError::Physics(e)))?;
+        ControlEnv::with_params(physics, b.task.clone(), params.clone()).map_err(env_err)
+    }
+
     fn family_names(&self) -> Vec<String> {
         benchmarks::BENCHMARKS
             .iter()
@@ -119,15 +135,7 @@ impl<P: Physics + 'static> EnvFactory for PaperFactory<P> {
     }
 
     fn make(&self, family: &str, params: &TaskParams) -> RunnerResult<BuiltEnv> {
-        let b = self.benchmark(family)?;
-        let env_err = |e: EnvError| RunnerError::Env {
-            family: family.to_string(),
-            task: format!("{params:?}"),
-            source: Box::new(e),
-        };
-        let physics = (self.load)(b.robot).map_err(|e| env_err(EnvError::Physics(e)))?;
-        let env =
-            ControlEnv::with_params(physics, b.task.clone(), params.clone()).map_err(env_err)?;
+        let env = self.make_env(family, params)?;
         let model_hash = env.physics().model_hash();
         Ok(BuiltEnv {
             env: Box::new(env),

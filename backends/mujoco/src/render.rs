@@ -56,6 +56,10 @@ pub struct CameraView {
     pub azimuth: f64,
     /// Elevation, degrees.
     pub elevation: f64,
+    /// Height of a flat floor to draw distance marks on (a thin dark line across it every
+    /// metre, so that forward motion shows under a camera that follows the robot); `None`: no
+    /// marks (a textured floor shows motion by itself).
+    pub floor_marks: Option<f64>,
 }
 
 impl CameraView {
@@ -66,6 +70,7 @@ impl CameraView {
             distance,
             azimuth: 90.0,
             elevation: -15.0,
+            floor_marks: None,
         }
     }
 }
@@ -76,6 +81,8 @@ pub struct Renderer {
     view: CameraView,
     width: usize,
     height: usize,
+    /// Whether a frame was drawn.
+    warm: bool,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -120,7 +127,7 @@ impl Renderer {
             )));
         }
         body_id(model, &view.body)?;
-        let inner = MjRenderer::new(model, width, height, 0).map_err(|e| match e {
+        let inner = MjRenderer::new(model, width, height, MARKS).map_err(|e| match e {
             mujoco_rs::renderer::RendererError::GlutinError(g) => {
                 RenderError::Context(g.to_string())
             }
@@ -131,6 +138,7 @@ impl Renderer {
             view,
             width,
             height,
+            warm: false,
         })
     }
 
@@ -158,9 +166,37 @@ impl Renderer {
         self.inner.set_camera(cam);
         let frame_err = |e: mujoco_rs::renderer::RendererError| RenderError::Frame(e.to_string());
         self.inner.sync_data(data).map_err(frame_err)?;
+        let marks = self.inner.user_scene_mut();
+        marks.clear_geom();
+        if let Some(z) = self.view.floor_marks {
+            let x0 = data.xpos()[id][0].round();
+            let half = (MARKS / 2) as f64;
+            for k in 0..MARKS {
+                let x = x0 + k as f64 - half;
+                // SAFETY: a plain box with no material, texture or object id, within the
+                // `MARKS` user geoms the renderer was built with.
+                unsafe {
+                    marks.create_geom(
+                        MjtGeom::mjGEOM_BOX,
+                        Some([0.015, 1.5, 0.0005]),
+                        Some([x, 0.0, z + 0.0005]),
+                        None,
+                        Some([0.2, 0.25, 0.2, 1.0]),
+                    );
+                }
+            }
+        }
+        if !self.warm {
+            // Mesa's first frame can carry stale buffer contents; draw it twice.
+            self.inner.render().map_err(frame_err)?;
+            self.warm = true;
+        }
         self.inner.render().map_err(frame_err)
     }
 }
+
+/// Distance marks drawn on the floor (one per metre around the tracked body).
+const MARKS: usize = 21;
 
 fn body_id(model: &MjModel, name: &str) -> Result<usize, RenderError> {
     model

@@ -21,6 +21,8 @@
 //!   configurable physics step and Rapier solver iterations ([`RapierOptions`]).
 //! - MuJoCo's generalised-coordinate layout (see [`RapierPhysics`]), so a task written for the
 //!   MuJoCo robots runs on their URDF twins in [`robots`].
+//! - [`view`]: every collider's shape and world pose, for renderers (`mac-bench video` draws
+//!   Rapier episodes from them with MuJoCo's renderer).
 //! - Joints: fixed, revolute, continuous, prismatic, and spherical (three rotational degrees of
 //!   freedom: a unit quaternion `w, x, y, z` in `qpos`, the child's angular velocity in its own
 //!   frame in `qvel`, as MuJoCo's ball joints; passive). `mimic` joints follow their leader
@@ -101,6 +103,7 @@ pub mod robots;
 mod scale;
 pub mod tasks;
 mod urdf;
+pub mod view;
 
 pub use mesh::{write_obj, write_stl};
 pub use options::{

@@ -5,3 +5,5 @@ pub mod docs;
 pub mod oracle;
 pub mod progress;
 pub mod provenance;
+#[cfg(feature = "video")]
+pub mod video;
