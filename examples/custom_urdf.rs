@@ -6,7 +6,10 @@
 //! cargo run --release --example custom_urdf -- my_robot.urdf --actuate shoulder,elbow --gear 5
 //! cargo run --release --example custom_urdf -- my_legged.urdf --floating
 //! cargo run --release --example custom_urdf -- my_legged.urdf --floating --height 0.6
+//! cargo run --release --example custom_urdf -- robots/urdf/two_link_arm.urdf --save-episodes runs/arm
 //! ```
+//! `--save-episodes` keeps each MAC episode, and prints the `mac-bench video` command that
+//! replays it on Rapier and draws it (an MP4 and a contact sheet).
 //! A floating robot starts with its lowest collision point just above the floor unless
 //! `--height` is given. STL and OBJ collision meshes load; `package://` URIs are looked up in
 //! `--package-path` folders, `ROS_PACKAGE_PATH` and the folders above the URDF. Mimic joints
@@ -21,7 +24,7 @@ use anyhow::{Context as _, Result, bail};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use mac_rapier::tasks::{gravity_family, joint_reach};
-use mac_rapier::{ActuatorSpec, Base, BasePose, RapierOptions, RapierPhysics};
+use mac_rapier::{CustomRobot, RapierPhysics};
 use mac_rl::prelude::*;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -65,6 +68,10 @@ struct Args {
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Save every MAC test episode (task, seed, actions, rewards) as JSON into this folder, for
+    /// `mac-bench video --urdf FILE --episode FILE.json` to replay and draw.
+    #[arg(long)]
+    save_episodes: Option<std::path::PathBuf>,
 }
 
 fn bar(len: u64, msg: &str) -> ProgressBar {
@@ -78,38 +85,70 @@ fn bar(len: u64, msg: &str) -> ProgressBar {
     pb
 }
 
+/// Writes one MAC episode as the JSON `mac-bench video --urdf` replays, and says how to draw it.
+fn save_episode(
+    dir: &std::path::Path,
+    args: &Args,
+    task: &str,
+    params: &TaskParams,
+    recs: &[StepRecord],
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // "g = 11.5" → "g_11_5": one underscore per run of other characters.
+    let file = task
+        .split(|c: char| !c.is_ascii_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .collect::<Vec<_>>()
+        .join("_");
+    let path = dir.join(format!("{file}.json"));
+    let json = serde_json::json!({
+        "task": task,
+        "params": params,
+        "seed": args.seed,
+        "actions": recs.iter().map(|r| &r.action).collect::<Vec<_>>(),
+        "rewards": recs.iter().map(|r| r.reward).collect::<Vec<_>>(),
+    });
+    std::fs::write(&path, serde_json::to_string(&json)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut flags = String::new();
+    if args.floating {
+        flags.push_str(" --floating");
+    }
+    if let Some(h) = args.height {
+        flags.push_str(&format!(" --height {h}"));
+    }
+    let list = |v: Vec<String>| v.join(",");
+    if !args.package_path.is_empty() {
+        let p = args.package_path.iter().map(|p| p.display().to_string());
+        flags.push_str(&format!(" --package-path {}", list(p.collect())));
+    }
+    if !args.actuate.is_empty() {
+        flags.push_str(&format!(" --actuate {}", list(args.actuate.clone())));
+    }
+    if args.gear > 0.0 {
+        flags.push_str(&format!(" --gear {}", args.gear));
+    }
+    println!(
+        "saved {}; draw it: cargo run --release -p mac-bench -- video --urdf {}{flags} --episode {}",
+        path.display(),
+        args.urdf.display(),
+        path.display()
+    );
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let args = Args::parse();
-    let mut options = RapierOptions {
-        base: if args.floating {
-            Base::Floating
-        } else {
-            Base::Fixed
-        },
-        base_pose: BasePose {
-            position: [0.0, 0.0, args.height.unwrap_or(0.0)],
-            ..BasePose::default()
-        },
-        auto_height: if args.height.is_some() {
-            None
-        } else {
-            RapierOptions::default().auto_height
-        },
+    let robot = CustomRobot {
+        floating: args.floating,
+        height: args.height,
         package_paths: args.package_path.clone(),
-        ..RapierOptions::default()
+        actuate: args.actuate.clone(),
+        gear: args.gear,
     };
-    let probe = RapierPhysics::from_urdf_file(&args.urdf, options.clone())
+    let physics = robot
+        .load(&args.urdf)
         .with_context(|| format!("loading {}", args.urdf.display()))?;
-    if !args.actuate.is_empty() || args.gear > 0.0 {
-        let joints: Vec<String> = if args.actuate.is_empty() {
-            probe.joint_names().iter().map(|s| s.to_string()).collect()
-        } else {
-            args.actuate.clone()
-        };
-        let gear = if args.gear > 0.0 { args.gear } else { 1.0 };
-        options.actuators = Some(joints.iter().map(|j| ActuatorSpec::new(j, gear)).collect());
-    }
-    let physics = RapierPhysics::from_urdf_file(&args.urdf, options)?;
     for note in physics.loader_notes() {
         println!("note: {note}");
     }
@@ -239,6 +278,9 @@ fn main() -> Result<()> {
         pb.finish();
         let mac_return: f64 = recs.iter().map(|r| r.reward).sum();
         let likely = recs.last().and_then(|r| r.likely_task);
+        if let Some(dir) = &args.save_episodes {
+            save_episode(dir, &args, &mt.name, &mt.params, &recs)?;
+        }
 
         let mut env = make_env(&mt.params)?;
         env.reset(Some(args.seed))?;

@@ -131,7 +131,7 @@ impl Promises {
 
 /// Whether a failed step ends the environment episode (the simulation diverged, or its state
 /// is no longer finite) rather than the run: the next step starts from a reset, as after a fall.
-fn ends_episode(e: &EnvError) -> bool {
+pub(crate) fn ends_episode(e: &EnvError) -> bool {
     matches!(
         e,
         EnvError::NonFiniteState { .. } | EnvError::Physics(PhysicsError::Diverged { .. })

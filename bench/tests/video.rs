@@ -7,8 +7,10 @@
 
 use std::path::Path;
 
+use mac_bench::video::urdf::{UrdfSource, render_urdf};
 use mac_bench::video::{FoundEpisode, VideoOptions, ffmpeg_available, render_episode};
 use mac_bench::{EnvFactory, EpisodeResult, EpisodeSpec, Method, backends, replay};
+use mac_rapier::CustomRobot;
 use mac_rl::env::Environment;
 use mac_rl::policy::FnPolicy;
 
@@ -153,6 +155,47 @@ fn an_episode_of_each_engine_is_drawn_into_an_mp4_and_a_contact_sheet() {
         );
         assert_eq!(mp4_frames(files.mp4.as_ref().unwrap()), 30, "{backend}");
     }
+
+    // A user's URDF robot: seeded random controls, drawn the same way.
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/urdf/two_link_arm.urdf");
+    let source = UrdfSource::Random { steps: 20, seed: 3 };
+    let files = render_urdf(
+        &urdf,
+        &CustomRobot::default(),
+        &source,
+        dir.path(),
+        "arm",
+        &opts,
+    )
+    .unwrap();
+    assert_eq!(files.frames, 20);
+    let (_, _, colours) = png_stats(&files.sheet);
+    assert!(colours > 200, "arm: {colours} colours");
+
+    // The run's page shows the drawings: each sheet inline, each MP4 beside it.
+    std::fs::write(dir.path().join("table.md"), "# Table I\n").unwrap();
+    std::fs::write(
+        dir.path().join("manifest.json"),
+        r#"{"outputs": [], "families": [{"title": "HalfCheetah-disabled"}]}"#,
+    )
+    .unwrap();
+    let videos = dir.path().join("videos");
+    std::fs::create_dir_all(&videos).unwrap();
+    for b in ["mujoco", "rapier"] {
+        for ext in ["png", "mp4"] {
+            std::fs::rename(
+                dir.path().join(format!("{b}.{ext}")),
+                videos.join(format!("{b}.{ext}")),
+            )
+            .unwrap();
+        }
+    }
+    mac_bench::report::write_page(dir.path()).unwrap();
+    let page = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    assert_eq!(page.matches("src=\"data:image/png;base64,").count(), 2);
+    assert!(
+        page.contains("src=\"videos/mujoco.mp4\"") && page.contains("src=\"videos/rapier.mp4\"")
+    );
 
     // An episode whose recorded rewards the engine does not earn again is refused.
     let mut ep = episode(&backends::mujoco(), "half_cheetah_disabled", 0, 10);

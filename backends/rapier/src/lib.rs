@@ -94,6 +94,7 @@
 //! - Empty links on fixed joints (pure frames such as `tool0`) are merged away by the loader and
 //!   have no body to query.
 
+mod custom;
 mod geom;
 mod lenient;
 mod mesh;
@@ -105,6 +106,7 @@ pub mod tasks;
 mod urdf;
 pub mod view;
 
+pub use custom::CustomRobot;
 pub use mesh::{write_obj, write_stl};
 pub use options::{
     ActuatorSpec, Base, BasePose, Drive, Floor, JointExtras, MeshShapes, RapierOptions, Watchdog,

@@ -6,6 +6,8 @@
 //! no style sheets, no images outside the page, so it reads the same from a cluster's scratch
 //! folder copied to a laptop.
 
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD;
 use std::fmt::Write as _;
 
 /// Escapes text for HTML element content and attribute values.
@@ -42,15 +44,34 @@ pub struct PagePlot {
     pub svg: String,
 }
 
+/// A rendered episode for the page: its contact sheet (inline) and its MP4 (beside the page).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PageVideo {
+    /// The episode's file stem (`<family>-<method>-task<T>-seed<S>`).
+    pub name: String,
+    /// The contact sheet's PNG bytes.
+    pub sheet_png: Vec<u8>,
+    /// The MP4's path relative to the page, when one was encoded.
+    pub mp4: Option<String>,
+}
+
 const STYLE: &str = "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;\
 color:#222;line-height:1.4}table{border-collapse:collapse;margin:1em 0;font-size:0.9em}\
 th,td{border:1px solid #bbb;padding:0.25em 0.5em;text-align:left}th{background:#eee}\
 figure{margin:1.5em 0}figure svg{max-width:100%;height:auto;border:1px solid #ddd}\
-figcaption{font-size:0.85em;color:#555}pre{background:#f6f6f6;padding:1em;overflow:auto;\
+figcaption{font-size:0.85em;color:#555}figure img,figure video{max-width:100%;\
+border:1px solid #ddd}pre{background:#f6f6f6;padding:1em;overflow:auto;\
 font-size:0.8em}";
 
-/// The whole page: `title`, the report's Markdown, the plots, and the manifest's JSON.
-pub fn index_html(title: &str, md: &str, plots: &[PagePlot], manifest_json: &str) -> String {
+/// The whole page: `title`, the report's Markdown, the plots, the videos, and the manifest's
+/// JSON.
+pub fn index_html(
+    title: &str,
+    md: &str,
+    plots: &[PagePlot],
+    videos: &[PageVideo],
+    manifest_json: &str,
+) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
@@ -75,6 +96,30 @@ pub fn index_html(title: &str, md: &str, plots: &[PagePlot], manifest_json: &str
             );
         }
     }
+    if !videos.is_empty() {
+        s.push_str("<h2>Videos</h2>\n");
+        for v in videos {
+            let sheet = format!("data:image/png;base64,{}", STANDARD.encode(&v.sheet_png));
+            let name = escape(&v.name);
+            s.push_str("<figure>\n");
+            if let Some(mp4) = &v.mp4 {
+                let _ = writeln!(
+                    s,
+                    "<video controls preload=\"metadata\" src=\"{}\"></video>",
+                    escape(mp4)
+                );
+            }
+            let _ = writeln!(
+                s,
+                "<img alt=\"contact sheet of {name}\" src=\"{sheet}\">\n<figcaption>{name}: \
+                 evenly spaced frames{}</figcaption>\n</figure>",
+                v.mp4
+                    .as_ref()
+                    .map(|m| format!(", the video in {}", escape(m)))
+                    .unwrap_or_default()
+            );
+        }
+    }
     let _ = write!(
         s,
         "<h2>Manifest</h2>\n<details><summary>manifest.json: provenance, configuration, seeds, \
@@ -96,7 +141,12 @@ mod tests {
             svg: "<?xml version=\"1.0\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\"><rect/></svg>"
                 .into(),
         }];
-        let page = index_html("run <1>", md, &plots, "{\"k\": \"<v>\"}");
+        let videos = [PageVideo {
+            name: "toy-mac-task0-seed0".into(),
+            sheet_png: vec![0x89, b'P', b'N', b'G'],
+            mp4: Some("videos/toy-mac-task0-seed0.mp4".into()),
+        }];
+        let page = index_html("run <1>", md, &plots, &videos, "{\"k\": \"<v>\"}");
         assert!(page.starts_with("<!DOCTYPE html>"));
         assert!(page.contains("<title>run &lt;1&gt;</title>"));
         assert!(
@@ -109,5 +159,14 @@ mod tests {
         );
         assert!(page.contains("{&quot;k&quot;: &quot;&lt;v&gt;&quot;}"));
         assert!(!page.contains("src=\"http") && !page.contains("href=\"http"));
+        // The contact sheet inline (the four bytes in base64), the video beside the page.
+        assert!(
+            page.contains("src=\"data:image/png;base64,iVBORw==\""),
+            "{page}"
+        );
+        assert!(page.contains(
+            "<video controls preload=\"metadata\" src=\"videos/toy-mac-task0-seed0.mp4\">"
+        ));
+        assert!(!index_html("t", md, &plots, &[], "{}").contains("<h2>Videos</h2>"));
     }
 }

@@ -33,7 +33,7 @@ use mac_rl::physics::TaskParams;
 
 pub use csv::{rewards_csv, table_csv};
 pub use markdown::{INTERPRETATION, markdown};
-pub use write::write_reports;
+pub use write::{write_page, write_reports};
 
 /// Format version of `table.json` and `manifest.json`.
 pub const REPORT_FORMAT: u32 = 1;

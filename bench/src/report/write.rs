@@ -179,37 +179,78 @@ pub fn write_reports(
         outputs,
     };
     write_json(&out.join("manifest.json"), &manifest)?;
-    // The page a browser opens: the same report, the plots inline, the manifest.
-    let mut plots = Vec::new();
-    for rel in manifest.outputs.iter().filter(|f| f.ends_with(".svg")) {
+    write_page(out)?;
+    Ok(md)
+}
+
+/// Writes `index.html` into the run folder `out` from the files the report wrote there (the
+/// tables of `table.md`, the plots the manifest lists, the manifest) and the videos in
+/// `videos/` (each contact sheet inline, its MP4 beside it). `mac-bench video` calls it again
+/// after drawing, so the page shows the videos without a new report.
+pub fn write_page(out: &Path) -> RunnerResult<()> {
+    let read = |rel: &str| {
         let path = out.join(rel);
-        let svg = std::fs::read_to_string(&path).map_err(|e| crate::RunnerError::File {
+        std::fs::read(&path).map_err(|e| crate::RunnerError::File {
             path: path.clone(),
             message: e.to_string(),
+        })
+    };
+    let text = |rel: &str| read(rel).map(|b| String::from_utf8_lossy(&b).into_owned());
+    let md = text("table.md")?;
+    let manifest_json = text("manifest.json")?;
+    let manifest: serde_json::Value =
+        serde_json::from_str(&manifest_json).map_err(|e| crate::RunnerError::File {
+            path: out.join("manifest.json"),
+            message: e.to_string(),
         })?;
+    let mut plots = Vec::new();
+    for rel in manifest["outputs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f.as_str())
+        .filter(|f| f.ends_with(".svg"))
+    {
         plots.push(super::html::PagePlot {
-            file: rel.clone(),
-            svg,
+            file: rel.to_string(),
+            svg: text(rel)?,
         });
     }
     // The totals and promise plots of each family first, then its reward curves.
     plots.sort_by_key(|p| !(p.file.ends_with("-totals.svg") || p.file.ends_with("-promise.svg")));
-    let manifest_json = serde_json::to_string_pretty(&manifest).unwrap_or_default();
-    let page_title = rows
-        .iter()
-        .map(|r| r.title.as_str())
-        .collect::<Vec<_>>()
-        .join(", ");
+    let mut videos = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(out.join("videos")) {
+        let mut sheets: Vec<String> = entries
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter(|f| f.ends_with(".png"))
+            .collect();
+        sheets.sort();
+        for sheet in sheets {
+            let stem = sheet.trim_end_matches(".png");
+            let mp4 = format!("videos/{stem}.mp4");
+            videos.push(super::html::PageVideo {
+                name: stem.to_string(),
+                sheet_png: read(&format!("videos/{sheet}"))?,
+                mp4: out.join(&mp4).is_file().then_some(mp4),
+            });
+        }
+    }
+    let titles: Vec<&str> = manifest["families"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f["title"].as_str())
+        .collect();
     write_text(
         &out.join("index.html"),
         &super::html::index_html(
-            &format!("mac-bench: {page_title}"),
+            &format!("mac-bench: {}", titles.join(", ")),
             &md,
             &plots,
+            &videos,
             &manifest_json,
         ),
-    )?;
-    Ok(md)
+    )
 }
 
 /// The family's bar and promise plots (`plots/<family>-totals.svg`, `-promise.svg`); returns

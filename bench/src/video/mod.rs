@@ -11,6 +11,7 @@
 
 pub mod rapier;
 mod text;
+pub mod urdf;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -198,6 +199,7 @@ pub fn render_episode(
                 out,
                 stem,
                 opts,
+                &captions(ep),
                 |env: &ControlEnv<MujocoPhysics>| {
                     renderer
                         .render(env.physics())
@@ -217,7 +219,7 @@ pub fn render_episode(
                 ..camera(&ep.family)
             };
             let mut draw = rapier::RapierDrawing::new(env.physics(), opts, view)?;
-            record(ep, &mut env, out, stem, opts, |env| {
+            record(ep, &mut env, out, stem, opts, &captions(ep), |env| {
                 draw.frame(env.physics())
             })
         }
@@ -256,14 +258,28 @@ fn check_model<P: Physics>(ep: &EpisodeResult, env: &ControlEnv<P>) -> RunnerRes
     Ok(())
 }
 
-/// Replays `ep` in `env`, drawing every `opts.every`-th step with `draw`, captioning it, and
-/// writing the MP4 and the contact sheet.
+/// The two caption lines of a meta-test episode: environment, method and seed; the task.
+pub fn captions(ep: &EpisodeResult) -> [String; 2] {
+    [
+        format!(
+            "{}  {}  seed {}",
+            crate::paper::title(&ep.family),
+            ep.method.label(),
+            ep.seed
+        ),
+        format!("task {}: {}", ep.task, ep.task_name),
+    ]
+}
+
+/// Replays `ep` in `env`, drawing every `opts.every`-th step with `draw`, captioning it with
+/// `caption` and the step's reward, and writing the MP4 and the contact sheet.
 pub fn record<E: Environment>(
     ep: &EpisodeResult,
     env: &mut E,
     out: &Path,
     stem: &str,
     opts: &VideoOptions,
+    caption: &[String; 2],
     mut draw: impl FnMut(&E) -> RunnerResult<Vec<u8>>,
 ) -> RunnerResult<VideoFiles> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
@@ -278,19 +294,14 @@ pub fn record<E: Environment>(
     let mut encoder = if opts.mp4 {
         Some(Encoder::start(&mp4, opts.width, opts.height, fps)?)
     } else {
+        // An MP4 of an earlier drawing would sit beside this sheet as if it were its video.
+        std::fs::remove_file(&mp4).ok();
         None
     };
     let resets: std::collections::BTreeSet<usize> = ep.resets.iter().copied().collect();
     let mut sheet = Vec::new();
     let mut total = 0.0;
     let mut frames = 0;
-    let title = format!(
-        "{}  {}  seed {}",
-        crate::paper::title(&ep.family),
-        ep.method.label(),
-        ep.seed
-    );
-    let task = format!("task {}: {}", ep.task, ep.task_name);
     let rewards = replay(ep, env, |t, r, env| {
         total += r;
         if t % every != every - 1 && t + 1 != n {
@@ -301,7 +312,12 @@ pub fn record<E: Environment>(
         if resets.contains(&t) {
             status.push_str("  reset");
         }
-        text::caption(&mut rgb, opts.width, opts.height, &[&title, &task, &status]);
+        text::caption(
+            &mut rgb,
+            opts.width,
+            opts.height,
+            &[&caption[0], &caption[1], &status],
+        );
         if let Some(enc) = encoder.as_mut() {
             enc.frame(&rgb)?;
         }
@@ -317,7 +333,7 @@ pub fn record<E: Environment>(
     if let Some(t) = (0..n).find(|&t| rewards[t].to_bits() != ep.rewards[t].to_bits()) {
         return Err(RunnerError::Config(format!(
             "the replay of {} {} task {} seed {} earned {} at step {t}, the episode {}: the \
-             engine or its build differs from the run's, so the video shows another episode",
+             engine, its build or the robot's options differ from the recording's, so the video would show another episode",
             ep.family,
             ep.method.as_str(),
             ep.task,

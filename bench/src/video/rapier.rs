@@ -38,7 +38,8 @@ impl std::fmt::Debug for RapierDrawing {
 
 impl RapierDrawing {
     /// The scene of `physics`'s parts, with a camera following the first part of link
-    /// `view.body` (or of the first moving part when no part belongs to that link).
+    /// `view.body` (or of the first moving part when no part belongs to that link), from
+    /// `view.distance` (0 or less: a distance that fits the robot).
     pub fn new(
         physics: &RapierPhysics,
         opts: &VideoOptions,
@@ -53,6 +54,9 @@ impl RapierDrawing {
             .or_else(|| parts.iter().position(|p| !p.fixed))
             .ok_or_else(|| RunnerError::Config("video: the robot has no moving part".into()))?;
         view.body = part_name(tracked);
+        if view.distance <= 0.0 {
+            view.distance = fitting_distance(&parts, &poses, poses[tracked].0);
+        }
         let scene = MocapScene::from_xml(&xml).map_err(render_err)?;
         let renderer = scene
             .renderer(opts.width, opts.height, view)
@@ -77,6 +81,21 @@ impl RapierDrawing {
             .map(<[u8]>::to_vec)
             .map_err(render_err)
     }
+}
+
+/// A camera distance that keeps every moving part in view: three times the farthest part
+/// origin from the tracked one, at least a metre.
+fn fitting_distance(parts: &[Part], poses: &[([f64; 3], [f64; 4])], centre: [f64; 3]) -> f64 {
+    let reach = parts
+        .iter()
+        .zip(poses)
+        .filter(|(p, _)| !p.fixed)
+        .map(|(_, (pos, _))| {
+            let d: f64 = (0..3).map(|k| (pos[k] - centre[k]).powi(2)).sum();
+            d.sqrt()
+        })
+        .fold(0.0, f64::max);
+    (3.0 * reach).max(1.0)
 }
 
 fn part_name(i: usize) -> String {
