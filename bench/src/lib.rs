@@ -96,7 +96,7 @@ pub mod video;
 pub use config::{
     AggregateConfig, CheckpointConfig, ConfigLoader, FamilyConfig, Method, MpcCem, MpcConfig,
     MpcIcem, MpcMppi, MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind,
-    RunConfig, Split, TestConfig, VALIDATION_SEED_OFFSET,
+    RunConfig, Split, TestConfig, TransferConfig, VALIDATION_SEED_OFFSET,
 };
 pub use metatest::{EpisodeResult, EpisodeSpec, predicted_step, replay, run_reference_episode};
 pub use pipeline::{

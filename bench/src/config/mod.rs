@@ -31,7 +31,7 @@ pub use method::Method;
 pub use stages::{
     AggregateConfig, CheckpointConfig, FamilyConfig, MpcCem, MpcConfig, MpcIcem, MpcMppi,
     MpcPlanner, PlotConfig, PostureConfig, ReferenceConfig, ReferenceKind, Split, TestConfig,
-    VALIDATION_SEED_OFFSET,
+    TransferConfig, VALIDATION_SEED_OFFSET,
 };
 
 /// The four families of the paper's Table I, in its row order.

@@ -541,6 +541,28 @@ pub struct FamilyConfig {
     pub plot: PlotConfig,
     /// Cluster resources of each stage (`mac-bench slurm`); results do not depend on them.
     pub slurm: SlurmConfig,
+    /// Training on another engine than the meta-test's (sim-to-sim transfer; off by default).
+    #[serde(skip_serializing_if = "TransferConfig::is_off")]
+    pub transfer: TransferConfig,
+}
+
+/// Sim-to-sim transfer: every training stage (random and policy rollouts, aggregation rounds,
+/// SAC training of the reference) runs on `train_backend`, the meta-test on the run's backend.
+/// A model meta-trained on one engine's data then adapts online on the other engine's test
+/// tasks; a loaded reference (`reference.load`) is used as it is.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransferConfig {
+    /// The training engine (`mujoco`, `rapier`); unset: the run's backend.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub train_backend: Option<String>,
+}
+
+impl TransferConfig {
+    /// Whether training runs on the meta-test's engine.
+    pub fn is_off(&self) -> bool {
+        self.train_backend.is_none()
+    }
 }
 
 impl FamilyConfig {

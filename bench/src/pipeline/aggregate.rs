@@ -31,6 +31,7 @@ impl Pipeline<'_, '_> {
     ) -> RunnerResult<()> {
         let ag = &cfg.aggregate;
         let mpc = mpc_of(cfg, kind.method())?;
+        let engine = self.train_engine(name, cfg)?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let tasks = spec.family.train.len();
         let mut data = data.to_vec();
@@ -65,7 +66,7 @@ impl Pipeline<'_, '_> {
                     bar.message(&format!("round {r}, {}", t.name));
                     let seed = derive_seed(ag.seed, &[r as u64, i as u64]);
                     let mut planner = mpc.build(seed, spec.task.clone())?;
-                    let mut built = self.run.factory.make(name, &t.params)?;
+                    let mut built = engine.make(name, &t.params)?;
                     let mut agent = Agent::with_window(&*model, planner.as_mut(), cfg.adapt.window);
                     let collect = CollectConfig {
                         rollouts: ag.rollouts,

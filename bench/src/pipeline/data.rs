@@ -52,6 +52,7 @@ impl Pipeline<'_, '_> {
         train: &[TaskRecord],
     ) -> RunnerResult<(LazyData, String)> {
         let started = Instant::now();
+        let engine = self.train_engine(name, cfg)?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let pd = &cfg.policy_data;
         // The policy's files count only when rollouts use it; the key is unchanged when off.
@@ -61,7 +62,7 @@ impl Pipeline<'_, '_> {
         };
         let key = stage_key(&(
             "data",
-            self.run.factory.backend(),
+            engine.backend(),
             name,
             spec.task.name(),
             sd,
@@ -139,7 +140,7 @@ impl Pipeline<'_, '_> {
             self.check_interrupt()?;
             let t0 = Instant::now();
             bar.message(&t.name);
-            let mut built = self.run.factory.make(name, &t.params)?;
+            let mut built = engine.make(name, &t.params)?;
             let collect = CollectConfig {
                 seed: derive_seed(cfg.data.seed, &[i as u64]),
                 ..cfg.data.clone()

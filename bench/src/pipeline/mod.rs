@@ -49,6 +49,25 @@ pub struct Run<'a> {
     pub provenance: Provenance,
 }
 
+/// The engine a family's training stages run on: the run's own, or the one
+/// [`crate::TransferConfig::train_backend`] names.
+pub(crate) enum TrainEngine<'a> {
+    /// The run's backend.
+    Run(&'a dyn EnvFactory),
+    /// Another backend.
+    Other(Box<dyn EnvFactory>),
+}
+
+impl<'a> std::ops::Deref for TrainEngine<'a> {
+    type Target = dyn EnvFactory + 'a;
+    fn deref(&self) -> &Self::Target {
+        match self {
+            TrainEngine::Run(f) => *f,
+            TrainEngine::Other(f) => f.as_ref(),
+        }
+    }
+}
+
 /// How a stage was obtained in this run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -435,6 +454,24 @@ impl<'a> Pipeline<'_, 'a> {
             done.seconds,
             &done.detail,
         )
+    }
+
+    /// The engine of family `name`'s training stages under `cfg` (see [`TrainEngine`]): it must
+    /// know the family.
+    fn train_engine(&self, name: &str, cfg: &FamilyConfig) -> RunnerResult<TrainEngine<'_>> {
+        match &cfg.transfer.train_backend {
+            None => Ok(TrainEngine::Run(self.run.factory)),
+            Some(b) if b == self.run.factory.backend() => Ok(TrainEngine::Run(self.run.factory)),
+            Some(b) => {
+                let f = crate::backends::factory(b)?;
+                if !f.families().iter().any(|x| x == name) {
+                    return Err(RunnerError::Config(format!(
+                        "transfer.train_backend = {b}: the {b} backend has no family {name}"
+                    )));
+                }
+                Ok(TrainEngine::Other(f))
+            }
+        }
     }
 
     fn task_records(&self, name: &str, tasks: &[MetaTask]) -> RunnerResult<Vec<TaskRecord>> {

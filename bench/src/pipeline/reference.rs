@@ -25,10 +25,12 @@ impl Pipeline<'_, '_> {
     ) -> RunnerResult<(Option<Arc<dyn Policy>>, String)> {
         let started = Instant::now();
         let rc = &cfg.reference;
+        // SAC trains on the training engine (the run's, unless `transfer` names another).
+        let engine = self.train_engine(name, cfg)?;
         // Evaluation settings do not change the policy, so they are not part of the key.
         let parts = (
             "reference",
-            self.run.factory.backend(),
+            engine.backend(),
             name,
             spec.task.name(),
             reference,
@@ -183,7 +185,9 @@ impl Pipeline<'_, '_> {
             lock = Some(lock_work(&dir, |l| self.observer().note(l))?);
         }
         ensure_dir(&sac_dir)?;
-        let mut built = self.run.factory.make(name, &reference.params)?;
+        let mut built = self
+            .train_engine(name, cfg)?
+            .make(name, &reference.params)?;
         let env = built.env.as_mut();
         let mut sac = Sac::resume_or_new(
             &sac_dir,
