@@ -57,8 +57,9 @@ pub struct CameraView {
     /// Elevation, degrees.
     pub elevation: f64,
     /// Height of a flat floor to draw distance marks on (a thin dark line across it every
-    /// metre, so that forward motion shows under a camera that follows the robot); `None`: no
-    /// marks (a textured floor shows motion by itself).
+    /// metre, so that forward motion shows under a camera that follows the robot), with a
+    /// plain floor beneath that follows the robot beyond the model's own; `None`: neither (a
+    /// textured, unbounded floor shows motion by itself).
     pub floor_marks: Option<f64>,
 }
 
@@ -127,7 +128,7 @@ impl Renderer {
             )));
         }
         body_id(model, &view.body)?;
-        let inner = MjRenderer::new(model, width, height, MARKS).map_err(|e| match e {
+        let inner = MjRenderer::new(model, width, height, USER_GEOMS).map_err(|e| match e {
             mujoco_rs::renderer::RendererError::GlutinError(g) => {
                 RenderError::Context(g.to_string())
             }
@@ -170,6 +171,18 @@ impl Renderer {
         marks.clear_geom();
         if let Some(z) = self.view.floor_marks {
             let x0 = data.xpos()[id][0].round();
+            // A floor under the robot wherever it runs: the model's own plane is drawn only
+            // within its size; this one, a millimetre lower, shows where that one ends.
+            // SAFETY: as the marks below.
+            unsafe {
+                marks.create_geom(
+                    MjtGeom::mjGEOM_PLANE,
+                    Some([60.0, 60.0, 1.0]),
+                    Some([x0, 0.0, z - 0.001]),
+                    None,
+                    Some([0.8, 0.9, 0.8, 1.0]),
+                );
+            }
             let half = (MARKS / 2) as f64;
             for k in 0..MARKS {
                 let x = x0 + k as f64 - half;
@@ -197,6 +210,9 @@ impl Renderer {
 
 /// Distance marks drawn on the floor (one per metre around the tracked body).
 const MARKS: usize = 21;
+
+/// User geoms: the marks and the floor beneath them.
+const USER_GEOMS: usize = MARKS + 1;
 
 fn body_id(model: &MjModel, name: &str) -> Result<usize, RenderError> {
     model
