@@ -521,7 +521,7 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             message: e.to_string(),
         })
     };
-    let mut pages = Vec::new();
+    let mut pages: Vec<(PathBuf, String)> = Vec::new();
     for (rel, name, body) in [
         ("README.md", "headline", headline(&all)),
         ("docs/results.md", "results", results_page(&all)),
@@ -555,9 +555,20 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "parity",
             super::parity::page_block(&repo.join("results/parity"))?,
         ),
+        (
+            "docs/backends.md",
+            "sim2sim",
+            super::parity::transfer::transfer_block(&repo.join("results"))?,
+        ),
     ] {
-        let text = replace_block(&read(rel)?, name, &body, rel)?;
-        pages.push((PathBuf::from(rel), text));
+        // A page with several blocks takes them one after the other.
+        match pages.iter_mut().find(|(p, _)| p == Path::new(rel)) {
+            Some((_, text)) => *text = replace_block(text, name, &body, rel)?,
+            None => {
+                let text = replace_block(&read(rel)?, name, &body, rel)?;
+                pages.push((PathBuf::from(rel), text));
+            }
+        }
     }
     Ok(pages)
 }

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::{RunnerError, RunnerResult};
 
 pub mod rollouts;
+pub mod transfer;
 
 pub use rollouts::{RolloutStats, random_rollouts};
 

@@ -20,7 +20,7 @@ fn fmt_num(x: f64) -> String {
 }
 
 /// A total with its interval: `13314 [12688, 13921]`, or the total alone without one.
-fn with_interval(total: f64, interval: Option<Interval>) -> String {
+pub(crate) fn with_interval(total: f64, interval: Option<Interval>) -> String {
     match interval {
         Some(i) => format!("{} [{}, {}]", fmt_num(total), fmt_num(i.lo), fmt_num(i.hi)),
         None => fmt_num(total),

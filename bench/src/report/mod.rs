@@ -17,7 +17,7 @@
 
 mod csv;
 pub mod html;
-mod markdown;
+pub(crate) mod markdown;
 mod write;
 
 use std::collections::BTreeMap;

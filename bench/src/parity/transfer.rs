@@ -1,0 +1,107 @@
+//! Sim-to-sim transfer as a table: the quick preset's Table I row with every training stage on
+//! one engine and the meta-test on the other (`[transfer] train_backend`), beside the rows
+//! trained and tested on one engine.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::report::markdown::with_interval;
+use crate::results::TableFile;
+use crate::store::read_json;
+use crate::{Method, RunnerResult};
+
+/// The engines, in the table's order.
+const ENGINES: [&str; 2] = ["mujoco", "rapier"];
+
+/// The folder of the summary trained on `train` and tested on `test`: the quick preset's own
+/// summary when both are MuJoCo (the preset's home), else `sim2sim/<train>-<test>/`.
+fn summary_dir(results: &Path, train: &str, test: &str, family: &str) -> std::path::PathBuf {
+    if (train, test) == ("mujoco", "mujoco") {
+        results.join("quick/test").join(family)
+    } else {
+        results
+            .join("sim2sim")
+            .join(format!("{train}-{test}"))
+            .join("test")
+            .join(family)
+    }
+}
+
+/// The generated block of docs/backends.md: for each family with a crossed summary in
+/// `results/sim2sim/`, one row per (training engine, meta-test engine) saved.
+pub fn transfer_block(results: &Path) -> RunnerResult<String> {
+    let mut families: Vec<String> = Vec::new();
+    for dir in std::fs::read_dir(results.join("sim2sim"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        for fam in std::fs::read_dir(dir.path().join("test"))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = fam.file_name().to_string_lossy().into_owned();
+            if !families.contains(&name) {
+                families.push(name);
+            }
+        }
+    }
+    families.sort();
+    if families.is_empty() {
+        return Ok("No crossed run is published yet (`results/sim2sim/`).\n".into());
+    }
+    let mut out = String::new();
+    for family in families {
+        let _ = writeln!(
+            out,
+            "#### {}\n\n| trained on → meta-tested on | RMPC | FMPC | MAC (paper) | MAC | \
+             reference alone | MAC upside down or rolling | commit |\n|---|---|---|---|---|---|---|---|",
+            crate::paper::title(&family)
+        );
+        for train in ENGINES {
+            for test in ENGINES {
+                let dir = summary_dir(results, train, test, &family);
+                let Some(table) = read_json::<TableFile>(&dir.join("table.json"))? else {
+                    continue;
+                };
+                let manifest: serde_json::Value =
+                    read_json(&dir.join("manifest.json"))?.unwrap_or_default();
+                let Some(row) = table.rows.first() else {
+                    continue;
+                };
+                let cell = |m: Method| {
+                    row.methods
+                        .iter()
+                        .find(|s| s.method == m)
+                        .map_or("–".to_string(), |s| with_interval(s.total, s.interval))
+                };
+                let flipped = row
+                    .methods
+                    .iter()
+                    .find(|s| s.method == Method::Mac)
+                    .and_then(|s| s.posture)
+                    .map_or("–".to_string(), |p| {
+                        format!(
+                            "{:.1} %",
+                            100.0 * p.either as f64 / row.env_steps.max(1) as f64
+                        )
+                    });
+                let commit = manifest["provenance"]["git_commit"]
+                    .as_str()
+                    .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
+                let _ = writeln!(
+                    out,
+                    "| {train} → {test} | {} | {} | {} | {} | {} | {flipped} | `{commit}` |",
+                    cell(Method::Rmpc),
+                    cell(Method::Fmpc),
+                    cell(Method::MacPaper),
+                    cell(Method::Mac),
+                    cell(Method::Reference),
+                );
+            }
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
