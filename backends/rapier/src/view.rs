@@ -156,30 +156,47 @@ fn part_shape(s: &dyn Shape) -> PartShape {
     }
     // Anything else (round shapes, height fields): its bounding box.
     let aabb = s.compute_local_aabb();
-    let (c, h) = (aabb.center(), aabb.half_extents());
-    let corners: Vec<Vector> = (0..8)
-        .map(|i| {
-            let sign = |bit: usize| if i >> bit & 1 == 1 { 1.0 } else { -1.0 };
-            Vector::new(
-                c.x + sign(0) * h.x,
-                c.y + sign(1) * h.y,
-                c.z + sign(2) * h.z,
-            )
-        })
-        .collect();
-    let tris = [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    mesh(&corners, &tris)
+    let (v, t) = Cuboid::new(aabb.half_extents()).to_trimesh();
+    let c = aabb.center();
+    let v: Vec<Vector> = v.into_iter().map(|p| p + c).collect();
+    mesh(&v, &t)
+}
+
+#[cfg(test)]
+mod tests {
+    use mac_rl::physics::Physics as _;
+
+    use super::*;
+
+    #[test]
+    fn the_cheetahs_parts_follow_its_links_and_the_floor_stays() {
+        let mut p = crate::robots::half_cheetah().expect("cheetah");
+        let parts = p.parts();
+        let before = p.part_poses();
+        assert_eq!(parts.len(), before.len());
+        let floors = parts.iter().filter(|x| x.fixed).count();
+        assert_eq!(floors, 1, "the floor box");
+        assert!(parts.iter().any(|x| x.link.as_deref() == Some("torso")));
+        assert!(
+            parts
+                .iter()
+                .all(|x| x.fixed || x.link.is_some() && !matches!(x.shape, PartShape::Mesh { .. })),
+            "the cheetah is capsules and spheres"
+        );
+        p.set_control(&[1.0; 6]).expect("control");
+        p.step(20).expect("step");
+        let after = p.part_poses();
+        for ((part, a), b) in parts.iter().zip(&before).zip(&after) {
+            if part.fixed {
+                assert_eq!(a, b, "fixed parts do not move");
+            }
+        }
+        assert!(
+            parts
+                .iter()
+                .zip(before.iter().zip(&after))
+                .any(|(x, (a, b))| !x.fixed && a != b),
+            "moving parts moved"
+        );
+    }
 }

@@ -148,17 +148,12 @@ fn urdf_video(args: &VideoArgs, urdf: &std::path::Path, opts: &VideoOptions) -> 
     let start = std::time::Instant::now();
     let files = render_urdf(urdf, &robot, &source, &out, &stem, opts)?;
     println!(
-        "{}: {} frames, total {:.2}, {:.1} s → {}{}",
+        "{}: {} frames, total {:.2}, {:.1} s → {}",
         urdf.display(),
         files.frames,
         files.total,
         start.elapsed().as_secs_f64(),
-        files.sheet.display(),
-        files
-            .mp4
-            .as_ref()
-            .map(|p| format!(", {}", p.display()))
-            .unwrap_or_default()
+        files.listed()
     );
     Ok(())
 }
@@ -228,7 +223,7 @@ fn run_videos(args: &VideoArgs, dir: &std::path::Path, opts: &VideoOptions) -> R
         let files = render_episode(&found, &out, &stem(ep), opts)?;
         println!(
             "{} {} task {} seed {}: {} frames, total {:.1} (the recorded rewards, to the bit), \
-             {:.1} s → {}{}",
+             {:.1} s → {}",
             family,
             m.label(),
             ep.task,
@@ -236,12 +231,7 @@ fn run_videos(args: &VideoArgs, dir: &std::path::Path, opts: &VideoOptions) -> R
             files.frames,
             files.total,
             start.elapsed().as_secs_f64(),
-            files.sheet.display(),
-            files
-                .mp4
-                .as_ref()
-                .map(|p| format!(", {}", p.display()))
-                .unwrap_or_default()
+            files.listed()
         );
     }
     if !args.check && out == dir.join("videos") && dir.join("table.md").is_file() {

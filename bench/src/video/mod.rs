@@ -70,6 +70,16 @@ pub struct VideoFiles {
     pub total: f64,
 }
 
+impl VideoFiles {
+    /// The files written, for a message: the sheet, then the MP4 when there is one.
+    pub fn listed(&self) -> String {
+        match &self.mp4 {
+            Some(m) => format!("{}, {}", self.sheet.display(), m.display()),
+            None => self.sheet.display().to_string(),
+        }
+    }
+}
+
 /// A recorded episode found in a run folder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FoundEpisode {
