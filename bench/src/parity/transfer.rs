@@ -56,7 +56,7 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
         let _ = writeln!(
             out,
             "#### {}\n\n| trained on → meta-tested on | RMPC | FMPC | MAC (paper) | MAC | \
-             reference alone | MAC upside down or rolling | commit |\n|---|---|---|---|---|---|---|---|",
+             reference alone | upside down or rolling: FMPC, MAC | commit |\n|---|---|---|---|---|---|---|---|",
             crate::paper::title(&family)
         );
         for train in ENGINES {
@@ -76,28 +76,29 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
                         .find(|s| s.method == m)
                         .map_or("–".to_string(), |s| with_interval(s.total, s.interval))
                 };
-                let flipped = row
-                    .methods
-                    .iter()
-                    .find(|s| s.method == Method::Mac)
-                    .and_then(|s| s.posture)
-                    .map_or("–".to_string(), |p| {
-                        format!(
-                            "{:.1} %",
-                            100.0 * p.either as f64 / row.env_steps.max(1) as f64
-                        )
-                    });
+                let flipped = |m: Method| {
+                    row.methods
+                        .iter()
+                        .find(|s| s.method == m)
+                        .and_then(|s| s.posture)
+                        .map_or("–".to_string(), |p| {
+                            let share = 100.0 * p.either as f64 / row.env_steps.max(1) as f64;
+                            format!("{share:.1} %")
+                        })
+                };
                 let commit = manifest["provenance"]["git_commit"]
                     .as_str()
                     .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
                 let _ = writeln!(
                     out,
-                    "| {train} → {test} | {} | {} | {} | {} | {} | {flipped} | `{commit}` |",
+                    "| {train} → {test} | {} | {} | {} | {} | {} | {}, {} | `{commit}` |",
                     cell(Method::Rmpc),
                     cell(Method::Fmpc),
                     cell(Method::MacPaper),
                     cell(Method::Mac),
                     cell(Method::Reference),
+                    flipped(Method::Fmpc),
+                    flipped(Method::Mac),
                 );
             }
         }
