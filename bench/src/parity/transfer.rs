@@ -103,6 +103,59 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
             }
         }
         out.push('\n');
+        out.push_str(&policy_rows(results, &family)?);
     }
     Ok(out)
+}
+
+/// The reference policy alone across the engines: SAC trained on MuJoCo (the shipped
+/// reference, read from the rows above) and SAC trained on Rapier at the quick preset's budget
+/// (`sim2sim/sac-rapier-<tested>/`), each on both engines.
+fn policy_rows(results: &Path, family: &str) -> RunnerResult<String> {
+    let mut rows = String::new();
+    for train in ENGINES {
+        for test in ENGINES {
+            let dir = if train == "mujoco" {
+                summary_dir(results, train, test, family)
+            } else {
+                results
+                    .join("sim2sim")
+                    .join(format!("sac-{train}-{test}"))
+                    .join("test")
+                    .join(family)
+            };
+            let Some(table) = read_json::<TableFile>(&dir.join("table.json"))? else {
+                continue;
+            };
+            let manifest: serde_json::Value =
+                read_json(&dir.join("manifest.json"))?.unwrap_or_default();
+            let Some(s) = table
+                .rows
+                .first()
+                .and_then(|r| r.methods.iter().find(|s| s.method == Method::Reference))
+            else {
+                continue;
+            };
+            let env_steps = table.rows.first().map_or(1, |r| r.env_steps.max(1));
+            let posture = s.posture.map_or("–".to_string(), |p| {
+                format!("{:.1} %", 100.0 * p.upside_down as f64 / env_steps as f64)
+            });
+            let commit = manifest["provenance"]["git_commit"]
+                .as_str()
+                .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
+            let _ = writeln!(
+                rows,
+                "| {train} | {test} | {} | {posture} | `{commit}` |",
+                with_interval(s.total, s.interval)
+            );
+        }
+    }
+    if rows.is_empty() {
+        return Ok(String::new());
+    }
+    Ok(format!(
+        "The reference policy alone (SAC, deterministic actions), trained on one engine and run \
+         on each:\n\n| SAC trained on | run on | total | upside down | commit |\n|---|---|---|---|---|\n\
+         {rows}\n"
+    ))
 }
