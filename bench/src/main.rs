@@ -89,6 +89,10 @@ struct ParityArgs {
     /// Load both robots and check the family and task, then exit without printing the tables.
     #[arg(long)]
     check: bool,
+    /// Rapier's solver iterations (its substeps per physics step) instead of the robot's
+    /// shipped value: what the option does to the behaviour (not with --save).
+    #[arg(long)]
+    rapier_solver_iterations: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -537,7 +541,16 @@ fn cmd_parity(args: &ParityArgs) -> Result<()> {
             (t.name.clone(), t.params.clone())
         }
     };
-    let mut p = mac_bench::parity::parity(b.robot, &task, &params, Some(b.task.control_dt()))?;
+    let mut p = mac_bench::parity::parity(
+        b.robot,
+        &task,
+        &params,
+        Some(b.task.control_dt()),
+        args.rapier_solver_iterations,
+    )?;
+    if args.save && args.rapier_solver_iterations.is_some() {
+        bail!("--save keeps the shipped options' comparison; drop --rapier-solver-iterations");
+    }
     if args.check {
         println!("parity ok: {} on both engines, task {task}", b.robot);
         return Ok(());

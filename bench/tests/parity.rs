@@ -77,7 +77,7 @@ fn the_paper_robots_have_one_model_on_both_engines() {
     let ant = mac_rl::task::paper::benchmark("ant_disabled").expect("family");
     let halved = &ant.family.test[0];
     assert_same("ant", &halved.name, &halved.params);
-    let p = parity("half_cheetah", &t.name, &t.params, None).unwrap();
+    let p = parity("half_cheetah", &t.name, &t.params, None, None).unwrap();
     assert!(
         p.mujoco.actuators.iter().any(|a| a.gear == 0.0),
         "{}: a blocked actuator has gear 0",

@@ -187,11 +187,24 @@ pub const ROBOTS: [&str; 4] = ["half_cheetah", "ant", "pendulum", "two_link_arm"
 /// The shipped robot with file stem `name` (as `mac_rl::task::paper::Benchmark::robot` names
 /// them), with its default options. `half_cheetah_pier` has no URDF twin yet.
 pub fn load(name: &str) -> PhysicsResult<RapierPhysics> {
+    load_with(name, |_| {})
+}
+
+/// [`load`] with the robot's default options changed by `edit` first (for example Rapier's
+/// solver iterations), to measure what an option does.
+pub fn load_with(
+    name: &str,
+    edit: impl FnOnce(&mut RapierOptions),
+) -> PhysicsResult<RapierPhysics> {
+    let with = |mut o: RapierOptions, f: fn(RapierOptions) -> PhysicsResult<RapierPhysics>| {
+        edit(&mut o);
+        f(o)
+    };
     match name {
-        "half_cheetah" => half_cheetah(),
-        "ant" => ant(),
-        "pendulum" => pendulum(),
-        "two_link_arm" => two_link_arm(),
+        "half_cheetah" => with(half_cheetah_options(), half_cheetah_with),
+        "ant" => with(ant_options(), ant_with),
+        "pendulum" => with(pendulum_options(), pendulum_with),
+        "two_link_arm" => with(two_link_arm_options(), two_link_arm_with),
         other => Err(mac_rl::physics::PhysicsError::Model {
             path: format!("robots/urdf/{other}.urdf"),
             message: format!(

@@ -126,16 +126,24 @@ fn quantities(p: &mut dyn Physics, params: &TaskParams) -> RunnerResult<ModelQua
 /// Loads `robot` on both engines, applies `params` on each and reads their model quantities;
 /// with `control_dt` (the task's control period), also their open-loop responses to the same
 /// [`OPEN_LOOP_STEPS`] uniform random actions ([`OPEN_LOOP_SEED`]).
+/// `rapier_solver_iterations` replaces the Rapier robot's solver iterations (its substeps per
+/// physics step) when given.
 pub fn parity(
     robot: &str,
     task: &str,
     params: &TaskParams,
     control_dt: Option<f64>,
+    rapier_solver_iterations: Option<usize>,
 ) -> RunnerResult<Parity> {
     use rand::{Rng, SeedableRng};
     let load = |e: mac_rl::physics::PhysicsError| RunnerError::Config(format!("{robot}: {e}"));
     let mut mujoco = mac_mujoco::robots::load(robot).map_err(load)?;
-    let mut rapier = mac_rapier::robots::load(robot).map_err(load)?;
+    let mut rapier = mac_rapier::robots::load_with(robot, |o| {
+        if let Some(k) = rapier_solver_iterations {
+            o.solver_iterations = k;
+        }
+    })
+    .map_err(load)?;
     let mut out = Parity {
         commit: None,
         robot: robot.to_string(),
