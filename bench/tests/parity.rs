@@ -6,7 +6,7 @@ use mac_bench::parity::{differ, parity};
 use mac_rl::physics::TaskParams;
 
 fn assert_same(robot: &str, task: &str, params: &TaskParams) {
-    let p = parity(robot, task, params, None).expect("both engines load the robot");
+    let p = parity(robot, task, params, None, None).expect("both engines load the robot");
     let (m, r) = (&p.mujoco, &p.rapier);
     assert!(!differ(m.timestep, r.timestep), "{robot}: time step");
     assert_eq!(m.gravity, r.gravity, "{robot}: gravity");
@@ -93,6 +93,7 @@ fn both_engines_answer_the_same_actions_on_the_same_clock() {
         "nominal",
         &TaskParams::nominal(),
         Some(b.task.control_dt()),
+        None,
     )
     .expect("both engines run");
     let (m, r) = (p.mujoco_open_loop.unwrap(), p.rapier_open_loop.unwrap());
