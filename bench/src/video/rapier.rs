@@ -195,7 +195,7 @@ pub fn scene_xml(
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1=".4 .6 .8" rgb2="0 0 0" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1=".25 .3 .35" rgb2=".15 .2 .25" width="256" height="256" mark="edge" markrgb=".4 .45 .5"/>
-    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance=".1"/>
+    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>
 {assets}  </asset>
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1" directional="true" diffuse=".8 .8 .8"/>
