@@ -413,7 +413,7 @@ pub fn replay<E: Environment + ?Sized>(
 
 impl EpisodeResult {
     /// The record of `spec` before its first step.
-    fn empty(spec: &EpisodeSpec<'_>, model_hash: u64) -> Self {
+    pub(crate) fn empty(spec: &EpisodeSpec<'_>, model_hash: u64) -> Self {
         EpisodeResult {
             family: spec.family.to_string(),
             method: spec.method,

@@ -153,6 +153,11 @@ impl Renderer {
     pub fn render(&mut self, physics: &MujocoPhysics) -> Result<&[u8], RenderError> {
         physics.refresh_kinematics();
         physics.with_data_mut(|d| self.draw(d))?;
+        self.rgb()
+    }
+
+    /// The last frame drawn.
+    fn rgb(&self) -> Result<&[u8], RenderError> {
         self.inner
             .rgb_flat()
             .ok_or_else(|| RenderError::Frame("no RGB buffer".into()))
@@ -277,9 +282,6 @@ impl MocapScene {
     pub fn render<'r>(&mut self, renderer: &'r mut Renderer) -> Result<&'r [u8], RenderError> {
         self.data.forward();
         renderer.draw(&mut self.data)?;
-        renderer
-            .inner
-            .rgb_flat()
-            .ok_or_else(|| RenderError::Frame("no RGB buffer".into()))
+        renderer.rgb()
     }
 }

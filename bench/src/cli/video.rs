@@ -7,7 +7,9 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use mac_bench::Method;
 use mac_bench::video::urdf::{UrdfEpisode, UrdfSource, render_urdf};
-use mac_bench::video::{VideoOptions, find_episode, render_episode, stem};
+use mac_bench::video::{
+    VideoOptions, find_episode, metatest_key, render_episode, run_manifest, stem,
+};
 use mac_rapier::CustomRobot;
 
 /// Arguments of `mac-bench video`.
@@ -160,12 +162,7 @@ fn urdf_video(args: &VideoArgs, urdf: &std::path::Path, opts: &VideoOptions) -> 
 
 /// `mac-bench video RUN_DIR`.
 fn run_videos(args: &VideoArgs, dir: &std::path::Path, opts: &VideoOptions) -> Result<()> {
-    let manifest_path = dir.join("manifest.json");
-    let manifest: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&manifest_path)
-            .with_context(|| format!("reading {}", manifest_path.display()))?,
-    )
-    .with_context(|| format!("parsing {}", manifest_path.display()))?;
+    let manifest = run_manifest(dir)?;
     let family = match &args.family {
         Some(f) => f.clone(),
         None => manifest["families"][0]["name"]
@@ -176,16 +173,7 @@ fn run_videos(args: &VideoArgs, dir: &std::path::Path, opts: &VideoOptions) -> R
     let methods: Vec<Method> = if args.method.is_empty() {
         Method::ALL
             .into_iter()
-            .filter(|m| {
-                manifest["stages"]
-                    .as_array()
-                    .into_iter()
-                    .flatten()
-                    .any(|s| {
-                        s["family"] == family.as_str()
-                            && s["stage"] == format!("meta-test {}", m.as_str()).as_str()
-                    })
-            })
+            .filter(|&m| metatest_key(&manifest, &family, m).is_some())
             .collect()
     } else {
         args.method

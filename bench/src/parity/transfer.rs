@@ -27,6 +27,18 @@ fn summary_dir(results: &Path, train: &str, test: &str, family: &str) -> std::pa
     }
 }
 
+/// The published summary in `dir` (its table and the short commit it was run at), if any.
+fn summary(dir: &Path) -> RunnerResult<Option<(TableFile, String)>> {
+    let Some(table) = read_json::<TableFile>(&dir.join("table.json"))? else {
+        return Ok(None);
+    };
+    let manifest: serde_json::Value = read_json(&dir.join("manifest.json"))?.unwrap_or_default();
+    let commit = manifest["provenance"]["git_commit"]
+        .as_str()
+        .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
+    Ok(Some((table, commit)))
+}
+
 /// The generated block of docs/backends.md: for each family with a crossed summary in
 /// `results/sim2sim/`, one row per (training engine, meta-test engine) saved.
 pub fn transfer_block(results: &Path) -> RunnerResult<String> {
@@ -62,11 +74,9 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
         for train in ENGINES {
             for test in ENGINES {
                 let dir = summary_dir(results, train, test, &family);
-                let Some(table) = read_json::<TableFile>(&dir.join("table.json"))? else {
+                let Some((table, commit)) = summary(&dir)? else {
                     continue;
                 };
-                let manifest: serde_json::Value =
-                    read_json(&dir.join("manifest.json"))?.unwrap_or_default();
                 let Some(row) = table.rows.first() else {
                     continue;
                 };
@@ -86,9 +96,6 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
                             format!("{share:.1} %")
                         })
                 };
-                let commit = manifest["provenance"]["git_commit"]
-                    .as_str()
-                    .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
                 let _ = writeln!(
                     out,
                     "| {train} → {test} | {} | {} | {} | {} | {} | {}, {} | `{commit}` |",
@@ -118,17 +125,11 @@ fn policy_rows(results: &Path, family: &str) -> RunnerResult<String> {
             let dir = if train == "mujoco" {
                 summary_dir(results, train, test, family)
             } else {
-                results
-                    .join("sim2sim")
-                    .join(format!("sac-{train}-{test}"))
-                    .join("test")
-                    .join(family)
+                summary_dir(results, &format!("sac-{train}"), test, family)
             };
-            let Some(table) = read_json::<TableFile>(&dir.join("table.json"))? else {
+            let Some((table, commit)) = summary(&dir)? else {
                 continue;
             };
-            let manifest: serde_json::Value =
-                read_json(&dir.join("manifest.json"))?.unwrap_or_default();
             let Some(s) = table
                 .rows
                 .first()
@@ -140,9 +141,6 @@ fn policy_rows(results: &Path, family: &str) -> RunnerResult<String> {
             let posture = s.posture.map_or("–".to_string(), |p| {
                 format!("{:.1} %", 100.0 * p.upside_down as f64 / env_steps as f64)
             });
-            let commit = manifest["provenance"]["git_commit"]
-                .as_str()
-                .map_or("unknown".to_string(), |c| c.chars().take(7).collect());
             let _ = writeln!(
                 rows,
                 "| {train} | {test} | {} | {posture} | `{commit}` |",

@@ -91,6 +91,33 @@ pub struct FoundEpisode {
     pub backend: String,
 }
 
+/// The manifest of the finished run folder `run_dir`.
+pub fn run_manifest(run_dir: &Path) -> RunnerResult<serde_json::Value> {
+    let path = run_dir.join("manifest.json");
+    read_json(&path)?.ok_or_else(|| {
+        RunnerError::Config(format!(
+            "{} is missing: is {} a finished run folder (`mac-bench report` writes it)?",
+            path.display(),
+            run_dir.display()
+        ))
+    })
+}
+
+/// The stage key of `method`'s meta-test of `family` in a run's manifest, if it ran.
+pub fn metatest_key<'m>(
+    manifest: &'m serde_json::Value,
+    family: &str,
+    method: Method,
+) -> Option<&'m str> {
+    let stage = format!("meta-test {}", method.as_str());
+    manifest["stages"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find(|s| s["family"] == family && s["stage"] == stage.as_str())
+        .and_then(|s| s["key"].as_str())
+}
+
 /// The meta-test episode of `method` on `family` in the run folder `run_dir` (stages in
 /// `cache`, default `<run_dir>/cache`; a validation folder reads its run's cache): the stage
 /// the run's manifest names, then task `task` and seed `seed`, each default the first recorded.
@@ -102,29 +129,15 @@ pub fn find_episode(
     task: Option<usize>,
     seed: Option<u64>,
 ) -> RunnerResult<FoundEpisode> {
-    let manifest_path = run_dir.join("manifest.json");
-    let manifest: serde_json::Value = read_json(&manifest_path)?.ok_or_else(|| {
+    let manifest = run_manifest(run_dir)?;
+    let backend = manifest["backend"].as_str().unwrap_or("mujoco").to_string();
+    let key = metatest_key(&manifest, family, method).ok_or_else(|| {
         RunnerError::Config(format!(
-            "{} is missing: is {} a finished run folder (`mac-bench report` writes it)?",
-            manifest_path.display(),
-            run_dir.display()
+            "the run in {} has no {} meta-test of {family} (see its manifest's stages)",
+            run_dir.display(),
+            method.as_str()
         ))
     })?;
-    let backend = manifest["backend"].as_str().unwrap_or("mujoco").to_string();
-    let stage = format!("meta-test {}", method.as_str());
-    let key = manifest["stages"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .find(|s| s["family"] == family && s["stage"] == stage.as_str())
-        .and_then(|s| s["key"].as_str())
-        .ok_or_else(|| {
-            RunnerError::Config(format!(
-                "the run in {} has no {} meta-test of {family} (see its manifest's stages)",
-                run_dir.display(),
-                method.as_str()
-            ))
-        })?;
     let cache = match cache {
         Some(c) => c.to_path_buf(),
         None if run_dir.join("cache").is_dir() => run_dir.join("cache"),
@@ -295,9 +308,8 @@ pub fn record<E: Environment>(
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let n = ep.rewards.len();
     let every = opts.every.max(1);
-    let drawn: Vec<usize> = (0..n)
-        .filter(|t| t % every == every - 1 || *t + 1 == n)
-        .collect();
+    let is_drawn = |t: usize| t % every == every - 1 || t + 1 == n;
+    let drawn: Vec<usize> = (0..n).filter(|&t| is_drawn(t)).collect();
     let keep = sheet_steps(&drawn, opts.sheet_frames);
     let fps = 1.0 / (env.control_dt() * every as f64);
     let mp4 = out.join(format!("{stem}.mp4"));
@@ -314,7 +326,7 @@ pub fn record<E: Environment>(
     let mut frames = 0;
     let rewards = replay(ep, env, |t, r, env| {
         total += r;
-        if t % every != every - 1 && t + 1 != n {
+        if !is_drawn(t) {
             return Ok(());
         }
         let mut rgb = draw(env)?;

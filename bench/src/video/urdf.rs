@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::rapier::RapierDrawing;
 use super::{VideoFiles, VideoOptions, record};
-use crate::{EpisodeResult, Method, RunnerError, RunnerResult};
+use crate::{EpisodeResult, EpisodeSpec, Method, RunnerError, RunnerResult};
 
 /// An episode of a URDF robot as `custom_urdf --save-episodes` writes it: the task (a gravity
 /// of its family, the joint-reach reward), the environment seed and what was done.
@@ -77,7 +77,7 @@ pub fn render_urdf(
     let mut env = ControlEnv::with_params(physics, task, params).map_err(env_err)?;
     let ep = match source {
         UrdfSource::Episode(e) => episode_record(e, &env),
-        UrdfSource::Random { steps, seed } => random_episode(&mut env, *steps, *seed)?,
+        UrdfSource::Random { steps, seed } => random_episode(&env, *steps, *seed)?,
     };
     // The camera follows the first moving part, from a distance that fits the robot.
     let view = CameraView {
@@ -100,75 +100,85 @@ pub fn render_urdf(
 
 /// The record a replay needs of a saved episode.
 fn episode_record(e: &UrdfEpisode, env: &ControlEnv<mac_rapier::RapierPhysics>) -> EpisodeResult {
-    let mut ep = blank(env, &e.task, e.seed);
-    ep.method = Method::Mac;
+    let mut ep = blank(env, Method::Mac, &e.task, e.seed, e.actions.len());
     ep.actions = e.actions.clone();
     ep.rewards = e.rewards.clone();
     ep.resets = e.resets.clone();
     ep
 }
 
-fn blank(env: &ControlEnv<mac_rapier::RapierPhysics>, task: &str, seed: u64) -> EpisodeResult {
-    use mac_rl::physics::Physics as _;
-    let name = env.physics().source_label();
-    let name = Path::new(name)
+/// The robot's name (its file's stem), which stands for the family in captions and files.
+fn robot_name(env: &ControlEnv<mac_rapier::RapierPhysics>) -> String {
+    Path::new(env.physics().source_label())
         .file_stem()
         .and_then(|s| s.to_str())
-        .unwrap_or("robot");
-    EpisodeResult {
-        family: name.to_string(),
-        method: Method::Reference,
-        task: 0,
-        task_name: task.to_string(),
+        .unwrap_or("robot")
+        .to_string()
+}
+
+/// An empty record of the robot's episode, as the meta-test starts one.
+fn blank(
+    env: &ControlEnv<mac_rapier::RapierPhysics>,
+    method: Method,
+    task: &str,
+    seed: u64,
+    steps: usize,
+) -> EpisodeResult {
+    use mac_rl::physics::Physics as _;
+    let family = robot_name(env);
+    let spec = episode_spec(&family, method, task, seed, steps);
+    EpisodeResult::empty(&spec, env.physics().model_hash())
+}
+
+fn episode_spec<'a>(
+    family: &'a str,
+    method: Method,
+    task: &'a str,
+    seed: u64,
+    steps: usize,
+) -> EpisodeSpec<'a> {
+    EpisodeSpec {
+        family,
+        method,
+        task: (0, task),
         seed,
         planner_seed: 0,
-        model_hash: format!("{:016x}", env.physics().model_hash()),
-        rewards: Vec::new(),
-        resets: Vec::new(),
-        terminations: 0,
-        up_z: Vec::new(),
-        tilt_rate: Vec::new(),
-        likely_task: Vec::new(),
-        predicted_rewards: Vec::new(),
-        divergences: Vec::new(),
-        actions: Vec::new(),
-        seconds: 0.0,
+        steps,
+        window: 0,
     }
 }
 
-/// `steps` uniformly random controls from a reset with `seed`, resetting where the
-/// environment's episode ends, recorded for the replay that draws them.
+/// `steps` uniformly random controls from a reset with `seed`, booked (resets after falls and
+/// divergences) by the meta-test's own episode runner, on a copy of `env`.
 fn random_episode(
-    env: &mut ControlEnv<mac_rapier::RapierPhysics>,
+    env: &ControlEnv<mac_rapier::RapierPhysics>,
     steps: usize,
     seed: u64,
 ) -> RunnerResult<EpisodeResult> {
-    let mut ep = blank(env, "nominal gravity", seed);
-    let fail = |e: mac_rl::env::EnvError| RunnerError::Env {
-        family: ep.family.clone(),
-        task: ep.task_name.clone(),
+    use mac_rl::physics::Physics as _;
+    let copy = ControlEnv::with_params(
+        env.physics().clone(),
+        env.task().clone(),
+        env.params().clone(),
+    )
+    .map_err(|e| RunnerError::Env {
+        family: robot_name(env),
+        task: "nominal gravity".into(),
         source: Box::new(e),
+    })?;
+    let built = crate::BuiltEnv {
+        model_hash: copy.physics().model_hash(),
+        env: Box::new(copy),
     };
-    let mut rng = StdRng::seed_from_u64(seed);
-    env.reset(Some(seed)).map_err(fail)?;
-    let n = env.action_dim();
-    let (mut actions, mut rewards, mut resets) = (Vec::new(), Vec::new(), Vec::new());
-    for t in 0..steps {
-        let a: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..=1.0)).collect();
-        let (reward, done) = match env.step(&a) {
-            Ok(s) => (s.reward, s.done()),
-            Err(e) if crate::metatest::ends_episode(&e) => (0.0, true),
-            Err(e) => return Err(fail(e)),
-        };
-        actions.push(a);
-        rewards.push(reward);
-        if done && t + 1 < steps {
-            resets.push(t);
-            env.reset(None).map_err(fail)?;
-        }
-    }
-    ep.actions = actions;
-    ep.rewards = rewards;
-    ep.resets = resets;
-    Ok(ep)
+    let (n_obs, n_act) = (env.observation_dim(), env.action_dim());
+    // A policy draws from its generator in call order, which the episode fixes.
+    let rng = std::sync::Mutex::new(StdRng::seed_from_u64(seed));
+    let policy = mac_rl::policy::FnPolicy::new(n_obs, n_act, move |_: &[f64]| {
+        let mut rng = rng.lock().unwrap_or_else(|p| p.into_inner());
+        (0..n_act).map(|_| rng.random_range(-1.0..=1.0)).collect()
+    });
+    let family = robot_name(env);
+    let spec = episode_spec(&family, Method::Reference, "nominal gravity", seed, steps);
+    // The backend's posture probe knows only the paper robots: none here.
+    crate::run_reference_episode(&spec, built, &crate::backends::rapier(), &policy, |_, _| {})
 }
