@@ -33,11 +33,15 @@
 //!   ([`Drive::RatedSpeed`]) an effort acts through an implicit motor capped at the joint's
 //!   URDF `<limit velocity>`, and actuated joints carry an armature of gear / 1000 rad/s²
 //!   ([`RapierOptions::rated_acceleration`]): what keeps robots from the wild stable under full
-//!   effort. [`Drive::Torque`] applies explicit torques, re-applied every substep (Rapier would
-//!   otherwise keep stale user forces); the shipped robots use it.
+//!   effort; a mimic joint carries its leader's armature (scaled by the multiplier), as it is
+//!   geared to the same actuator. [`Drive::Torque`] applies explicit torques, re-applied every
+//!   substep (Rapier would otherwise keep stale user forces); the shipped robots use it.
 //! - Inertias made usable: CAD rounding residues (negative moments down to −10⁻¹²) read as 0,
-//!   and principal moments of massive links raised to a small floor (a point mass or a rod with
-//!   no moment about its axis would make the mass matrix singular); a joint whose limits exclude
+//!   principal moments of massive links raised to a small floor (a point mass or a rod with
+//!   no moment about its axis would make the mass matrix singular), tensors no solid body has
+//!   (a negative principal moment with a positive diagonal, or one moment above the sum of the
+//!   other two) made physical by raising the smallest moment, and links with collision shapes
+//!   but no `<inertial>` given the shapes' mass at 1000 kg/m³; a joint whose limits exclude
 //!   0 starts at its nearest limit; a joint that moves nothing (an empty child subtree) becomes
 //!   fixed. Each is a loader note.
 //! - `<dynamics damping friction>` (which `rapier3d-urdf` ignores) become the multibody's

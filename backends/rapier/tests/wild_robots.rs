@@ -239,3 +239,96 @@ fn a_joint_that_moves_an_empty_link_becomes_fixed() {
         p.loader_notes()
     );
 }
+
+#[test]
+fn an_inertia_no_solid_body_has_is_made_physical() {
+    // ixy = 0.02 against 0.01 on the diagonal: principal moments -0.01, 0.01 and 0.03 (a
+    // negative moment about (1, -1, 0) / √2), as CAD exports of Romeo's hips have. The joint
+    // turns about that axis, so the loader's reading decides which way the link turns.
+    let urdf = light_link(
+        r#"lower="-100" upper="100" effort="1" velocity="0""#,
+        r#"<inertia ixx="0.01" ixy="0.02" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>"#,
+    )
+    .replace(
+        r#"<axis xyz="0 0 1"/>"#,
+        r#"<axis xyz="0.70710678 -0.70710678 0"/>"#,
+    );
+    let mut p = RapierPhysics::from_urdf_str(&urdf, no_floor(Drive::Torque, None)).unwrap();
+    assert!(
+        p.loader_notes()
+            .iter()
+            .any(|n| n.contains("`finger`") && n.contains("not the inertia of a solid body")),
+        "{:?}",
+        p.loader_notes()
+    );
+    // Read as 0.02 (the largest minus the middle one) about the joint: 1 N·m for 0.2 s turns it
+    // at about 10 rad/s, along the torque.
+    let v = spin(&mut p, 20).unwrap();
+    assert!((7.0..=11.0).contains(&v), "{v}");
+}
+
+#[test]
+fn a_massless_link_with_a_collision_shape_gets_the_shapes_mass() {
+    // A 10 × 2 × 2 cm box without `<inertial>`: 40 g of water.
+    let urdf = light_link(r#"lower="-1" upper="1" effort="1" velocity="5""#, SMALL_INERTIA)
+        .replace(
+            "</robot>",
+            r#"<link name="tip"><collision><geometry><box size="0.1 0.02 0.02"/></geometry></collision></link>
+  <joint name="tip_joint" type="revolute"><parent link="finger"/><child link="tip"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="5"/></joint>
+</robot>"#,
+        );
+    let p = RapierPhysics::from_urdf_str(&urdf, no_floor(Drive::RatedSpeed, Some(1000.0))).unwrap();
+    assert_eq!(p.joint_names(), vec!["knuckle", "tip_joint"]);
+    let mass = p.total_mass();
+    assert!((1.049..=1.051).contains(&mass), "{mass}");
+    assert!(
+        p.loader_notes()
+            .iter()
+            .any(|n| n.contains("`tip`") && n.contains("no mass")),
+        "{:?}",
+        p.loader_notes()
+    );
+}
+
+#[test]
+fn a_hand_of_light_mimic_phalanges_stays_within_bounds_under_full_effort() {
+    // Romeo's hand: one actuated joint (effort and velocity 0, so gear 1 and no rated speed)
+    // and two phalanges of 4 g mimicking it, driven at full effort one way and the other every
+    // 0.05 s. Each follower is geared to the leader's actuator and carries its reflected
+    // inertia (1/1000 kg·m² each), so the hand moves as three geared joints: about 6 rad/s at
+    // most, against 32 rad/s when only the leader carries it (measured). In the whole robot the
+    // lighter reading was thrown past the watchdog's bound within seconds.
+    let link = |name: &str, mass: &str| {
+        format!(
+            r#"<link name="{name}"><inertial><mass value="{mass}"/><inertia ixx="1e-7" ixy="0" ixz="0" iyy="1e-7" iyz="0" izz="1e-7"/></inertial></link>"#
+        )
+    };
+    let joint = |name: &str, parent: &str, child: &str, mimic: &str| {
+        format!(
+            r#"<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>
+    <origin xyz="0.02 0 0"/><axis xyz="0 1 0"/><limit lower="0" upper="1" effort="0" velocity="0"/>{mimic}</joint>"#
+        )
+    };
+    let follow = r#"<mimic joint="hand" multiplier="1"/>"#;
+    let urdf = format!(
+        r#"<robot name="hand">{}{}{}{}{}{}{}</robot>"#,
+        link("wrist", "1"),
+        link("p1", "0.004"),
+        link("p2", "0.004"),
+        link("p3", "0.004"),
+        joint("hand", "wrist", "p1", ""),
+        joint("f2", "p1", "p2", follow),
+        joint("f3", "p2", "p3", follow),
+    );
+    let mut p = RapierPhysics::from_urdf_str(&urdf, RapierOptions::default()).unwrap();
+    assert_eq!(p.mimic_joints(), vec!["f2", "f3"]);
+    let mut fastest: f64 = 0.0;
+    for k in 0..200 {
+        let u = if k % 2 == 0 { 1.0 } else { -1.0 };
+        p.set_control(&[u]).unwrap();
+        p.step(5).unwrap();
+        fastest = p.qvel().iter().fold(fastest, |m, v| m.max(v.abs()));
+    }
+    assert!(fastest < 15.0, "{fastest}");
+}

@@ -64,6 +64,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
     let mut ins = insert_robot(&cx, &blueprint)?;
     let still = still_links(robot, cx.floating);
     attach_meshes(&cx, &mut ins, &blueprint, &still)?;
+    weigh_massless_shapes(robot, &mut ins);
     // Rapier computes mass properties lazily at the first step; the start pose and the
     // velocities of `set_state` need them now.
     for h in &ins.link_bodies {
@@ -87,7 +88,7 @@ pub(crate) fn build(src: &Source, robot: &Robot, opts: &RapierOptions) -> Physic
             .multibody_joints
             .get_multibody_mut(multibody)
             .ok_or_else(|| cx.err("internal: multibody missing"))?;
-        set_passive_properties(&cx, mb, &joints, &actuators);
+        set_passive_properties(&cx, mb, &joints, &actuators, &mimics);
         mimic::set_mimic_motors(mb, &joints, &mimics);
         pose_joints(&cx, mb, &ins.bodies, &joints, &mimics);
         mb.update_rigid_bodies(&mut ins.bodies, true);
@@ -179,6 +180,29 @@ fn prepared_robot(robot: &Robot) -> Robot {
         }
     }
     prepared
+}
+
+/// Density (kg/m³, water's) given to the collision shapes of links without a mass, as MuJoCo
+/// infers a body's inertia from its geoms when its URDF link has no `<inertial>`.
+pub(super) const MASSLESS_SHAPE_DENSITY: f64 = 1000.0;
+
+/// Gives the collision shapes of links without a mass the density [`MASSLESS_SHAPE_DENSITY`]
+/// (the loader notes them): a massless link that touches something takes an unbounded
+/// acceleration, which diverges at the first contact (Romeo's fingers).
+fn weigh_massless_shapes(robot: &Robot, ins: &mut Inserted) {
+    for (h, ui) in ins.link_bodies.iter().zip(&ins.urdf_link_of) {
+        if robot.links[*ui].inertial.mass.value != 0.0 {
+            continue;
+        }
+        let Some(rb) = ins.bodies.get(*h) else {
+            continue;
+        };
+        for c in rb.colliders() {
+            if let Some(c) = ins.colliders.get_mut(*c) {
+                c.set_density(MASSLESS_SHAPE_DENSITY as Real);
+            }
+        }
+    }
 }
 
 /// Runs `rapier3d-urdf` on the robot and inserts its links and joints as one multibody.
@@ -469,6 +493,7 @@ fn set_passive_properties(
     mb: &mut Multibody,
     joints: &[JointSlot],
     actuators: &[ActuatorSlot],
+    mimics: &[super::MimicSlot],
 ) {
     mb.damping_mut().fill(0.0);
     mb.armature_mut().fill(0.0);
@@ -481,11 +506,20 @@ fn set_passive_properties(
             .or(uj.and_then(|u| u.dynamics.as_ref()).map(|d| d.friction))
             .unwrap_or(0.0);
         // The actuator's effort (its gear: the URDF effort limit by default, 1 without one).
-        let gear = actuators
+        let gear_of = |joint: usize| {
+            actuators
+                .iter()
+                .filter(|a| a.joint == joint)
+                .map(|a| a.gear.abs())
+                .fold(0.0, f64::max)
+        };
+        // A mimic joint is geared to its leader's actuator, so it carries that actuator's
+        // reflected inertia too (scaled by the coupling): without it a light follower (a
+        // finger phalanx) is thrown by the leader's full effort.
+        let gear = mimics
             .iter()
-            .filter(|a| a.joint == i)
-            .map(|a| a.gear.abs())
-            .fold(0.0, f64::max);
+            .find(|m| m.follower == i)
+            .map_or_else(|| gear_of(i), |m| gear_of(m.leader) * m.multiplier.abs());
         let rated = match cx.opts.rated_acceleration {
             Some(a) if a > 0.0 => gear / a,
             _ => 0.0,

@@ -56,29 +56,34 @@ pub(super) fn condition(robot: &mut Robot) -> Vec<String> {
             continue;
         }
         let m = matrix(i);
-        if !m.iter().all(|v| v.is_finite()) {
+        // A negative moment about a frame axis is a sign error, not rounding: validation
+        // refuses it rather than guess.
+        if !m.iter().all(|v| v.is_finite()) || [i.ixx, i.iyy, i.izz].iter().any(|v| *v < 0.0) {
             continue;
         }
         let eig = SymmetricEigen::new(m);
-        let largest = eig.eigenvalues.max();
+        let moments = eig.eigenvalues;
+        let largest = moments.max();
         let floor =
             (largest * MIN_PRINCIPAL_SHARE).max(link.inertial.mass.value * MIN_MOMENT_PER_KG);
-        if eig.eigenvalues.min() >= floor {
+        let Some(raised) = physical_moments([moments[0], moments[1], moments[2]], floor) else {
             continue;
-        }
-        // A negative principal moment is not a residue to round: validation refuses it.
-        if eig.eigenvalues.min() < -RESIDUE.max(largest * 1e-9) {
-            continue;
-        }
-        let raised = eig.eigenvalues.map(|v| v.max(floor));
-        let fixed =
-            eig.eigenvectors * Matrix3::from_diagonal(&raised) * eig.eigenvectors.transpose();
+        };
+        let fixed = eig.eigenvectors
+            * Matrix3::from_diagonal(&raised.into())
+            * eig.eigenvectors.transpose();
+        let why = if moments.min() < 0.0 || !triangle(moments.as_slice()) {
+            "not the inertia of a solid body (a principal moment is negative, or one exceeds \
+             the sum of the other two): the smallest moment raised until the largest equals \
+             the sum of the other two, and to at least the floor"
+        } else {
+            "a moving body needs inertia about every axis: the smallest raised to the floor"
+        };
         notes.push(format!(
-            "link `{}`: principal moments of inertia {:.3e}, {:.3e}, {:.3e} kg·m², the smallest \
-             raised to {floor:.3e} (the larger of {MIN_PRINCIPAL_SHARE} of the largest and \
-             {MIN_MOMENT_PER_KG} m² per kg of its mass): a moving body needs inertia about every \
-             axis",
-            link.name, eig.eigenvalues[0], eig.eigenvalues[1], eig.eigenvalues[2]
+            "link `{}`: principal moments of inertia {:.3e}, {:.3e}, {:.3e} kg·m² read as \
+             {:.3e}, {:.3e}, {:.3e}: {why} ({floor:.3e}, the larger of {MIN_PRINCIPAL_SHARE} of \
+             the largest and {MIN_MOMENT_PER_KG} m² per kg of its mass)",
+            link.name, moments[0], moments[1], moments[2], raised[0], raised[1], raised[2]
         ));
         i.ixx = fixed[(0, 0)];
         i.iyy = fixed[(1, 1)];
@@ -88,6 +93,54 @@ pub(super) fn condition(robot: &mut Robot) -> Vec<String> {
         i.iyz = fixed[(1, 2)];
     }
     notes
+}
+
+/// Whether three principal moments satisfy the triangle inequality (each at most the sum of
+/// the other two), as the moments of every solid body do; a relative slack of 1e-6 lets
+/// rounding pass.
+fn triangle(m: &[f64]) -> bool {
+    let sum: f64 = m.iter().sum();
+    m.iter().all(|&v| v <= (sum - v) * (1.0 + 1e-6) + 1e-30)
+}
+
+/// The principal moments a link is simulated with, or `None` when `moments` can stay: each
+/// raised to `floor`, then, when the largest exceeds the sum of the other two (a tensor no solid
+/// body has, with a negative moment as its extreme case), the smallest raised until it does
+/// not. That is the least change that makes the tensor physical, and it keeps the two larger
+/// moments and every axis. Comparable to MuJoCo's `balanceinertia`, which instead replaces the
+/// three moments by their mean.
+fn physical_moments(moments: [f64; 3], floor: f64) -> Option<[f64; 3]> {
+    let mut m = moments.map(|v| v.max(floor));
+    let mut order = [0, 1, 2];
+    order.sort_by(|&a, &b| m[a].total_cmp(&m[b]));
+    let [small, mid, large] = order;
+    if !triangle(&m) {
+        m[small] = m[small].max(m[large] - m[mid]);
+    }
+    (m != moments).then_some(m)
+}
+
+/// The loader note for links that have collision shapes but no mass: they are simulated with
+/// the mass of their shapes at [`super::build::MASSLESS_SHAPE_DENSITY`] (see there).
+pub(super) fn massless_shapes_note(robot: &Robot) -> Option<String> {
+    let names: Vec<&str> = robot
+        .links
+        .iter()
+        .filter(|l| l.inertial.mass.value == 0.0 && !l.collision.is_empty())
+        .map(|l| l.name.as_str())
+        .collect();
+    let (first, rest) = (names.first()?, names.len() - 1);
+    let more = if rest > 0 {
+        format!(" and {rest} more")
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "link `{first}`{more}: collision shapes but no mass: simulated with the mass of the \
+         shapes at {} kg/m³ (a massless link that touches something would take an unbounded \
+         acceleration)",
+        super::build::MASSLESS_SHAPE_DENSITY
+    ))
 }
 
 /// Movable joints whose child link and everything below it has no mass and no collision shape

@@ -80,6 +80,7 @@ impl Source {
         notes.extend(inertia::condition(&mut robot));
         notes.extend(mimic::repair_leaders(&mut robot));
         notes.extend(inertia::fix_empty_joints(&mut robot));
+        notes.extend(inertia::massless_shapes_note(&robot));
         notes.extend(robot.joints.iter().filter(|j| inverted_limit(j)).map(|j| {
             format!(
                 "joint `{}` has limit lower {} > upper {}: read as no limit, as \
