@@ -30,8 +30,8 @@ const SUBSTEPS: usize = 5;
 /// origin, to be taken as standing on legs.
 const LEG_DROP: f64 = 0.1;
 
-/// Height (m) above the floor at which a fixed-base robot that would start through the floor
-/// is mounted instead.
+/// Height (m) above the floor at which a fixed-base robot that would start on or through the
+/// floor is mounted instead.
 const FIXED_CLEARANCE: f64 = 0.01;
 
 struct Args {
@@ -163,8 +163,11 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         ));
     }
     // An arm or hand fixed at the origin may hang through the floor: mount it higher, as it
-    // would be on a real stand, rather than let the floor's contacts throw its links.
-    if let Some(low) = physics.lowest_point().filter(|z| *z < 0.0) {
+    // would be on a real stand, rather than let the floor's contacts throw its links. One that
+    // only touches it is mounted too: welded to the world, a mobile base's wheels pressed on
+    // the floor are over-constrained, and Rapier's contact solve then throws the wheel angles
+    // by 10⁶ rad within a step (TIAGo; on a floating base the same robot drives stably).
+    if let Some(low) = physics.lowest_point().filter(|z| *z < FIXED_CLEARANCE) {
         let mut lifted = fixed;
         lifted.base_pose.position[2] = FIXED_CLEARANCE - low;
         return Ok((RapierPhysics::from_urdf_file(path, lifted)?, Base::Fixed));
@@ -207,10 +210,15 @@ fn rollout(physics: &mut RapierPhysics, seconds: f64, seed: u64) -> Outcome {
     }
 }
 
-/// The first clause of a loader or watchdog message (hints after `;` dropped), on one line.
-fn short(message: &str) -> String {
+/// The first clause of a loader or watchdog message (hints after `;` dropped), on one line,
+/// with the corpus folder left out of file paths (the table names files relative to it).
+fn short(message: &str, share: &Path) -> String {
     let first = message.split("; ").next().unwrap_or(message);
-    first.replace('\n', " ").replace('|', "/")
+    let prefix = format!("{}/", share.display());
+    first
+        .replace(&prefix, "")
+        .replace('\n', " ")
+        .replace('|', "/")
 }
 
 fn main() -> Result<()> {
@@ -260,7 +268,7 @@ fn main() -> Result<()> {
             String::new()
         };
         let row = match outcome {
-            Outcome::Refused(why) => format!("not loaded | | | {}", short(&why)),
+            Outcome::Refused(why) => format!("not loaded | | | {}", short(&why, &args.share)),
             Outcome::NoActuator => {
                 loaded += 1;
                 "loaded, no actuator | | | ".to_string() + &note
@@ -279,7 +287,7 @@ fn main() -> Result<()> {
                     }
                     Some((t, why)) => format!(
                         "diverged | {t:.2} s | {rate} | {}{}",
-                        short(&why),
+                        short(&why, &args.share),
                         if note.is_empty() {
                             String::new()
                         } else {

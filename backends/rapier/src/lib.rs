@@ -73,7 +73,9 @@
 //!   `qpos0`.
 //! - A watchdog: non-finite states, or velocities and positions beyond [`Watchdog`]'s bounds,
 //!   end the step with [`PhysicsError::Diverged`](mac_rl::physics::PhysicsError::Diverged); so
-//!   does a panic of Rapier's solver on a state turned non-finite inside its substeps.
+//!   does a panic of Rapier's solver on a state turned non-finite inside its substeps. A rotor
+//!   (a revolute joint that turns without end and has no rated speed) has its own, higher
+//!   velocity bound, and its angle need only be finite.
 //! - [`Physics::apply`](mac_rl::physics::Physics::apply) supports gravity, actuator gains, joint
 //!   damping and limb scaling (the multibody is rebuilt from the scaled URDF).
 //! - Errors name the file and the problem: malformed XML, xacro (expand it first), a joint naming

@@ -149,6 +149,12 @@ pub struct Watchdog {
     pub max_velocity: f64,
     /// Largest allowed |generalised position| component (m, rad or quaternion). Default 1e4.
     pub max_position: f64,
+    /// Largest allowed |velocity| of a revolute joint that turns without end and has no
+    /// `<limit velocity>` (a rotor: `continuous`, or a range past `max_position` on both
+    /// sides), in rad/s; such a joint's angle is only required to be finite. Default 1e4: a
+    /// drone's rotors run at 1 000-3 000 rad/s, and nothing with a bounded effort and an
+    /// armature reaches 10⁴ rad/s in seconds except through a numerical blow-up.
+    pub max_spin_velocity: f64,
 }
 
 impl Default for Watchdog {
@@ -156,6 +162,7 @@ impl Default for Watchdog {
         Self {
             max_velocity: 1e3,
             max_position: 1e4,
+            max_spin_velocity: 1e4,
         }
     }
 }

@@ -368,12 +368,20 @@ impl RapierPhysics {
         }
         let wd = self.options.watchdog;
         let mb = self.world.multibody(self.model.multibody);
+        let spinning = |dof: usize| self.model.joints.iter().any(|j| j.endless && j.dof == dof);
         for (i, v) in mb.generalized_velocity().iter().enumerate() {
-            if !v.is_finite() || f64::from(v.abs()) > wd.max_velocity {
-                return Err(diverged(format!(
-                    "generalised velocity {i} is {v} (bound {})",
+            if !v.is_finite() || f64::from(v.abs()) > wd.max_velocity.min(wd.max_spin_velocity) {
+                // Rarely reached, so the endless joints are looked up only then.
+                let bound = if spinning(i) {
+                    wd.max_spin_velocity
+                } else {
                     wd.max_velocity
-                )));
+                };
+                if !v.is_finite() || f64::from(v.abs()) > bound {
+                    return Err(diverged(format!(
+                        "generalised velocity {i} is {v} (bound {bound})"
+                    )));
+                }
             }
         }
         let root = self.world.bodies[self.model.root.handle].translation();
@@ -397,7 +405,7 @@ impl RapierPhysics {
                 }
                 _ => link.joint.coords()[j.axis],
             };
-            if !c.is_finite() || f64::from(c.abs()) > wd.max_position {
+            if !c.is_finite() || (!j.endless && f64::from(c.abs()) > wd.max_position) {
                 return Err(diverged(format!("joint `{}` position is {c}", j.name)));
             }
         }

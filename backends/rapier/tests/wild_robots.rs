@@ -33,6 +33,17 @@ fn no_floor(drive: Drive, rated_acceleration: Option<f64>) -> RapierOptions {
     }
 }
 
+/// Asserts that one loader note contains every part.
+fn assert_note(p: &RapierPhysics, parts: &[&str]) {
+    assert!(
+        p.loader_notes()
+            .iter()
+            .any(|n| parts.iter().all(|part| n.contains(part))),
+        "no note with {parts:?}: {:?}",
+        p.loader_notes()
+    );
+}
+
 /// Full control for `steps` physics steps; the joint's velocity, or the watchdog's error.
 fn spin(p: &mut RapierPhysics, steps: usize) -> Result<f64, PhysicsError> {
     p.set_control(&[1.0])?;
@@ -103,13 +114,7 @@ fn a_joint_whose_limits_exclude_zero_starts_at_its_nearest_limit() {
     );
     let p = RapierPhysics::from_urdf_str(&urdf, no_floor(Drive::RatedSpeed, Some(1000.0))).unwrap();
     assert!((p.qpos0()[0] - 0.5).abs() < 1e-6, "{:?}", p.qpos0());
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`knuckle` starts at 0.5")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`knuckle` starts at 0.5"]);
     // An explicit start wins.
     let opts = RapierOptions {
         initial_joints: [("knuckle".to_string(), 1.0)].into_iter().collect(),
@@ -127,24 +132,14 @@ fn rounding_residues_and_point_masses_get_usable_inertias() {
         r#"<inertia ixx="-5.4e-20" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/>"#,
     );
     let p = RapierPhysics::from_urdf_str(&residue, no_floor(Drive::RatedSpeed, None)).unwrap();
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`finger`") && n.contains("rounding residue")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`finger`", "rounding residue"]);
     // A point mass: every moment 1e-20. Raised, it turns without leaving the watchdog's bounds.
     let point = light_link(
         limit,
         r#"<inertia ixx="1e-20" ixy="0" ixz="0" iyy="1e-20" iyz="0" izz="1e-20"/>"#,
     );
     let mut p = RapierPhysics::from_urdf_str(&point, no_floor(Drive::RatedSpeed, None)).unwrap();
-    assert!(
-        p.loader_notes().iter().any(|n| n.contains("raised to")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["raised to"]);
     let v = spin(&mut p, 50).unwrap();
     assert!(v.is_finite() && v.abs() <= 10.1, "{v}");
     // A real negative moment is still refused.
@@ -189,13 +184,7 @@ fn a_mimic_leader_without_its_prefix_is_found_with_the_followers_prefix() {
     .unwrap();
     assert_eq!(p.mimic_joints(), vec!["L_q2"]);
     assert_eq!(p.n_actuators(), 1, "the follower is not actuated");
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("read as `L_q1`")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["read as `L_q1`"]);
 }
 
 #[test]
@@ -207,13 +196,7 @@ fn a_mimic_of_an_unknown_joint_is_dropped_with_a_note() {
     .unwrap();
     assert!(p.mimic_joints().is_empty());
     assert_eq!(p.n_actuators(), 2, "the former follower moves on its own");
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`nowhere`") && n.contains("dropped")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`nowhere`", "dropped"]);
 }
 
 #[test]
@@ -231,13 +214,7 @@ fn a_joint_that_moves_an_empty_link_becomes_fixed() {
     );
     let p = RapierPhysics::from_urdf_str(&urdf, no_floor(Drive::RatedSpeed, Some(1000.0))).unwrap();
     assert_eq!(p.joint_names(), vec!["knuckle"]);
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`gripper`") && n.contains("fixed joint")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`gripper`", "fixed joint"]);
 }
 
 #[test]
@@ -254,13 +231,7 @@ fn an_inertia_no_solid_body_has_is_made_physical() {
         r#"<axis xyz="0.70710678 -0.70710678 0"/>"#,
     );
     let mut p = RapierPhysics::from_urdf_str(&urdf, no_floor(Drive::Torque, None)).unwrap();
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`finger`") && n.contains("not the inertia of a solid body")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`finger`", "not the inertia of a solid body"]);
     // Read as 0.02 (the largest minus the middle one) about the joint: 1 N·m for 0.2 s turns it
     // at about 10 rad/s, along the torque.
     let v = spin(&mut p, 20).unwrap();
@@ -282,13 +253,7 @@ fn a_massless_link_with_a_collision_shape_gets_the_shapes_mass() {
     assert_eq!(p.joint_names(), vec!["knuckle", "tip_joint"]);
     let mass = p.total_mass();
     assert!((1.049..=1.051).contains(&mass), "{mass}");
-    assert!(
-        p.loader_notes()
-            .iter()
-            .any(|n| n.contains("`tip`") && n.contains("no mass")),
-        "{:?}",
-        p.loader_notes()
-    );
+    assert_note(&p, &["`tip`", "no mass"]);
 }
 
 #[test]
@@ -331,4 +296,37 @@ fn a_hand_of_light_mimic_phalanges_stays_within_bounds_under_full_effort() {
         fastest = p.qvel().iter().fold(fastest, |m, v| m.max(v.abs()));
     }
     assert!(fastest < 15.0, "{fastest}");
+}
+
+#[test]
+fn a_rotor_may_pass_the_velocity_bound_of_other_joints() {
+    // Full effort (1 N·m) on the default armature of 1/1000 kg·m²: about 1000 rad/s² with no
+    // rated speed to stop it, so 1.5 s ends near 1500 rad/s.
+    let run = |limit: &str, kind: &str, watchdog: mac_rapier::Watchdog| {
+        let urdf = light_link(limit, SMALL_INERTIA).replace("revolute", kind);
+        let opts = RapierOptions {
+            watchdog,
+            ..no_floor(Drive::RatedSpeed, Some(1000.0))
+        };
+        let mut p = RapierPhysics::from_urdf_str(&urdf, opts).unwrap();
+        spin(&mut p, 150)
+    };
+    let default = mac_rapier::Watchdog::default();
+    // A rotor: `continuous`, or a Gazebo export's ±1e16 range.
+    let v = run(r#"effort="1" velocity="0""#, "continuous", default).unwrap();
+    assert!((1300.0..=1600.0).contains(&v), "{v}");
+    let wide = r#"lower="-1e16" upper="1e16" effort="1" velocity="0""#;
+    let v = run(wide, "revolute", default).unwrap();
+    assert!((1300.0..=1600.0).contains(&v), "{v}");
+    // A joint with a reachable range is held to `max_velocity`.
+    let limited = r#"lower="-3000" upper="3000" effort="1" velocity="0""#;
+    let e = run(limited, "revolute", default).unwrap_err();
+    assert!(e.to_string().contains("bound 1000"), "{e}");
+    // And a rotor to `max_spin_velocity`.
+    let tight = mac_rapier::Watchdog {
+        max_spin_velocity: 500.0,
+        ..default
+    };
+    let e = run(wide, "revolute", tight).unwrap_err();
+    assert!(e.to_string().contains("bound 500"), "{e}");
 }

@@ -463,6 +463,7 @@ fn joint_slot(
         _ => Vector::Z,
     };
     debug_assert!(kind != JointKind::Ball || axis == 3);
+    let rated_speed = Some(uj.limit.velocity).filter(|v| v.is_finite() && *v > 0.0);
     let damping = cx
         .opts
         .joints
@@ -481,8 +482,19 @@ fn joint_slot(
         axis_in_child: data.local_frame2.rotation * unit,
         anchor_in_child: data.local_frame2.translation,
         damping,
-        rated_speed: Some(uj.limit.velocity).filter(|v| v.is_finite() && *v > 0.0),
+        rated_speed,
+        endless: kind == JointKind::Revolute && rated_speed.is_none() && endless(cx, uj),
     })
+}
+
+/// Whether a revolute joint turns without end: `continuous`, an inverted range (read as no
+/// limit), or a range that reaches past the watchdog's position bound on both sides (Gazebo
+/// exports give rotors `±1e16`).
+fn endless(cx: &Ctx<'_>, uj: &urdf_rs::Joint) -> bool {
+    let wide = cx.opts.watchdog.max_position;
+    uj.joint_type == JointType::Continuous
+        || inverted_limit(uj)
+        || (uj.limit.lower <= -wide && uj.limit.upper >= wide)
 }
 
 /// Passive joint properties: rapier puts a default damping of 0.1 on angular degrees of

@@ -168,6 +168,9 @@ pub(crate) struct JointSlot {
     pub damping: f64,
     /// URDF `<limit velocity>` when positive and finite (rad/s or m/s).
     pub rated_speed: Option<f64>,
+    /// A revolute joint that turns without end and has no rated speed (a rotor): the watchdog
+    /// holds it to [`crate::Watchdog::max_spin_velocity`] and its angle only to being finite.
+    pub endless: bool,
 }
 
 /// A joint that follows another: `q = multiplier × q_leader + offset`, enforced by a stiff
