@@ -135,3 +135,35 @@ fn early_divergence_says_what_to_try() {
         other => panic!("expected a divergence, got {other:?}"),
     }
 }
+
+#[test]
+fn a_fixed_base_on_the_floor_is_told_to_lift_it() {
+    // The quadruped's feet exactly on the floor with its base welded to the world (a mobile
+    // base's wheels pressed on the floor look the same), and a tiny watchdog.
+    let urdf = common::quadruped_urdf();
+    let probe = RapierPhysics::from_urdf_str(&urdf, RapierOptions::default()).unwrap();
+    let low = probe.lowest_point().unwrap();
+    let at = |z: f64| RapierOptions {
+        base_pose: mac_rapier::BasePose {
+            position: [0.0, 0.0, z],
+            ..Default::default()
+        },
+        watchdog: mac_rapier::Watchdog {
+            max_velocity: 1e-6,
+            ..Default::default()
+        },
+        ..RapierOptions::default()
+    };
+    let reason = |z: f64| {
+        let mut p = RapierPhysics::from_urdf_str(&urdf, at(z)).unwrap();
+        let full = vec![1.0; p.n_actuators()];
+        p.set_control(&full).unwrap();
+        match p.step(20) {
+            Err(PhysicsError::Diverged { reason, .. }) => reason,
+            other => panic!("expected a divergence, got {other:?}"),
+        }
+    };
+    assert!(reason(-low).contains("start on the floor"), "{}", reason(-low));
+    // Mounted 5 cm above it, the hint is not given.
+    assert!(!reason(0.05 - low).contains("start on the floor"));
+}

@@ -123,6 +123,15 @@ pub(super) fn start_hint(
             )
         });
     }
+    if !floating && inside.is_some_and(|d| (-1e-3..=1e-3).contains(&d)) {
+        // Welded to the world, links pressed on the floor (a mobile base's wheels) are
+        // over-constrained: TIAGo's wheel angles jumped by 10⁶ rad within a step.
+        tips.push(
+            "moving links start on the floor while the base is fixed to the world: lift the base \
+             a little (base_pose, custom_urdf --height) or float it"
+                .to_string(),
+        );
+    }
     if floating && !lifted && opts.floor.is_some() && inside.is_none_or(|d| d <= 1e-3) {
         tips.push("check the start height (base_pose, custom_urdf --height)".to_string());
     }
