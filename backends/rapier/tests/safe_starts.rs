@@ -163,7 +163,11 @@ fn a_fixed_base_on_the_floor_is_told_to_lift_it() {
             other => panic!("expected a divergence, got {other:?}"),
         }
     };
-    assert!(reason(-low).contains("start on the floor"), "{}", reason(-low));
+    assert!(
+        reason(-low).contains("start on the floor"),
+        "{}",
+        reason(-low)
+    );
     // Mounted 5 cm above it, the hint is not given.
     assert!(!reason(0.05 - low).contains("start on the floor"));
 }
