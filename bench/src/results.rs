@@ -288,15 +288,6 @@ pub fn headline(all: &[Published]) -> String {
     );
     for p in &shown {
         for r in &p.table.rows {
-            let cell = |m: Method| {
-                r.methods
-                    .iter()
-                    .find(|x| x.method == m)
-                    .map_or("–".into(), |x| match x.interval {
-                        Some(i) => format!("{:.0} [{:.0}, {:.0}]", x.total, i.lo, i.hi),
-                        None => format!("{:.0}", x.total),
-                    })
-            };
             let paper = super::paper::paper_row(&r.family).map_or("–".into(), |q| {
                 let f = |m: Method| q.total(m).map_or("–".into(), |x| format!("{x:.0}"));
                 format!(
@@ -316,15 +307,11 @@ pub fn headline(all: &[Published]) -> String {
             };
             let _ = writeln!(
                 s,
-                "| `{}` | {} ({} seeds) | {} | {} | {} | {} | {} | {paper} | MAC: {}; MAC (paper): {} |",
+                "| `{}` | {} ({} seeds) | {} | {paper} | MAC: {}; MAC (paper): {} |",
                 p.preset,
                 r.title,
                 r.seeds,
-                cell(Method::Rmpc),
-                cell(Method::Fmpc),
-                cell(Method::MacPaper),
-                cell(Method::Mac),
-                cell(Method::Reference),
+                r.total_cells(),
                 verdict(Method::Mac),
                 verdict(Method::MacPaper),
             );

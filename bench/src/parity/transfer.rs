@@ -80,12 +80,6 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
                 let Some(row) = table.rows.first() else {
                     continue;
                 };
-                let cell = |m: Method| {
-                    row.methods
-                        .iter()
-                        .find(|s| s.method == m)
-                        .map_or("–".to_string(), |s| with_interval(s.total, s.interval))
-                };
                 let flipped = |m: Method| {
                     row.methods
                         .iter()
@@ -98,12 +92,8 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
                 };
                 let _ = writeln!(
                     out,
-                    "| {train} → {test} | {} | {} | {} | {} | {} | {}, {} | `{commit}` |",
-                    cell(Method::Rmpc),
-                    cell(Method::Fmpc),
-                    cell(Method::MacPaper),
-                    cell(Method::Mac),
-                    cell(Method::Reference),
+                    "| {train} → {test} | {} | {}, {} | `{commit}` |",
+                    row.total_cells(),
                     flipped(Method::Fmpc),
                     flipped(Method::Mac),
                 );

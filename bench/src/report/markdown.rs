@@ -27,6 +27,21 @@ pub(crate) fn with_interval(total: f64, interval: Option<Interval>) -> String {
     }
 }
 
+impl TableRow {
+    /// A method's total with its interval ([`with_interval`]), `–` when it did not run.
+    pub(crate) fn total_cell(&self, m: Method) -> String {
+        self.methods
+            .iter()
+            .find(|x| x.method == m)
+            .map_or("–".into(), |x| with_interval(x.total, x.interval))
+    }
+
+    /// The totals of Table I's five methods ([`Method::ALL`]), as cells joined by ` | `.
+    pub(crate) fn total_cells(&self) -> String {
+        Method::ALL.map(|m| self.total_cell(m)).join(" | ")
+    }
+}
+
 /// One cell of the ordering table: the verdict of the paired interval, or, without one (too
 /// few seeds), the plain comparison of the totals, marked as such.
 fn ordering_cell(row: &TableRow, a: Method, b: Method, strict: bool) -> String {
@@ -113,12 +128,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         };
         let _ = write!(s, "| {} | {} | {steps} |", r.title, r.tasks);
         for m in &methods {
-            match r.methods.iter().find(|x| x.method == *m) {
-                Some(x) => {
-                    let _ = write!(s, " {} |", with_interval(x.total, x.interval));
-                }
-                None => s.push_str(" – |"),
-            }
+            let _ = write!(s, " {} |", r.total_cell(*m));
         }
         for m in &paper_methods {
             let p = r
