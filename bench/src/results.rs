@@ -431,16 +431,8 @@ pub fn steps_table(dir: &Path) -> RunnerResult<String> {
             let _ = write!(s, " {cell} |");
         }
         let share = |m: Method| {
-            row.methods
-                .iter()
-                .find(|x| x.method == m)
-                .and_then(|x| x.posture)
-                .map_or("–".into(), |p| {
-                    format!(
-                        "{:.0} %",
-                        100.0 * p.either as f64 / row.env_steps.max(1) as f64
-                    )
-                })
+            row.flipped_percent(m)
+                .map_or("–".into(), |x| format!("{x:.0} %"))
         };
         let _ = writeln!(
             s,

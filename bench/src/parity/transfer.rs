@@ -81,14 +81,8 @@ pub fn transfer_block(results: &Path) -> RunnerResult<String> {
                     continue;
                 };
                 let flipped = |m: Method| {
-                    row.methods
-                        .iter()
-                        .find(|s| s.method == m)
-                        .and_then(|s| s.posture)
-                        .map_or("–".to_string(), |p| {
-                            let share = 100.0 * p.either as f64 / row.env_steps.max(1) as f64;
-                            format!("{share:.1} %")
-                        })
+                    row.flipped_percent(m)
+                        .map_or("–".to_string(), |x| format!("{x:.1} %"))
                 };
                 let _ = writeln!(
                     out,

@@ -36,6 +36,13 @@ impl TableRow {
             .map_or("–".into(), |x| with_interval(x.total, x.interval))
     }
 
+    /// A method's steps upside down or rolling, in % of the row's environment steps, when it
+    /// ran and its posture was counted.
+    pub(crate) fn flipped_percent(&self, m: Method) -> Option<f64> {
+        let p = self.methods.iter().find(|x| x.method == m)?.posture?;
+        Some(100.0 * p.either as f64 / self.env_steps.max(1) as f64)
+    }
+
     /// The totals of Table I's five methods ([`Method::ALL`]), as cells joined by ` | `.
     pub(crate) fn total_cells(&self) -> String {
         Method::ALL.map(|m| self.total_cell(m)).join(" | ")
