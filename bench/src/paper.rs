@@ -191,13 +191,13 @@ pub struct PaperRow {
 
 impl PaperRow {
     /// The paper's total for `method` (its MAC for both MAC columns; `None` for the reference
-    /// alone, which the paper does not report).
+    /// alone and the methods beyond the paper, which it does not report).
     pub fn total(&self, method: Method) -> Option<f64> {
         match method {
             Method::Rmpc => Some(self.totals[0]),
             Method::Fmpc => Some(self.totals[1]),
             Method::Mac | Method::MacPaper => Some(self.totals[2]),
-            Method::Reference => None,
+            Method::Reference | Method::FmpcEnsemble | Method::MacEnsemble => None,
         }
     }
 }

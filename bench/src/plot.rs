@@ -31,6 +31,8 @@ fn color(m: Method) -> RGBColor {
         Method::MacPaper => RGBColor(0xd6, 0x27, 0x28),
         Method::Mac => RGBColor(0x2c, 0xa0, 0x2c),
         Method::Reference => RGBColor(0x7f, 0x7f, 0x7f),
+        Method::FmpcEnsemble => RGBColor(0x94, 0x67, 0xbd),
+        Method::MacEnsemble => RGBColor(0x17, 0xbe, 0xcf),
     }
 }
 

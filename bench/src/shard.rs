@@ -25,6 +25,8 @@ pub enum StageKind {
     Mlp,
     /// REPTILE training of the ENN (FMPC, MAC).
     Enn,
+    /// REPTILE training of every member of the ENN ensemble (the methods beyond the paper).
+    Ensemble,
     /// MAC's reference policy.
     Reference,
     /// Meta-test episodes.
@@ -33,10 +35,11 @@ pub enum StageKind {
 
 impl StageKind {
     /// Every kind, in pipeline order.
-    pub const ALL: [StageKind; 5] = [
+    pub const ALL: [StageKind; 6] = [
         StageKind::Data,
         StageKind::Mlp,
         StageKind::Enn,
+        StageKind::Ensemble,
         StageKind::Reference,
         StageKind::Metatest,
     ];
@@ -47,6 +50,7 @@ impl StageKind {
             StageKind::Data => "data",
             StageKind::Mlp => "mlp",
             StageKind::Enn => "enn",
+            StageKind::Ensemble => "ensemble",
             StageKind::Reference => "reference",
             StageKind::Metatest => "metatest",
         }
@@ -56,8 +60,13 @@ impl StageKind {
     pub fn needs(self) -> &'static [StageKind] {
         match self {
             StageKind::Data | StageKind::Reference => &[],
-            StageKind::Mlp | StageKind::Enn => &[StageKind::Data],
-            StageKind::Metatest => &[StageKind::Mlp, StageKind::Enn, StageKind::Reference],
+            StageKind::Mlp | StageKind::Enn | StageKind::Ensemble => &[StageKind::Data],
+            StageKind::Metatest => &[
+                StageKind::Mlp,
+                StageKind::Enn,
+                StageKind::Ensemble,
+                StageKind::Reference,
+            ],
         }
     }
 }
@@ -209,17 +218,22 @@ impl Scope<'_> {
         }
         match (s.stage, kind) {
             // For the meta-test the data is read only when a model has to be trained.
-            (StageKind::Mlp | StageKind::Enn | StageKind::Metatest, StageKind::Data) => true,
-            (StageKind::Metatest, StageKind::Mlp | StageKind::Enn | StageKind::Reference) => {
-                methods
-                    .iter()
-                    .filter(|m| s.method.is_none_or(|x| x == **m))
-                    .any(|m| match kind {
-                        StageKind::Mlp => m.uses_mlp(),
-                        StageKind::Enn => m.uses_enn(),
-                        _ => m.uses_reference(),
-                    })
-            }
+            (
+                StageKind::Mlp | StageKind::Enn | StageKind::Ensemble | StageKind::Metatest,
+                StageKind::Data,
+            ) => true,
+            (
+                StageKind::Metatest,
+                StageKind::Mlp | StageKind::Enn | StageKind::Ensemble | StageKind::Reference,
+            ) => methods
+                .iter()
+                .filter(|m| s.method.is_none_or(|x| x == **m))
+                .any(|m| match kind {
+                    StageKind::Mlp => m.uses_mlp(),
+                    StageKind::Enn => m.uses_enn(),
+                    StageKind::Ensemble => m.uses_ensemble(),
+                    _ => m.uses_reference(),
+                }),
             _ => false,
         }
     }

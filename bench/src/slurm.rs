@@ -126,16 +126,16 @@ impl SlurmConfig {
     pub fn of(&self, kind: StageKind) -> &SlurmResources {
         match kind {
             StageKind::Data => &self.data,
-            StageKind::Mlp | StageKind::Enn => &self.model,
+            StageKind::Mlp | StageKind::Enn | StageKind::Ensemble => &self.model,
             StageKind::Reference => &self.reference,
             StageKind::Metatest => &self.metatest,
         }
     }
 
-    /// The table name of stage `kind` (`mlp` and `enn` share `model`).
+    /// The table name of stage `kind` (`mlp`, `enn` and `ensemble` share `model`).
     pub fn table_of(kind: StageKind) -> &'static str {
         match kind {
-            StageKind::Mlp | StageKind::Enn => "model",
+            StageKind::Mlp | StageKind::Enn | StageKind::Ensemble => "model",
             other => other.as_str(),
         }
     }

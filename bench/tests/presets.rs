@@ -168,3 +168,46 @@ fn only_the_cpu_and_quick_presets_plan_the_baselines_with_cem() {
         }
     }
 }
+
+/// The `beyond` preset runs the ensemble methods beside their single-network selves at the
+/// `cpu` preset's scale on the paper's data only: random-action rollouts, no policy rollouts,
+/// no aggregation; five members, TS∞, and iCEM for the ensemble FMPC.
+#[test]
+fn the_beyond_preset_keeps_the_papers_data_and_plans_the_ensemble_with_icem() {
+    let (beyond, cpu) = (preset("beyond"), preset("cpu"));
+    assert_eq!(beyond.families, ["ant_disabled", "half_cheetah_disabled"]);
+    for f in &beyond.families {
+        let (b, c) = (beyond.resolve(f).unwrap(), cpu.resolve(f).unwrap());
+        assert_eq!(
+            b.test.methods,
+            [
+                Method::Fmpc,
+                Method::FmpcEnsemble,
+                Method::Mac,
+                Method::MacEnsemble,
+                Method::Reference
+            ]
+        );
+        assert_eq!((b.aggregate.rounds, b.policy_data.rollouts), (0, 0), "{f}");
+        // The cpu preset's scale: the same model, meta-training, adaptation and planners.
+        assert_eq!(
+            (&b.model, &b.reptile, &b.adapt, &b.fmpc, &b.mac, &b.data),
+            (&c.model, &c.reptile, &c.adapt, &c.fmpc, &c.mac, &c.data),
+            "{f}"
+        );
+        let e = b.ensemble_config();
+        assert_eq!(e.members, 5);
+        assert_eq!(e.propagation, mac_rl::model::Propagation::TsInf);
+        let p = b.mpc_config(Method::FmpcEnsemble).unwrap();
+        // FMPC's model rows per step and member (iCEM's shrinking population: at most).
+        let rows = (p.rows_per_step(), b.fmpc.rows_per_step());
+        assert!(
+            rows.0 <= rows.1 && rows.0 * 100 >= rows.1 * 99,
+            "{f}: {rows:?}"
+        );
+        assert!(
+            matches!(p.planner(0), mac_bench::MpcPlanner::Icem(_)),
+            "{f}"
+        );
+    }
+}

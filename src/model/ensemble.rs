@@ -356,6 +356,22 @@ impl Ensemble<NeuralModel> {
         Self::from_members(members, config)
     }
 
+    /// The context of training task `task` for every member: each member frozen with its own
+    /// embedding of that task ([`NeuralModel::task_context`]), as [`Ensemble`]'s `adapt`
+    /// would hold them.
+    pub fn task_context(&self, task: usize) -> Result<Context, ModelError> {
+        let members = self
+            .members
+            .iter()
+            .map(|m| m.task_context(task))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Context {
+            likely_task: Some(task),
+            members,
+            ..Context::default()
+        })
+    }
+
     /// The data member `k` trains on: a bootstrap of `data` (seeded by the ensemble's seed and
     /// `k`) when [`EnsembleConfig::bootstrap`] is set, else `data` itself.
     pub fn member_data(&self, data: &[Dataset], k: usize) -> Vec<Dataset> {

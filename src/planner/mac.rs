@@ -34,7 +34,7 @@ use rand::rngs::StdRng;
 use rand_distr::{Beta, Distribution, StandardNormal};
 
 use super::{PlanError, Planner, Standing, check_observation, top_k};
-use crate::model::{Context, DynamicsModel, NeuralModel};
+use crate::model::{Context, DynamicsModel, Ensemble, NeuralModel};
 use crate::policy::Policy;
 use crate::task::Task;
 
@@ -142,6 +142,36 @@ impl Mac {
         let reference = model.task_context(reference_task)?;
         let (m, s) = model.state_stats();
         let (_, ds) = model.delta_stats();
+        Ok(Self::new(cfg, task, policy, reference)?.with_scales(m, s, ds))
+    }
+
+    /// MAC for an [`Ensemble`] of meta-trained ENNs: the reference context holds every member
+    /// frozen with its own embedding of training task `reference_task`, so each candidate's
+    /// reference outcome is predicted as the ensemble predicts (its propagation); the
+    /// similarity uses the members' mean statistics.
+    pub fn for_ensemble(
+        cfg: MacConfig,
+        task: Arc<dyn Task>,
+        policy: Arc<dyn Policy>,
+        model: &Ensemble,
+        reference_task: usize,
+    ) -> Result<Self, PlanError> {
+        let reference = model.task_context(reference_task)?;
+        let members = model.members();
+        let mean_of = |f: &dyn Fn(&NeuralModel) -> Vec<f32>| -> Vec<f32> {
+            let mut acc = f(&members[0]);
+            for m in &members[1..] {
+                for (a, x) in acc.iter_mut().zip(f(m)) {
+                    *a += x;
+                }
+            }
+            let n = members.len() as f32;
+            acc.iter_mut().for_each(|a| *a /= n);
+            acc
+        };
+        let m = mean_of(&|x| x.state_stats().0);
+        let s = mean_of(&|x| x.state_stats().1);
+        let ds = mean_of(&|x| x.delta_stats().1);
         Ok(Self::new(cfg, task, policy, reference)?.with_scales(m, s, ds))
     }
 

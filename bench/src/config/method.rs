@@ -22,6 +22,13 @@ pub enum Method {
     /// adaptation. Not a method of the paper: the bar MAC, which follows the reference, has to
     /// clear. Off by default (`test.methods`).
     Reference,
+    /// Beyond the paper: FMPC on an ensemble of K ENNs ([`mac_rl::model::Ensemble`], PETS),
+    /// each meta-trained with REPTILE on a bootstrap of the data, planned by `[fmpc_ensemble]`
+    /// (FMPC's planner when unset) and configured by `[ensemble]`. Off by default.
+    FmpcEnsemble,
+    /// Beyond the paper: our MAC (`[mac]`) on the same ensemble, its candidates predicted by
+    /// every member. Off by default.
+    MacEnsemble,
 }
 
 impl Method {
@@ -29,13 +36,29 @@ impl Method {
     /// `test.methods`).
     pub const TABLE: [Method; 4] = [Method::Rmpc, Method::Fmpc, Method::MacPaper, Method::Mac];
 
-    /// Every method in column order: Table I's, then the reference alone.
-    pub const ALL: [Method; 5] = [
+    /// Table I's methods and the reference alone, in column order: the five totals of every
+    /// published table.
+    pub const TABLE_AND_REFERENCE: [Method; 5] = [
         Method::Rmpc,
         Method::Fmpc,
         Method::MacPaper,
         Method::Mac,
         Method::Reference,
+    ];
+
+    /// The methods beyond the paper (the "Beyond the paper" table), in column order.
+    pub const BEYOND: [Method; 2] = [Method::FmpcEnsemble, Method::MacEnsemble];
+
+    /// Every method in column order: Table I's, the reference alone, then those beyond the
+    /// paper.
+    pub const ALL: [Method; 7] = [
+        Method::Rmpc,
+        Method::Fmpc,
+        Method::MacPaper,
+        Method::Mac,
+        Method::Reference,
+        Method::FmpcEnsemble,
+        Method::MacEnsemble,
     ];
 
     /// Lower-case name used in files and configs ("rmpc").
@@ -46,6 +69,8 @@ impl Method {
             Method::MacPaper => "mac_paper",
             Method::Mac => "mac",
             Method::Reference => "reference",
+            Method::FmpcEnsemble => "fmpc_ensemble",
+            Method::MacEnsemble => "mac_ensemble",
         }
     }
 
@@ -57,10 +82,23 @@ impl Method {
             Method::MacPaper => "MAC (paper)",
             Method::Mac => "MAC",
             Method::Reference => "Reference alone",
+            Method::FmpcEnsemble => "FMPC ensemble",
+            Method::MacEnsemble => "MAC ensemble",
         }
     }
 
-    /// Whether the method runs on the ENN.
+    /// Whether the method runs on the ensemble of ENNs (`[ensemble]`).
+    pub fn uses_ensemble(self) -> bool {
+        matches!(self, Method::FmpcEnsemble | Method::MacEnsemble)
+    }
+
+    /// Whether the method is one of the paper's Table I or the reference alone (not beyond
+    /// the paper).
+    pub fn in_table(self) -> bool {
+        !self.uses_ensemble()
+    }
+
+    /// Whether the method runs on the single ENN.
     pub fn uses_enn(self) -> bool {
         matches!(self, Method::Fmpc | Method::MacPaper | Method::Mac)
     }
@@ -72,13 +110,16 @@ impl Method {
 
     /// Whether the method needs the family's reference policy (the reference stage).
     pub fn uses_reference(self) -> bool {
-        matches!(self, Method::Mac | Method::MacPaper | Method::Reference)
+        matches!(
+            self,
+            Method::Mac | Method::MacPaper | Method::Reference | Method::MacEnsemble
+        )
     }
 
     /// Whether the method starts from the reference task's embedding (the MAC methods), so the
     /// reference task must be a training task.
     pub fn uses_reference_embedding(self) -> bool {
-        matches!(self, Method::Mac | Method::MacPaper)
+        matches!(self, Method::Mac | Method::MacPaper | Method::MacEnsemble)
     }
 }
 

@@ -10,7 +10,7 @@ use crate::slurm::SlurmConfig;
 use crate::{RunnerError, RunnerResult};
 use mac_rl::data::CollectConfig;
 use mac_rl::meta::ReptileConfig;
-use mac_rl::model::{AdaptConfig, ModelConfig};
+use mac_rl::model::{AdaptConfig, EnsembleConfig, ModelConfig};
 use mac_rl::planner::{CemConfig, IcemConfig, MacConfig, MppiConfig, ShootingConfig};
 use mac_rl::policy::SacConfig;
 
@@ -525,6 +525,14 @@ pub struct FamilyConfig {
     pub rmpc: MpcConfig,
     /// FMPC's planner (random shooting, or CEM with `[fmpc.cem]`).
     pub fmpc: MpcConfig,
+    /// The ensemble FMPC's planner (beyond the paper); unset: FMPC's (`[fmpc]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fmpc_ensemble: Option<MpcConfig>,
+    /// The ensemble of the methods beyond the paper (members, propagation, pessimism,
+    /// bootstrap); unset: [`EnsembleConfig::default`]. Each member is the ENN of `[model]`
+    /// meta-trained by `[reptile]` with seeds derived from the member's index.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ensemble: Option<EnsembleConfig>,
     /// MAC, ours (defaults [`MacConfig::default`]).
     pub mac: MacConfig,
     /// MAC (paper): the fields not given keep [`MacConfig::paper`]'s values.
@@ -603,21 +611,27 @@ impl<'de> Deserialize<'de> for MacPaperConfig {
 }
 
 impl FamilyConfig {
+    /// The ensemble settings (`[ensemble]`, or their defaults).
+    pub fn ensemble_config(&self) -> EnsembleConfig {
+        self.ensemble.clone().unwrap_or_default()
+    }
+
     /// The planner settings of an MPC method (`None` for the others).
     pub fn mpc_config(&self, method: Method) -> Option<&MpcConfig> {
         match method {
             Method::Rmpc => Some(&self.rmpc),
             Method::Fmpc => Some(&self.fmpc),
-            Method::Mac | Method::MacPaper | Method::Reference => None,
+            Method::FmpcEnsemble => Some(self.fmpc_ensemble.as_ref().unwrap_or(&self.fmpc)),
+            Method::Mac | Method::MacPaper | Method::Reference | Method::MacEnsemble => None,
         }
     }
 
     /// The MAC settings of a MAC method (`None` for the others).
     pub fn mac_config(&self, method: Method) -> Option<&MacConfig> {
         match method {
-            Method::Mac => Some(&self.mac),
+            Method::Mac | Method::MacEnsemble => Some(&self.mac),
             Method::MacPaper => Some(&self.mac_paper.0),
-            Method::Rmpc | Method::Fmpc | Method::Reference => None,
+            Method::Rmpc | Method::Fmpc | Method::Reference | Method::FmpcEnsemble => None,
         }
     }
 }

@@ -80,7 +80,10 @@ impl FamilyConfig {
             "adapt.lr",
             "must be positive",
         )?;
-        for (name, s) in [("rmpc", &self.rmpc), ("fmpc", &self.fmpc)] {
+        let planners = [("rmpc", &self.rmpc), ("fmpc", &self.fmpc)]
+            .into_iter()
+            .chain(self.fmpc_ensemble.as_ref().map(|s| ("fmpc_ensemble", s)));
+        for (name, s) in planners {
             check(
                 s.population > 0,
                 &format!("{name}.population"),
@@ -192,6 +195,15 @@ impl FamilyConfig {
                 check(v > 0, field, "must be at least 1 when aggregate.rounds > 0")?;
             }
         }
+        if let Some(e) = &self.ensemble {
+            e.validate().map_err(|e| format!("ensemble: {e}"))?;
+        }
+        check(
+            ag.rounds == 0 || !self.test.methods.iter().any(|m| m.uses_ensemble()),
+            "aggregate.rounds",
+            "must be 0 for the ensemble methods: their members train on the data stage alone \
+             (no aggregation rounds)",
+        )?;
         let rf = &self.reference;
         check(
             rf.kind != ReferenceKind::Sac || rf.load.is_some() || rf.steps > 0,

@@ -3,12 +3,14 @@
 
 use std::collections::BTreeMap;
 
-use super::model::ModelKind;
+use rayon::prelude::*;
+
+use super::model::{ModelKind, Trained};
 use super::{Pipeline, poisoned};
 use crate::report::FamilyOutcome;
 use crate::shard::{Scope, StageKind};
 use crate::{EpisodeResult, Method, RunnerError, RunnerResult, Split};
-use mac_rl::model::NeuralModel;
+use mac_rl::model::{Ensemble, EnsembleConfig, NeuralModel};
 
 impl Pipeline<'_, '_> {
     /// Runs (or surveys) every stage of family `name` within the pass's scope.
@@ -89,34 +91,39 @@ impl Pipeline<'_, '_> {
         } else {
             None
         };
-        // The two REPTILE models and the SAC reference do not depend on each other: all three
-        // train side by side on rayon's pool (results do not depend on the thread count).
-        type Models = BTreeMap<&'static str, (Option<NeuralModel>, String)>;
-        type Trained = Option<(&'static str, (Option<NeuralModel>, String))>;
+        // The REPTILE models (the two of Table I and the ensemble's members) and the SAC
+        // reference do not depend on each other: all train side by side on rayon's pool
+        // (results do not depend on the thread count).
+        type Models = BTreeMap<String, (Option<NeuralModel>, String)>;
+        let ensemble = cfg.ensemble_config();
         let train_models = || -> RunnerResult<Models> {
-            let mut models = BTreeMap::new();
             let Some((data, data_key)) = &data else {
-                return Ok(models);
+                return Ok(BTreeMap::new());
             };
-            let train = |kind: ModelKind| -> RunnerResult<Trained> {
-                let needed = methods.iter().any(|m| match kind {
-                    ModelKind::Mlp => m.uses_mlp(),
-                    ModelKind::Enn => m.uses_enn(),
-                });
-                if !(needed && scope.visits(kind.stage(), &methods)) {
-                    return Ok(None);
-                }
-                let (mut model, key) = self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
-                if let Some(model) = &mut model {
-                    *model.adapt_config_mut() = cfg.adapt.clone();
-                }
-                Ok(Some((kind.name(), (model, key))))
-            };
-            let (mlp, enn) = rayon::join(|| train(ModelKind::Mlp), || train(ModelKind::Enn));
-            for (kind, trained) in [mlp?, enn?].into_iter().flatten() {
-                models.insert(kind, trained);
+            let mut kinds = vec![ModelKind::Mlp, ModelKind::Enn];
+            if methods.iter().any(|m| m.uses_ensemble()) {
+                kinds.extend((0..ensemble.members).map(ModelKind::Member));
             }
-            Ok(models)
+            let trained = kinds
+                .into_par_iter()
+                .map(|kind| -> RunnerResult<Option<(String, _)>> {
+                    let needed = methods.iter().any(|m| match kind {
+                        ModelKind::Mlp => m.uses_mlp(),
+                        ModelKind::Enn => m.uses_enn(),
+                        ModelKind::Member(_) => m.uses_ensemble(),
+                    });
+                    if !(needed && scope.visits(kind.stage(), &methods)) {
+                        return Ok(None);
+                    }
+                    let (mut model, key) =
+                        self.model_stage(name, &spec, &cfg, kind, data, data_key)?;
+                    if let Some(model) = &mut model {
+                        *model.adapt_config_mut() = cfg.adapt.clone();
+                    }
+                    Ok(Some((kind.name(), (model, key))))
+                })
+                .collect::<RunnerResult<Vec<_>>>()?;
+            Ok(trained.into_iter().flatten().collect())
         };
         let train_reference = || {
             if methods.iter().any(|m| m.uses_reference())
@@ -129,8 +136,9 @@ impl Pipeline<'_, '_> {
             }
         };
         let (models, reference_policy) = rayon::join(train_models, train_reference);
-        let (models, reference_policy) = (models?, reference_policy?);
+        let (mut models, reference_policy) = (models?, reference_policy?);
         drop(data);
+        let ensemble = self.join_members(&mut models, &ensemble)?;
         let tasks: Vec<usize> = if cfg.test.tasks.is_empty() {
             (0..fam.test.len()).collect()
         } else {
@@ -143,19 +151,26 @@ impl Pipeline<'_, '_> {
             }
             // The reference alone runs without a model; its episodes are keyed by the
             // reference's own key (in the planner part).
-            let (model, model_key) = if method.uses_enn() || method.uses_mlp() {
+            let (model, model_key) = if method.uses_ensemble() {
+                let Some((model, key)) = &ensemble else {
+                    return Err(RunnerError::Config(format!(
+                        "internal: no ensemble for {method}"
+                    )));
+                };
+                (model.as_ref().map(Trained::Ensemble), key.as_str())
+            } else if method.uses_enn() || method.uses_mlp() {
                 let kind = if method.uses_enn() {
                     ModelKind::Enn
                 } else {
                     ModelKind::Mlp
                 };
-                let Some((model, model_key)) = models.get(kind.name()) else {
+                let Some((model, model_key)) = models.get(&kind.name()) else {
                     return Err(RunnerError::Config(format!(
                         "internal: no {} model for {method}",
                         kind.name()
                     )));
                 };
-                (model.as_ref(), model_key.as_str())
+                (model.as_ref().map(Trained::Single), model_key.as_str())
             } else {
                 (None, "")
             };
@@ -197,5 +212,35 @@ impl Pipeline<'_, '_> {
             stage_keys,
         }
         .with_posture_flag())
+    }
+}
+
+impl Pipeline<'_, '_> {
+    /// The ensemble of the trained members (taken out of `models`) and its key, when the
+    /// members were visited; its model is `None` in a survey.
+    #[allow(clippy::type_complexity)]
+    fn join_members(
+        &self,
+        models: &mut BTreeMap<String, (Option<NeuralModel>, String)>,
+        config: &EnsembleConfig,
+    ) -> RunnerResult<Option<(Option<Ensemble>, String)>> {
+        let mut members = Vec::new();
+        let mut keys = Vec::new();
+        for k in 0..config.members {
+            let Some((model, key)) = models.remove(&ModelKind::Member(k).name()) else {
+                return Ok(None);
+            };
+            members.push(model);
+            keys.push(key);
+        }
+        // The propagation and pessimism shape the meta-test, not the members.
+        let key = crate::store::stage_key(&("ensemble", &keys, config))?;
+        let model = members
+            .into_iter()
+            .collect::<Option<Vec<_>>>()
+            .map(|m| Ensemble::from_members(m, config.clone()))
+            .transpose()
+            .map_err(RunnerError::from)?;
+        Ok(Some((model, key)))
     }
 }

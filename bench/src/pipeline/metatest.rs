@@ -9,6 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::model::Trained;
 use super::{Pipeline, StageStatus, mpc_of, poisoned};
 use crate::metatest::{EpisodeSpec, run_episode, run_reference_episode};
 use crate::report::TaskRecord;
@@ -17,8 +18,7 @@ use crate::store::{derive_seed, ensure_dir, lock_work, read_json, stage_key, wri
 use crate::{
     EpisodeResult, FamilyConfig, FamilySpec, Method, MpcPlanner, RunnerError, RunnerResult,
 };
-use mac_rl::model::NeuralModel;
-use mac_rl::planner::{CemConfig, IcemConfig, Mac, MacConfig, MppiConfig, Planner, ShootingConfig};
+use mac_rl::planner::{CemConfig, IcemConfig, MacConfig, MppiConfig, Planner, ShootingConfig};
 use mac_rl::policy::Policy;
 
 impl Pipeline<'_, '_> {
@@ -30,7 +30,7 @@ impl Pipeline<'_, '_> {
         spec: &FamilySpec,
         cfg: &FamilyConfig,
         method: Method,
-        model: Option<&NeuralModel>,
+        model: Option<Trained<'_>>,
         model_key: &str,
         reference: Option<&(Option<Arc<dyn Policy>>, String)>,
         reference_index: usize,
@@ -201,14 +201,13 @@ impl Pipeline<'_, '_> {
                 )));
             };
             let mut planner: Box<dyn Planner> = match method {
-                Method::Mac | Method::MacPaper => Box::new(Mac::for_model(
+                Method::Mac | Method::MacPaper | Method::MacEnsemble => Box::new(model.mac(
                     MacConfig {
                         seed: planner_seed,
                         ..mac_cfg.clone()
                     },
                     spec.task.clone(),
                     policy()?.clone(),
-                    model,
                     reference_index,
                 )?),
                 _ => mpc_of(cfg, method)?.build(planner_seed, spec.task.clone())?,
@@ -217,7 +216,7 @@ impl Pipeline<'_, '_> {
                 &ep_spec,
                 built,
                 this.run.factory,
-                model,
+                model.dynamics(),
                 spec.task.as_ref(),
                 planner.as_mut(),
                 on_step,

@@ -341,7 +341,12 @@ impl<'a> Pipeline<'_, 'a> {
     /// Records an unfinished stage found by a survey.
     fn record_missing(&self, shard: Shard, stage: &str, key: &str) -> RunnerResult<()> {
         let family = shard.family.clone();
-        self.missing.lock().map_err(|_| poisoned())?.push(shard);
+        let mut missing = self.missing.lock().map_err(|_| poisoned())?;
+        // The ensemble's members are one shard: list it once.
+        if !missing.contains(&shard) {
+            missing.push(shard);
+        }
+        drop(missing);
         self.record(
             &family,
             stage,

@@ -1,6 +1,7 @@
 //! The model stages: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC),
 //! checkpointed and resumable, then the optional aggregation rounds.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use super::checkpoints::{
@@ -11,21 +12,31 @@ use super::{Done, Pipeline, StageStatus, mpc_of};
 use crate::shard::{Shard, StageKind};
 use crate::store::{ensure_dir, lock_work, read_json, stage_key, write_json};
 use crate::{FamilyConfig, FamilySpec, Method, RunnerError, RunnerResult};
+use mac_rl::data::Dataset;
 use mac_rl::meta::reptile_train;
-use mac_rl::model::{AdaptConfig, ModelConfig, NeuralModel};
+use mac_rl::model::{
+    AdaptConfig, DynamicsModel, Ensemble, ModelConfig, NeuralModel, bootstrap, member_seed,
+};
+use mac_rl::planner::{Mac, MacConfig, PlanError};
+use mac_rl::policy::Policy;
+use mac_rl::task::Task;
 
 /// Which trained model a method runs on.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub(super) enum ModelKind {
     Mlp,
     Enn,
+    /// Member `k` of the ENN ensemble: the ENN with seeds derived from `k`, trained on its own
+    /// bootstrap of the data.
+    Member(usize),
 }
 
 impl ModelKind {
-    pub(super) fn name(self) -> &'static str {
+    pub(super) fn name(self) -> String {
         match self {
-            ModelKind::Mlp => "mlp",
-            ModelKind::Enn => "enn",
+            ModelKind::Mlp => "mlp".into(),
+            ModelKind::Enn => "enn".into(),
+            ModelKind::Member(k) => format!("enn-member{k}"),
         }
     }
 
@@ -33,6 +44,7 @@ impl ModelKind {
         match self {
             ModelKind::Mlp => StageKind::Mlp,
             ModelKind::Enn => StageKind::Enn,
+            ModelKind::Member(_) => StageKind::Ensemble,
         }
     }
 
@@ -41,6 +53,7 @@ impl ModelKind {
         match self {
             ModelKind::Mlp => Method::Rmpc,
             ModelKind::Enn => Method::Fmpc,
+            ModelKind::Member(_) => Method::FmpcEnsemble,
         }
     }
 }
@@ -59,14 +72,24 @@ impl Pipeline<'_, '_> {
     ) -> RunnerResult<(Option<NeuralModel>, String)> {
         let started = Instant::now();
         let stage = format!("model {}", kind.name());
+        let member = match kind {
+            ModelKind::Member(k) => Some(k),
+            _ => None,
+        };
         let mcfg = ModelConfig {
             embedding_dim: match kind {
                 ModelKind::Mlp => 0,
-                ModelKind::Enn => cfg.model.embedding_dim,
+                ModelKind::Enn | ModelKind::Member(_) => cfg.model.embedding_dim,
             },
+            seed: member.map_or(cfg.model.seed, |k| member_seed(cfg.model.seed, k)),
             adapt: AdaptConfig::default(),
             ..cfg.model.clone()
         };
+        let reptile = match member {
+            Some(k) => Ensemble::member_reptile(&cfg.reptile, k),
+            None => cfg.reptile.clone(),
+        };
+        let ensemble = cfg.ensemble_config();
         let code = &self.run.provenance.code;
         let ag = &cfg.aggregate;
         let mpc = mpc_of(cfg, kind.method())?;
@@ -75,12 +98,15 @@ impl Pipeline<'_, '_> {
             data_key,
             kind.name(),
             &mcfg,
-            &cfg.reptile,
+            &reptile,
             (&code.version, &code.model),
         );
         // Without aggregation the key is what it was before aggregation existed. With it, the
-        // planner, the adaptation and all their code shape the data.
-        let key = if ag.rounds == 0 {
+        // planner, the adaptation and all their code shape the data. A member's key holds its
+        // bootstrap draw, not the ensemble's size: a larger ensemble reuses the smaller one's.
+        let key = if let Some(k) = member {
+            stage_key(&(base, ("bootstrap", ensemble.bootstrap, ensemble.seed, k)))?
+        } else if ag.rounds == 0 {
             stage_key(&base)?
         } else {
             stage_key(&(base, ag, mpc.planner(mpc.seed), &cfg.adapt, &code.metatest))?
@@ -116,6 +142,14 @@ impl Pipeline<'_, '_> {
             lock = Some(lock_work(&dir, |l| self.observer().note(l))?);
         }
         let data = data.get()?;
+        let drawn;
+        let data: &[Dataset] = match member {
+            Some(k) if ensemble.bootstrap => {
+                drawn = bootstrap(data, member_seed(ensemble.seed, k));
+                &drawn
+            }
+            _ => data,
+        };
         ensure_dir(&dir)?;
         let (sd, ad) = (spec.task.observation_dim(), spec.task.action_dim());
         let latest = latest_checkpoint(&dir)?;
@@ -169,7 +203,7 @@ impl Pipeline<'_, '_> {
         // Resuming an aggregation round: meta-training itself is done.
         let meta_done = round.is_some();
         if !meta_done {
-            reptile_train(&mut model, data, &cfg.reptile, start, |m, p| {
+            reptile_train(&mut model, data, &reptile, start, |m, p| {
                 losses.push(p.loss);
                 bar.set(p.iteration as u64);
                 if p.iteration % 10 == 0 || p.iteration == p.iterations {
@@ -279,5 +313,38 @@ impl Pipeline<'_, '_> {
             &format!("final inner loss {last}"),
         )?;
         Ok((Some(model), key))
+    }
+}
+
+/// A trained model a meta-test runs on: one network, or the ensemble of the methods beyond the
+/// paper.
+#[derive(Clone, Copy)]
+pub(super) enum Trained<'a> {
+    Single(&'a NeuralModel),
+    Ensemble(&'a Ensemble),
+}
+
+impl<'a> Trained<'a> {
+    /// The model behind the [`DynamicsModel`] contract.
+    pub(super) fn dynamics(self) -> &'a dyn DynamicsModel {
+        match self {
+            Trained::Single(m) => m,
+            Trained::Ensemble(e) => e,
+        }
+    }
+
+    /// MAC on this model, its reference context the reference task's embedding (every
+    /// member's, for the ensemble).
+    pub(super) fn mac(
+        self,
+        cfg: MacConfig,
+        task: Arc<dyn Task>,
+        policy: Arc<dyn Policy>,
+        reference_task: usize,
+    ) -> Result<Mac, PlanError> {
+        match self {
+            Trained::Single(m) => Mac::for_model(cfg, task, policy, m, reference_task),
+            Trained::Ensemble(e) => Mac::for_ensemble(cfg, task, policy, e, reference_task),
+        }
     }
 }

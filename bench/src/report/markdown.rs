@@ -43,9 +43,12 @@ impl TableRow {
         Some(100.0 * p.either as f64 / self.env_steps.max(1) as f64)
     }
 
-    /// The totals of Table I's five methods ([`Method::ALL`]), as cells joined by ` | `.
+    /// The totals of Table I's methods and the reference alone
+    /// ([`Method::TABLE_AND_REFERENCE`]), as cells joined by ` | `.
     pub(crate) fn total_cells(&self) -> String {
-        Method::ALL.map(|m| self.total_cell(m)).join(" | ")
+        Method::TABLE_AND_REFERENCE
+            .map(|m| self.total_cell(m))
+            .join(" | ")
     }
 }
 
@@ -108,7 +111,7 @@ pub fn markdown(rows: &[TableRow], stages: &[StageRecord]) -> String {
         .iter()
         .copied()
         .filter(|m| *m != Method::MacPaper || !methods.contains(&Method::Mac))
-        .filter(|m| *m != Method::Reference)
+        .filter(|m| *m != Method::Reference && m.in_table())
         .collect();
     let _ = write!(s, "| Environment | tasks | env steps |");
     for m in &methods {

@@ -196,8 +196,9 @@ pub struct Paired {
 
 /// The paired differences every table gives, when both methods ran: the paper's claims (MAC
 /// over both baselines, FMPC over RMPC), the paper's MAC likewise, and each MAC against the
-/// reference it follows.
-pub const PAIRS: [(Method, Method); 7] = [
+/// reference it follows; beyond the paper, each ensemble method against its single-network
+/// self, and MAC against FMPC on the ensemble.
+pub const PAIRS: [(Method, Method); 10] = [
     (Method::Mac, Method::Fmpc),
     (Method::Mac, Method::Rmpc),
     (Method::MacPaper, Method::Fmpc),
@@ -205,6 +206,9 @@ pub const PAIRS: [(Method, Method); 7] = [
     (Method::Fmpc, Method::Rmpc),
     (Method::Mac, Method::Reference),
     (Method::MacPaper, Method::Reference),
+    (Method::FmpcEnsemble, Method::Fmpc),
+    (Method::MacEnsemble, Method::Mac),
+    (Method::MacEnsemble, Method::FmpcEnsemble),
 ];
 
 impl TableRow {
