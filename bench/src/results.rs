@@ -324,6 +324,79 @@ pub fn headline(all: &[Published]) -> String {
     s
 }
 
+/// The "Beyond the paper" table: every published row of the `beyond` preset (validation split
+/// first), the ensemble methods beside their single-network selves, each total with its
+/// interval, the share of steps upside down or rolling, the paired verdicts of the ensemble
+/// against the single network, and the paper's FMPC for the family.
+pub fn beyond_block(all: &[Published]) -> String {
+    let mut shown: Vec<&Published> = all.iter().filter(|p| p.preset == "beyond").collect();
+    if shown.is_empty() {
+        return "No `beyond` run summary is published yet.\n".into();
+    }
+    shown.sort_by_key(|p| (p.split != "validation", p.family.clone()));
+    let methods = [
+        Method::Fmpc,
+        Method::FmpcEnsemble,
+        Method::Mac,
+        Method::MacEnsemble,
+        Method::Reference,
+    ];
+    let mut s = String::from(
+        "| split | Environment | FMPC | FMPC ensemble | MAC | MAC ensemble | reference alone | \
+         upside down or rolling: FMPC / FMPC ensemble / MAC / MAC ensemble | FMPC ensemble > \
+         FMPC | MAC ensemble > MAC | paper FMPC |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in &shown {
+        for r in &p.table.rows {
+            let cells: Vec<String> = methods.iter().map(|m| r.total_cell(*m)).collect();
+            let flipped: Vec<String> = methods[..4]
+                .iter()
+                .map(|m| {
+                    r.flipped_percent(*m)
+                        .map_or("–".into(), |x| format!("{x:.1} %"))
+                })
+                .collect();
+            let verdict = |a: Method, b: Method| {
+                r.paired(a, b).map_or("–".into(), |d| {
+                    format!(
+                        "{} ({})",
+                        d.verdict.word(),
+                        super::report::markdown::with_interval(d.total, d.interval)
+                    )
+                })
+            };
+            let paper = super::paper::paper_row(&r.family)
+                .and_then(|q| q.total(Method::Fmpc))
+                .map_or("–".into(), |x| format!("{x:.0}"));
+            let _ = writeln!(
+                s,
+                "| {} | {} ({} seeds) | {} | {} | {} | {} | {paper} |",
+                p.split,
+                r.title,
+                r.seeds,
+                cells.join(" | "),
+                flipped.join(" / "),
+                verdict(Method::FmpcEnsemble, Method::Fmpc),
+                verdict(Method::MacEnsemble, Method::Mac),
+            );
+        }
+    }
+    let _ = writeln!(s);
+    for p in &shown {
+        let _ = writeln!(
+            s,
+            "- {} split, {}: {} (`results/beyond/{}/{}/`)",
+            p.split,
+            p.family,
+            p.provenance_line(),
+            p.split,
+            p.family
+        );
+    }
+    s
+}
+
 /// The results page: every published summary, preset by preset, with its full report.
 pub fn results_page(all: &[Published]) -> String {
     let mut s = String::new();
@@ -524,6 +597,7 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "urdf-corpus",
             super::corpus::page_block(&repo.join("results/urdf-corpus"))?,
         ),
+        ("docs/analysis/beyond.md", "beyond", beyond_block(&all)),
         (
             "docs/analysis/planners.md",
             "oracle",

@@ -1,6 +1,6 @@
 //! The pages with generated blocks (README's headline, docs/results.md, docs/deviations.md,
 //! docs/analysis/quick-preset.md, docs/performance.md, the URDF corpus of
-//! backends/rapier/README.md)
+//! backends/rapier/README.md, docs/analysis/beyond.md)
 //! are what `mac-bench docs` renders from `results/` and the presets: no figure is typed.
 
 use std::path::Path;
@@ -9,7 +9,7 @@ use std::path::Path;
 fn the_committed_pages_are_the_generated_ones() {
     let repo = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let pages = mac_bench::results::generated_pages(repo).expect("pages render");
-    assert_eq!(pages.len(), 8);
+    assert_eq!(pages.len(), 9);
     let stale: Vec<String> = pages
         .iter()
         .filter(|(rel, text)| {
