@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
 use crate::model::{ModelError, NeuralModel, Prepared};
-use crate::nn::{Grads, Mlp, SgdMomentum, Tape, mse_grad};
+use crate::nn::{Grads, Mlp, SgdMomentum, Tape};
 
 /// How the task of each iteration is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -255,7 +255,11 @@ impl Inner {
     fn new(model: &NeuralModel, cfg: &ReptileConfig, parallel_slots: bool) -> Self {
         let net = model.net();
         let (lr, mu) = (cfg.inner_lr as f32, cfg.momentum as f32);
-        let sd = net.output_dim();
+        // Targets are state deltas; a Gaussian head outputs twice as many columns.
+        let (sd, out) = (
+            crate::model::DynamicsModel::state_dim(model),
+            net.output_dim(),
+        );
         let din = net.input_dim() - model.embedding_dim();
         let tape = if parallel_slots {
             // The slots already fill the cores.
@@ -271,7 +275,7 @@ impl Inner {
             tape,
             x: vec![0.0; cfg.batch_size * din],
             y: vec![0.0; cfg.batch_size * sd],
-            dout: vec![0.0; cfg.batch_size * sd],
+            dout: vec![0.0; cfg.batch_size * out],
             idx: vec![0; cfg.batch_size],
         }
     }
@@ -298,7 +302,7 @@ impl Inner {
             }
             data.gather(&self.idx, &mut self.x, &mut self.y);
             let pred = self.tape.forward(&self.phi, &self.x, n, &self.h);
-            sum += mse_grad(pred, &self.y, &mut self.dout);
+            sum += theta.loss_of(pred, &self.y, Some(&mut self.dout));
             let keep = self.opt.momentum;
             let has_h = !self.h.is_empty();
             self.tape.backward(

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Context, FrozenNet, ModelError, NeuralModel};
 use crate::data::{Dataset, Transition};
-use crate::nn::{Adam, Grads, Mlp, Tape, mse_grad};
+use crate::nn::{Adam, Grads, Mlp, Tape};
 
 /// How the starting embedding is chosen from the training embeddings.
 ///
@@ -238,7 +238,7 @@ fn frozen(
     let reusable = slot
         .as_mut()
         .and_then(Arc::get_mut)
-        .filter(|f| f.has_shape(sd, ad, net.activation(), &net.sizes()[1..]));
+        .filter(|f| f.has_shape(sd, ad, net.activation(), &model.frozen_widths()));
     match reusable {
         Some(f) => model.freeze_into(net, h, f)?,
         None => *slot = Some(Arc::new(model.freeze_with(net, h)?)),
@@ -324,7 +324,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
         };
         let n = phi.n_params();
         grad.resize(n, 0.0);
-        dout.resize(prepared.targets.len(), 0.0);
+        dout.resize(prepared.rows * theta.output_dim(), 0.0);
         grad_h.resize(h.len(), 0.0);
         let adam_w = fresh_adam(adam_w, n, cfg.lr);
         let adam_h = fresh_adam(adam_h, h.len(), cfg.lr);
@@ -337,7 +337,7 @@ fn adapt_prepared(model: &NeuralModel, prepared: &super::Prepared) -> Result<Con
                 phi
             };
             let pred = tape.forward(net, &prepared.inputs, prepared.rows, &h);
-            loss_after = mse_grad(pred, &prepared.targets, dout);
+            loss_after = model.loss_of(pred, &prepared.targets, Some(&mut dout[..]));
             if step == 0 {
                 loss_before = loss_after;
             }

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::adapt::AdaptConfig;
 use super::{Context, DynamicsModel, FrozenNet, ModelError, Normalizer, Window, check_batch};
 use crate::data::Dataset;
-use crate::nn::{Activation, Mlp, Tape, uniform};
+use crate::nn::{Activation, LogVarBounds, Mlp, Tape, gaussian_nll, mse_grad, uniform};
 
 mod file;
 
@@ -29,6 +29,14 @@ pub struct ModelConfig {
     /// that range within seconds and would feed the network inputs it never saw, while the
     /// dynamics do not depend on them. Default none.
     pub ignored_inputs: Vec<usize>,
+    /// A Gaussian head (PETS): the network predicts a mean and a log-variance per delta
+    /// component and trains on the Gaussian negative log-likelihood, the log-variance
+    /// soft-bounded ([`LogVarBounds::PETS`], fixed, not learned as in PETS). Planning uses the
+    /// mean (the frozen network keeps only the mean columns: no extra cost per row);
+    /// [`NeuralModel::aleatoric_std`] gives the predicted noise. Default false (the paper's
+    /// mean-squared-error regression).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub gaussian: bool,
     /// Online adaptation (FAMLE) settings.
     pub adapt: AdaptConfig,
 }
@@ -41,6 +49,7 @@ impl Default for ModelConfig {
             embedding_dim: 8,
             seed: 0,
             ignored_inputs: Vec::new(),
+            gaussian: false,
             adapt: AdaptConfig::default(),
         }
     }
@@ -125,7 +134,11 @@ impl NeuralModel {
         let mut rng = StdRng::seed_from_u64(config.seed);
         let mut sizes = vec![state_dim + action_dim + config.embedding_dim];
         sizes.extend(&config.hidden);
-        sizes.push(state_dim);
+        sizes.push(if config.gaussian {
+            2 * state_dim
+        } else {
+            state_dim
+        });
         let net = Mlp::new(&sizes, config.activation, &mut rng)
             .map_err(|e| ModelError::Config(e.to_string()))?;
         let embeddings = (config.embedding_dim > 0)
@@ -262,22 +275,37 @@ impl NeuralModel {
         }
     }
 
-    /// Mean squared error of the normalised delta on `data` with embedding `h` (empty for a
+    /// The training loss of network outputs `pred` against normalised delta `targets`: the
+    /// mean squared error, or with a Gaussian head its negative log-likelihood
+    /// ([`gaussian_nll`]). With `grad` it receives `∂L/∂pred`.
+    pub fn loss_of(&self, pred: &[f32], targets: &[f32], grad: Option<&mut [f32]>) -> f32 {
+        if self.config.gaussian {
+            return gaussian_nll(pred, targets, self.state_dim, grad, LogVarBounds::PETS);
+        }
+        match grad {
+            Some(g) => mse_grad(pred, targets, g),
+            None => {
+                let n = pred.len().max(1) as f64;
+                let se: f64 = pred
+                    .iter()
+                    .zip(targets)
+                    .map(|(p, t)| f64::from((p - t) * (p - t)))
+                    .sum();
+                (se / n) as f32
+            }
+        }
+    }
+
+    /// The training loss ([`NeuralModel::loss_of`]) on `data` with embedding `h` (empty for a
     /// plain MLP), by the fused forward pass on `tape`.
     pub fn loss_with(&self, tape: &mut Tape, data: &Prepared, h: &[f32]) -> f32 {
         let pred = tape.forward(&self.net, &data.inputs, data.rows, h);
-        let n = pred.len().max(1) as f64;
-        let se: f64 = pred
-            .iter()
-            .zip(&data.targets)
-            .map(|(p, t)| f64::from((p - t) * (p - t)))
-            .sum();
-        (se / n) as f32
+        self.loss_of(pred, &data.targets, None)
     }
 
     /// Window loss under every training embedding at once (one forward pass of
-    /// `n_tasks × window` rows): entry `i` is the mean squared normalised error with `h_i`,
-    /// i.e. the negative log-likelihood up to constants.
+    /// `n_tasks × window` rows): entry `i` is the loss ([`NeuralModel::loss_of`]) with `h_i`,
+    /// i.e. the negative log-likelihood up to constants and scale.
     pub fn embedding_losses(&self, window: &Prepared) -> Vec<f32> {
         let Some(e) = &self.embeddings else {
             return Vec::new();
@@ -292,17 +320,74 @@ impl NeuralModel {
             }
         }
         let pred = self.net.forward(&x, k * o);
-        let sd = self.state_dim;
-        pred.chunks_exact(o * sd)
-            .map(|p| {
-                let se: f64 = p
-                    .iter()
-                    .zip(&window.targets)
-                    .map(|(p, t)| f64::from((p - t) * (p - t)))
-                    .sum();
-                (se / (o * sd).max(1) as f64) as f32
-            })
+        let width = self.net.output_dim();
+        pred.chunks_exact(o * width)
+            .map(|p| self.loss_of(p, &window.targets, None))
             .collect()
+    }
+
+    /// Predicted noise of the next state (a Gaussian head's standard deviation, in state
+    /// units) for each row of `states` and `actions` under embedding `h` (ignored for a plain
+    /// MLP), from the meta-trained weights (adaptation refits the mean only). `None` without a
+    /// Gaussian head.
+    pub fn aleatoric_std(
+        &self,
+        states: &[f32],
+        actions: &[f32],
+        h: Option<&[f32]>,
+    ) -> Result<Option<Vec<f32>>, ModelError> {
+        if !self.config.gaussian {
+            return Ok(None);
+        }
+        let (sd, ad) = (self.state_dim, self.action_dim);
+        if !states.len().is_multiple_of(sd) || actions.len() != states.len() / sd * ad {
+            return Err(ModelError::Shape {
+                what: "actions",
+                expected: states.len() / sd * ad,
+                got: actions.len(),
+            });
+        }
+        let rows = states.len() / sd;
+        let mut x = self.normalizer.inputs(states, actions);
+        let d = self.embedding_dim();
+        if d > 0 {
+            let h = h.ok_or_else(|| ModelError::Context("an ENN needs an embedding".into()))?;
+            if h.len() != d {
+                return Err(ModelError::Shape {
+                    what: "embedding",
+                    expected: d,
+                    got: h.len(),
+                });
+            }
+            let din = sd + ad;
+            x = x
+                .chunks_exact(din)
+                .flat_map(|r| r.iter().chain(h).copied())
+                .collect();
+        }
+        let out = self.net.forward(&x, rows);
+        let (_, dsig) = self.delta_stats();
+        Ok(Some(
+            out.chunks_exact(2 * sd)
+                .flat_map(|r| {
+                    r[sd..]
+                        .iter()
+                        .zip(&dsig)
+                        .map(|(&raw, &sig)| (0.5 * LogVarBounds::PETS.apply(raw).0).exp() * sig)
+                        .collect::<Vec<_>>()
+                })
+                .collect(),
+        ))
+    }
+
+    /// The widths of the frozen network's layers (the hidden widths, then the state delta:
+    /// a Gaussian head's log-variance columns are not frozen).
+    pub(crate) fn frozen_widths(&self) -> Vec<usize> {
+        let mut w = self.net.sizes()[1..].to_vec();
+        if let Some(last) = w.last_mut() {
+            *last = self.state_dim;
+        }
+        w
     }
 
     /// Freezes the model with embedding `h` (ignored for a plain MLP) into the planner's fused
@@ -319,8 +404,8 @@ impl NeuralModel {
     ) -> Result<FrozenNet, ModelError> {
         // The model's own widths (its last layer is a state delta, which `zeros` requires);
         // `freeze_into` refuses a `net` of another shape.
-        let widths = &self.net.sizes()[1..];
-        let mut out = FrozenNet::zeros(self.state_dim, self.action_dim, net.activation(), widths);
+        let widths = self.frozen_widths();
+        let mut out = FrozenNet::zeros(self.state_dim, self.action_dim, net.activation(), &widths);
         self.freeze_into(net, h, &mut out)?;
         Ok(out)
     }
@@ -337,8 +422,8 @@ impl NeuralModel {
     ) -> Result<(), ModelError> {
         let (sd, ad) = (self.state_dim, self.action_dim);
         let din = sd + ad;
-        let widths = &net.sizes()[1..];
-        if net.sizes() != self.net.sizes() || !out.has_shape(sd, ad, net.activation(), widths) {
+        let widths = self.frozen_widths();
+        if net.sizes() != self.net.sizes() || !out.has_shape(sd, ad, net.activation(), &widths) {
             return Err(ModelError::Context("network of another shape".into()));
         }
         let h = match (&self.embeddings, h) {
@@ -361,25 +446,33 @@ impl NeuralModel {
         let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
         let (dmu, dsig) = self.delta_stats();
         for (i, (w, b)) in out.params_mut().enumerate() {
-            b.copy_from_slice(net.bias(i));
+            // A Gaussian head's last layer: only its mean columns (the first `sd`) are frozen.
+            let (wi, bi) = (net.weight(i), net.bias(i));
+            let full = bi.len();
+            b.copy_from_slice(&bi[..b.len()]);
             if i == 0 {
                 // First layer: inputs were (x − μ) / σ, then the embedding rows.
-                let w0 = net.weight(0);
+                // (Without hidden layers it is also the last: strided by the full width.)
                 let width0 = b.len();
                 for r in 0..din {
                     for j in 0..width0 {
-                        let v = w0[r * width0 + j];
+                        let v = wi[r * full + j];
                         w[r * width0 + j] = v * inv_sigma[r];
                         b[j] -= mu[r] * inv_sigma[r] * v;
                     }
                 }
                 for (k, hk) in h.unwrap_or_default().iter().enumerate() {
                     for j in 0..width0 {
-                        b[j] += hk * w0[(din + k) * width0 + j];
+                        b[j] += hk * wi[(din + k) * full + j];
                     }
                 }
+            } else if full == b.len() {
+                w.copy_from_slice(wi);
             } else {
-                w.copy_from_slice(net.weight(i));
+                let kept = b.len();
+                for (dst, src) in w.chunks_exact_mut(kept).zip(wi.chunks_exact(full)) {
+                    dst.copy_from_slice(&src[..kept]);
+                }
             }
             if i == last {
                 // Last layer: outputs were (Δ − μ_Δ) / σ_Δ.

@@ -41,7 +41,7 @@ pub use gemm::Threads;
 pub use mlp::Mlp;
 pub use optim::{Adam, AdamState, SgdMomentum};
 pub use simd::vector_isa;
-pub use tape::{Grads, Tape, mse_grad};
+pub use tape::{Grads, LogVarBounds, Tape, gaussian_nll, mse_grad};
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};

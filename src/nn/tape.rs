@@ -60,6 +60,87 @@ pub fn mse_grad(pred: &[f32], target: &[f32], grad: &mut [f32]) -> f32 {
     (sum / f64::from(n)) as f32
 }
 
+/// Soft bounds of a Gaussian head's log-variance (PETS): the raw output `r` becomes
+/// `v = max − softplus(max − r)`, then `min + softplus(v − min)`, smooth and inside
+/// `(min, max)` (up to softplus's tail), so the variance can neither vanish nor explode where
+/// the data says nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogVarBounds {
+    /// Upper bound of the log-variance.
+    pub max: f32,
+    /// Lower bound of the log-variance.
+    pub min: f32,
+}
+
+impl LogVarBounds {
+    /// PETS's initial bounds, for unit-variance targets: log-variance in (−10, 0.5).
+    pub const PETS: LogVarBounds = LogVarBounds {
+        max: 0.5,
+        min: -10.0,
+    };
+
+    /// The bounded log-variance of raw output `r` and its derivative `dv/dr`.
+    pub fn apply(self, r: f32) -> (f32, f32) {
+        let (a, da) = softplus(self.max - r);
+        let v = self.max - a;
+        let (b, db) = softplus(v - self.min);
+        // dv/dr = σ(max − r) (from the first softplus), then σ(v − min).
+        (self.min + b, da * db)
+    }
+}
+
+/// `softplus(x) = ln(1 + eˣ)` and its derivative `σ(x)`, stable for large |x|.
+fn softplus(x: f32) -> (f32, f32) {
+    let sig = 1.0 / (1.0 + (-x).exp());
+    let sp = if x > 20.0 {
+        x
+    } else if x < -20.0 {
+        x.exp()
+    } else {
+        x.exp().ln_1p()
+    };
+    (sp, sig)
+}
+
+/// Gaussian negative log-likelihood of `target` (`rows × d`) under a head whose rows of `pred`
+/// are `[μ (d), raw log-variance (d)]`, the log-variance soft-bounded by `bounds`: the mean over
+/// the `rows × d` outputs of `(μ − y)²·e^(−v) + v` (twice the NLL without its constant), as
+/// PETS trains its members. With `grad` (`rows × 2d`) it receives `∂L/∂pred`. Returns the loss.
+pub fn gaussian_nll(
+    pred: &[f32],
+    target: &[f32],
+    d: usize,
+    mut grad: Option<&mut [f32]>,
+    bounds: LogVarBounds,
+) -> f32 {
+    assert!(
+        d > 0
+            && target.len().is_multiple_of(d)
+            && pred.len() == 2 * target.len()
+            && grad.as_ref().is_none_or(|g| g.len() >= pred.len()),
+        "gaussian_nll: sizes"
+    );
+    let n = target.len().max(1) as f32;
+    let mut sum = 0.0f64;
+    for (r, (p, t)) in pred
+        .chunks_exact(2 * d)
+        .zip(target.chunks_exact(d))
+        .enumerate()
+    {
+        for j in 0..d {
+            let (v, dv) = bounds.apply(p[d + j]);
+            let e = p[j] - t[j];
+            let inv = (-v).exp();
+            sum += f64::from(e * e * inv + v);
+            if let Some(g) = grad.as_deref_mut() {
+                g[r * 2 * d + j] = 2.0 * e * inv / n;
+                g[r * 2 * d + d + j] = (1.0 - e * e * inv) * dv / n;
+            }
+        }
+    }
+    (sum / f64::from(n)) as f32
+}
+
 impl Tape {
     /// An empty tape whose large products may use rayon's pool.
     pub fn new() -> Self {
@@ -393,6 +474,43 @@ mod tests {
             let down = mse_grad(&q, &t, &mut scratch);
             assert!((g[i] - (up - down) / 2e-3).abs() < 1e-3);
         }
+    }
+
+    #[test]
+    fn gaussian_nll_gradient_matches_finite_differences_and_bounds_hold() {
+        // Two rows of d = 2: means, then raw log-variances (one far outside the bounds).
+        let p = [0.3f32, -1.2, 0.2, -0.4, 2.0, 0.1, 3.0, -14.0];
+        // The last mean lies close to its target: at a log-variance near −10 a larger error
+        // would make the loss too large for f32 finite differences.
+        let t = [0.1f32, 0.4, 1.0, 0.098];
+        let b = LogVarBounds::PETS;
+        let mut g = [0.0f32; 8];
+        let l = gaussian_nll(&p, &t, 2, Some(&mut g), b);
+        assert!(l.is_finite());
+        assert_eq!(l, gaussian_nll(&p, &t, 2, None, b));
+        for i in 0..8 {
+            let mut q = p;
+            q[i] += 1e-3;
+            let up = gaussian_nll(&q, &t, 2, None, b);
+            q[i] -= 2e-3;
+            let down = gaussian_nll(&q, &t, 2, None, b);
+            let fd = (up - down) / 2e-3;
+            assert!(
+                (g[i] - fd).abs() < 2e-3 * (1.0 + fd.abs()),
+                "{i}: {} vs {fd}",
+                g[i]
+            );
+        }
+        for r in [-1e3f32, -14.0, 0.0, 3.0, 1e3] {
+            let (v, dv) = b.apply(r);
+            // Up to softplus's tail: 0.5 − 10.5 + softplus(10.5) exceeds 0.5 by 3e-5.
+            assert!(
+                v > b.min - 1e-3 && v < b.max + 1e-3 && (0.0..=1.0).contains(&dv),
+                "{r}"
+            );
+        }
+        // Inside the bounds the head's log-variance is nearly the raw output.
+        assert!((b.apply(-3.0).0 + 3.0).abs() < 0.25);
     }
 
     #[test]
