@@ -193,3 +193,137 @@ fn pessimistic_ts_inf_stops_exploiting_one_members_error() {
         "TS∞ κ 1 reward {pess_reward} vs the mean's {mean_reward}"
     );
 }
+
+/// Under TS∞ a candidate stays on one member for the whole horizon: member k moves the robot
+/// by 10^k in x per step, so a state member k is asked about must be a multiple of 10^k below
+/// 10^k·H (a particle that had gone through another member would carry its digit). Every
+/// MPC planner is checked.
+#[test]
+fn ts_inf_keeps_each_particle_on_its_member_across_the_horizon() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    const H: usize = 6;
+    let calls: Arc<Vec<AtomicUsize>> = Arc::new((0..3).map(|_| AtomicUsize::new(0)).collect());
+    type Row = Box<dyn Fn(&[f32], &[f32], &mut [f32]) + Send + Sync>;
+    let member = |k: usize| {
+        let calls = calls.clone();
+        let step = 10f32.powi(k as i32);
+        let f: Row = Box::new(move |s: &[f32], _a: &[f32], o: &mut [f32]| {
+            calls[k].fetch_add(1, Ordering::Relaxed);
+            let t = s[0] / step;
+            assert!(
+                t.fract() == 0.0 && (0.0..H as f32).contains(&t),
+                "member {k} asked about x = {}: another member's step is in it",
+                s[0]
+            );
+            o[0] = s[0] + step;
+            o[1] = s[1];
+        });
+        FnModel::new(2, 2, f)
+    };
+    let config = EnsembleConfig {
+        members: 3,
+        propagation: Propagation::TsInf,
+        ..EnsembleConfig::default()
+    };
+    let ens = Ensemble::from_members((0..3).map(member).collect(), config).unwrap();
+    let ctx = ens.adapt(&Window::new(1)).unwrap();
+    let task: Arc<dyn Task> = Arc::new(ToyRun);
+    let planners: Vec<Box<dyn Planner>> = vec![
+        Box::new(
+            RandomShooting::new(
+                ShootingConfig {
+                    population: 50,
+                    horizon: H,
+                    ..ShootingConfig::default()
+                },
+                task.clone(),
+            )
+            .unwrap(),
+        ),
+        Box::new(
+            mac_rl::planner::Cem::new(
+                mac_rl::planner::CemConfig {
+                    population: 40,
+                    horizon: H,
+                    iterations: 2,
+                    elites: 5,
+                    ..mac_rl::planner::CemConfig::default()
+                },
+                task.clone(),
+            )
+            .unwrap(),
+        ),
+        Box::new(
+            mac_rl::planner::Mppi::new(
+                mac_rl::planner::MppiConfig {
+                    population: 40,
+                    horizon: H,
+                    ..mac_rl::planner::MppiConfig::default()
+                },
+                task.clone(),
+            )
+            .unwrap(),
+        ),
+        Box::new(
+            mac_rl::planner::Icem::new(
+                mac_rl::planner::IcemConfig {
+                    population: 40,
+                    horizon: H,
+                    elites: 5,
+                    ..mac_rl::planner::IcemConfig::default()
+                },
+                task.clone(),
+            )
+            .unwrap(),
+        ),
+    ];
+    for mut p in planners {
+        p.plan(&[0.0, 0.0], &ens, &ctx).unwrap();
+    }
+    // Every member rolled candidates out.
+    for (k, c) in calls.iter().enumerate() {
+        assert!(c.load(Ordering::Relaxed) >= 4 * H, "member {k}");
+    }
+}
+
+/// Members trained and a TS∞ iCEM plan made on one thread and on two give the same bits.
+#[test]
+fn an_ensemble_trains_and_plans_alike_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (ens, w) = trained(Propagation::TsInf);
+            let ctx = ens.adapt(&w).unwrap();
+            let mut icem = mac_rl::planner::Icem::new(
+                mac_rl::planner::IcemConfig {
+                    population: 64,
+                    horizon: 5,
+                    elites: 8,
+                    seed: 3,
+                    ..mac_rl::planner::IcemConfig::default()
+                },
+                Arc::new(ToyRun),
+            )
+            .unwrap();
+            let obs = [0.2, -0.1];
+            let actions: Vec<Vec<f64>> = (0..3)
+                .map(|_| icem.plan(&obs, &ens, &ctx).unwrap())
+                .collect();
+            let weights: Vec<Vec<f32>> = ens
+                .members()
+                .iter()
+                .map(|m| m.net().params().to_vec())
+                .collect();
+            (weights, actions)
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(
+        one.0 == two.0,
+        "member weights differ between 1 and 2 threads"
+    );
+    assert_eq!(one.1, two.1);
+}
