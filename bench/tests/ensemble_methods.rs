@@ -10,7 +10,10 @@ use std::path::Path;
 mod common;
 use common::{FMPC_SECONDS, run_silent, toy_config};
 
-use mac_bench::{ConfigLoader, RunSummary, StageStatus, ToyFactory};
+use mac_bench::{
+    ConfigLoader, Provenance, Run, RunSummary, Shard, Silent, StageKind, StageStatus, ToyFactory,
+    missing_work, run_shard,
+};
 
 fn sets(extra: &[&str]) -> Vec<String> {
     let mut v: Vec<String> = FMPC_SECONDS
@@ -147,4 +150,48 @@ fn settings_the_members_cannot_run_under_are_errors_naming_the_field() {
             .to_string();
         assert!(err.contains(field), "{extra:?}: {err}");
     }
+}
+
+/// The members are one shard (one cluster job): a survey lists the `ensemble` stage once, and
+/// running it trains every member, after which the survey lists the episodes only.
+#[test]
+fn the_members_are_one_shard() {
+    let root =
+        std::env::temp_dir().join(format!("mac-bench-ensemble-shard-{}", std::process::id()));
+    std::fs::remove_dir_all(&root).ok();
+    let s = sets(&["ensemble.members=3"]);
+    let s: Vec<&str> = s.iter().map(String::as_str).collect();
+    let cfg = toy_config(&s);
+    let spec = Run {
+        config: &cfg,
+        factory: &ToyFactory,
+        out_dir: root.join("run"),
+        cache_dir: None,
+        observer: &Silent,
+        provenance: Provenance::default(),
+    };
+    let todo = missing_work(&spec).unwrap();
+    let ensemble: Vec<&Shard> = todo
+        .iter()
+        .filter(|s| s.stage == StageKind::Ensemble)
+        .collect();
+    assert_eq!(
+        ensemble,
+        [&Shard::stage(StageKind::Ensemble, "toy")],
+        "{todo:?}"
+    );
+    let done = run_shard(&spec, &Shard::stage(StageKind::Ensemble, "toy")).unwrap();
+    for k in 0..3 {
+        assert_eq!(
+            status(&done, &format!("model enn-member{k}")).unwrap().0,
+            StageStatus::Computed
+        );
+    }
+    let left = missing_work(&spec).unwrap();
+    assert!(
+        left.iter()
+            .all(|s| s.stage != StageKind::Ensemble && s.stage != StageKind::Data),
+        "{left:?}"
+    );
+    std::fs::remove_dir_all(&root).ok();
 }
