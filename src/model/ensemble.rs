@@ -9,7 +9,9 @@
 //! once per member and scores `mean − κ·std` of the members' returns.
 //!
 //! Each control step every member adapts from the same window (its own embedding choice and
-//! gradient steps), the members in parallel.
+//! gradient steps), the members in parallel. Members may carry Gaussian heads
+//! ([`ModelConfig::gaussian`]); the disagreement [`Ensemble::mean_and_std`] reports is the
+//! members' (epistemic) spread, and propagation uses each member's mean.
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};

@@ -6,6 +6,12 @@
 //! normalised inputs. For planning, a model is *frozen* into a [`FrozenNet`]: normalisation, the
 //! task embedding and the residual `s + Δ` are folded into the weights, so one control step costs
 //! one GEMM per layer over the whole population and nothing else.
+//!
+//! With [`ModelConfig::gaussian`] the network is PETS's probabilistic one: it also predicts a
+//! soft-bounded log-variance per delta component and trains on the Gaussian negative
+//! log-likelihood. Limitation: planning uses the mean (the frozen network keeps only the mean
+//! columns); trajectory sampling does not draw from the predicted noise, which is available
+//! through [`NeuralModel::aleatoric_std`].
 
 mod adapt;
 mod dynamics;
