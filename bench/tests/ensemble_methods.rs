@@ -121,6 +121,16 @@ fn members_are_cached_stages_and_the_table_has_the_new_columns() {
         status(&ts1, "meta-test mac_ensemble").unwrap().0,
         StageStatus::Computed
     );
+    // The ensemble methods alone still read the data and train the members.
+    let alone = go(
+        &out,
+        &["ensemble.members=3", r#"test.methods=["fmpc_ensemble"]"#],
+    );
+    assert_eq!(
+        status(&alone, "model enn-member2").unwrap().0,
+        StageStatus::Reused
+    );
+    assert!(status(&alone, "model enn").is_none());
     std::fs::remove_dir_all(&root).ok();
 }
 

@@ -85,7 +85,9 @@ impl Pipeline<'_, '_> {
         }
         let scope = self.scope;
         // Only the models read the data (the reference alone needs none).
-        let needs_data = methods.iter().any(|m| m.uses_enn() || m.uses_mlp());
+        let needs_data = methods
+            .iter()
+            .any(|m| m.uses_enn() || m.uses_mlp() || m.uses_ensemble());
         let data = if needs_data && scope.visits(StageKind::Data, &methods) {
             Some(self.data_stage(name, &spec, &cfg, &train)?)
         } else {
