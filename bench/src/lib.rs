@@ -14,7 +14,9 @@
 //! For every family of [`RunConfig::families`]:
 //! 1. **data**: random-action rollouts in every meta-training task ([`mac_rl::data::collect_random`]);
 //! 2. **models**: REPTILE meta-training of the plain MLP (RMPC) and of the ENN (FMPC, MAC), then
-//!    optional rounds on the planners' own rollouts ([`AggregateConfig`]);
+//!    optional rounds on the planners' own rollouts ([`AggregateConfig`]); for the methods
+//!    beyond the paper ([`Method::BEYOND`]), each member of the ENN ensemble on its own bootstrap
+//!    of the data (`[ensemble]`);
 //! 3. **reference**: the reference policy of the reference task (SAC trained there, a saved SAC
 //!    folder, or the backend's hand-written controller), only when MAC or the reference alone
 //!    ([`Method::Reference`]) is run;
