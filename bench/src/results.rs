@@ -324,16 +324,22 @@ pub fn headline(all: &[Published]) -> String {
     s
 }
 
-/// The "Beyond the paper" table: every published row of the `beyond` preset (validation split
-/// first), the ensemble methods beside their single-network selves, each total with its
-/// interval, the share of steps upside down or rolling, the paired verdicts of the ensemble
-/// against the single network, and the paper's FMPC for the family.
+/// The "Beyond the paper" table: every published row of the `beyond` preset and of its
+/// variants published as `beyond-<change>` (per family, validation split first), the ensemble
+/// methods beside their single-network selves, each total with its interval, the share of
+/// steps upside down or rolling, the paired verdicts of the ensemble against the single
+/// network, and the paper's FMPC for the family.
 pub fn beyond_block(all: &[Published]) -> String {
-    let mut shown: Vec<&Published> = all.iter().filter(|p| p.preset == "beyond").collect();
+    // The preset's own runs, and variants published under `beyond-<change>` (validation
+    // evidence for a setting).
+    let mut shown: Vec<&Published> = all
+        .iter()
+        .filter(|p| p.preset == "beyond" || p.preset.starts_with("beyond-"))
+        .collect();
     if shown.is_empty() {
         return "No `beyond` run summary is published yet.\n".into();
     }
-    shown.sort_by_key(|p| (p.split != "validation", p.family.clone()));
+    shown.sort_by_key(|p| (p.family.clone(), p.split != "validation", p.preset.clone()));
     let methods = [
         Method::Fmpc,
         Method::FmpcEnsemble,
@@ -342,10 +348,10 @@ pub fn beyond_block(all: &[Published]) -> String {
         Method::Reference,
     ];
     let mut s = String::from(
-        "| split | Environment | FMPC | FMPC ensemble | MAC | MAC ensemble | reference alone | \
+        "| run | split | Environment | FMPC | FMPC ensemble | MAC | MAC ensemble | reference alone | \
          upside down or rolling: FMPC / FMPC ensemble / MAC / MAC ensemble | FMPC ensemble > \
          FMPC | MAC ensemble > MAC | paper FMPC |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for p in &shown {
         for r in &p.table.rows {
@@ -371,7 +377,8 @@ pub fn beyond_block(all: &[Published]) -> String {
                 .map_or("–".into(), |x| format!("{x:.0}"));
             let _ = writeln!(
                 s,
-                "| {} | {} ({} seeds) | {} | {} | {} | {} | {paper} |",
+                "| `{}` | {} | {} ({} seeds) | {} | {} | {} | {} | {paper} |",
+                p.preset,
                 p.split,
                 r.title,
                 r.seeds,
@@ -386,10 +393,12 @@ pub fn beyond_block(all: &[Published]) -> String {
     for p in &shown {
         let _ = writeln!(
             s,
-            "- {} split, {}: {} (`results/beyond/{}/{}/`)",
+            "- `{}`, {} split, {}: {} (`results/{}/{}/{}/`)",
+            p.preset,
             p.split,
             p.family,
             p.provenance_line(),
+            p.preset,
             p.split,
             p.family
         );
