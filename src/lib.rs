@@ -15,7 +15,8 @@
 //!   FAMLE online adaptation (most likely embedding, then gradient steps on weights and
 //!   embedding), [`model::Ensemble`], K members on bootstrapped data with PETS's propagations
 //!   (expectation, TS1, TS∞ with an optional `mean − κ·std` score), optional Gaussian heads
-//!   trained on the negative log-likelihood (planning uses their mean), and
+//!   trained on the negative log-likelihood (planning uses their mean, or draws from them:
+//!   PETS's trajectory sampling), and
 //!   [`model::FrozenNet`], the fused inference network planners use.
 //! - [`meta`]: REPTILE meta-training (paper Alg. 1) for the MLP (RMPC) and the ENN (FMPC, MAC).
 //! - [`planner`]: random shooting, CEM, MPPI and iCEM MPC, MAC (paper Alg. 3) with a reference

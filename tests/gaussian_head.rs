@@ -1,7 +1,8 @@
 //! A Gaussian head (`ModelConfig::gaussian`, PETS's probabilistic network) trained with the
 //! Gaussian negative log-likelihood learns how noisy each region of the data is, while its mean
-//! stays as accurate as the mean-squared-error model's; planning sees the mean only, and the
-//! model survives a save and load.
+//! stays as accurate as the mean-squared-error model's; planning sees the mean, or draws with
+//! the head's noise when an ensemble samples (PETS's trajectory sampling), and the model
+//! survives a save and load.
 
 #![allow(clippy::unwrap_used)] // test helpers: a failure should panic with its message
 
@@ -11,7 +12,9 @@ use rand_distr::StandardNormal;
 
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
-use mac_rl::model::{DynamicsModel, ModelConfig, NeuralModel};
+use mac_rl::model::{
+    DynamicsModel, Ensemble, EnsembleConfig, ModelConfig, NeuralModel, Propagation,
+};
 
 /// `s' = s + 0.5·a + σ(s)·ε`, with noise σ = 0.01 where s < 0 and 0.2 where s > 0.
 const QUIET: f64 = 0.01;
@@ -95,4 +98,99 @@ fn the_head_learns_where_the_data_is_noisy_and_its_mean_stays_accurate() {
     assert!(back.config().gaussian);
     assert_eq!(mean_error(&back, -0.5), eg);
     assert_eq!(noise_at(&back, 0.5), noisy);
+}
+
+/// Mean and standard deviation of `z`.
+fn moments(z: &[f32]) -> (f32, f32) {
+    let n = z.len() as f32;
+    let m = z.iter().sum::<f32>() / n;
+    let v = z.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / n;
+    (m, v.sqrt())
+}
+
+#[test]
+fn a_sampling_ensemble_draws_each_rows_next_state_with_the_heads_noise() {
+    let g = trained(true);
+    let cfg = |sample| EnsembleConfig {
+        members: 2,
+        sample,
+        propagation: Propagation::TsInf,
+        ..EnsembleConfig::default()
+    };
+    let means = Ensemble::join(vec![g.clone(), g.clone()], cfg(false)).unwrap();
+    let draws = Ensemble::join(vec![g.clone(), g.clone()], cfg(true)).unwrap();
+    let (ctx_m, ctx_d) = (
+        means.task_context(0).unwrap(),
+        draws.task_context(0).unwrap(),
+    );
+    assert!(
+        ctx_d
+            .members
+            .iter()
+            .all(|c| c.net.as_ref().unwrap().samples())
+    );
+    assert!(!ctx_m.members[0].net.as_ref().unwrap().samples());
+
+    // Half the rows where the data is quiet, half where it is noisy.
+    let mut rng = StdRng::seed_from_u64(7);
+    let n = 4000;
+    let states: Vec<f32> = (0..n)
+        .map(|i| if i % 2 == 0 { -0.5 } else { 0.5 })
+        .collect();
+    let actions: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let sigma = g.aleatoric_std(&states, &actions, None).unwrap().unwrap();
+    let mut z = vec![Vec::new(); 2];
+    for (k, zk) in z.iter_mut().enumerate() {
+        let (mut mean, mut draw) = (vec![0.0; n], vec![0.0; n]);
+        means
+            .predict_member(&ctx_m, k, &states, &actions, &mut mean)
+            .unwrap();
+        draws
+            .predict_member(&ctx_d, k, &states, &actions, &mut draw)
+            .unwrap();
+        *zk = (0..n).map(|i| (draw[i] - mean[i]) / sigma[i]).collect();
+        for (region, name) in [(0, "quiet"), (1, "noisy")] {
+            let zr: Vec<f32> = zk.iter().skip(region).step_by(2).copied().collect();
+            let (m, s) = moments(&zr);
+            eprintln!("member {k}, {name}: z mean {m:.3}, std {s:.3}");
+            assert!(m.abs() < 0.08, "member {k}, {name}: z mean {m}");
+            assert!((0.93..1.07).contains(&s), "member {k}, {name}: z std {s}");
+        }
+        // A row's draw is a function of that row: alone or repeated, the same bits.
+        let mut alone = vec![0.0; 7];
+        draws
+            .predict_member(&ctx_d, k, &states[..7], &actions[..7], &mut alone)
+            .unwrap();
+        assert_eq!(alone, draw[..7]);
+        draws
+            .predict_member(&ctx_d, k, &states, &actions, &mut mean)
+            .unwrap();
+        assert_eq!(mean, draw);
+    }
+    // The members draw independently of each other.
+    let (m0, s0) = moments(&z[0]);
+    let (m1, s1) = moments(&z[1]);
+    let corr = z[0]
+        .iter()
+        .zip(&z[1])
+        .map(|(a, b)| (a - m0) * (b - m1))
+        .sum::<f32>()
+        / (n as f32 * s0 * s1);
+    assert!(corr.abs() < 0.08, "members' draws correlate: {corr}");
+
+    // Sampling needs a head.
+    let plain = trained(false);
+    assert!(
+        Ensemble::join(
+            vec![plain.clone()],
+            EnsembleConfig {
+                members: 1,
+                sample: true,
+                ..EnsembleConfig::default()
+            }
+        )
+        .is_err()
+    );
+    let mut plain = plain;
+    assert!(plain.set_sampling(Some(1)).is_err());
 }

@@ -148,6 +148,7 @@ fn settings_the_members_cannot_run_under_are_errors_naming_the_field() {
             vec!["fmpc_ensemble.icem.noise_beta=-1"],
             "fmpc_ensemble.icem",
         ),
+        (vec!["ensemble.sample=true"], "ensemble.sample"),
     ] {
         let mut l = ConfigLoader::from_file(&preset).unwrap();
         for s in sets(&extra) {

@@ -5,6 +5,7 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use super::adapt::AdaptConfig;
+use super::frozen::NoiseHead;
 use super::{Context, DynamicsModel, FrozenNet, ModelError, Normalizer, Window, check_batch};
 use crate::data::Dataset;
 use crate::nn::{Activation, LogVarBounds, Mlp, Tape, gaussian_nll, mse_grad, uniform};
@@ -32,8 +33,9 @@ pub struct ModelConfig {
     /// A Gaussian head (PETS): the network predicts a mean and a log-variance per delta
     /// component and trains on the Gaussian negative log-likelihood, the log-variance
     /// soft-bounded ([`LogVarBounds::PETS`], fixed, not learned as in PETS). Planning uses the
-    /// mean (the frozen network keeps only the mean columns: no extra cost per row);
-    /// [`NeuralModel::aleatoric_std`] gives the predicted noise. Default false (the paper's
+    /// mean (the frozen network keeps only the mean columns: no extra cost per row), or draws
+    /// around it after [`NeuralModel::set_sampling`] (the log-variance columns then frozen
+    /// too); [`NeuralModel::aleatoric_std`] gives the predicted noise. Default false (the paper's
     /// mean-squared-error regression).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub gaussian: bool,
@@ -101,6 +103,9 @@ pub struct NeuralModel {
     /// `n_tasks × embedding_dim`, row-major (ENN only).
     embeddings: Option<Vec<f32>>,
     normalizer: Normalizer,
+    /// Seed of the draws from the Gaussian head when predictions sample it (a planning
+    /// choice, not saved with the model).
+    sample_seed: Option<u64>,
 }
 
 impl NeuralModel {
@@ -151,8 +156,29 @@ impl NeuralModel {
             embeddings,
             normalizer: Normalizer::new(state_dim, action_dim)
                 .with_ignored(config.ignored_inputs.clone()),
+            sample_seed: None,
             config,
         })
+    }
+
+    /// Makes the networks this model freezes (its contexts' and [`NeuralModel::task_context`]'s)
+    /// predict draws `s + Δ + σ·ε` from its Gaussian head, seeded by `seed`, instead of the
+    /// mean (PETS's trajectory sampling); `None` goes back to the mean. A model without a
+    /// Gaussian head ([`ModelConfig::gaussian`]) refuses `Some`.
+    pub fn set_sampling(&mut self, seed: Option<u64>) -> Result<(), ModelError> {
+        if seed.is_some() && !self.config.gaussian {
+            return Err(ModelError::Config(
+                "sampling next states needs a Gaussian head (model.gaussian = true)".into(),
+            ));
+        }
+        self.sample_seed = seed;
+        Ok(())
+    }
+
+    /// The seed of the draws when predictions sample the Gaussian head
+    /// ([`NeuralModel::set_sampling`]).
+    pub fn sampling(&self) -> Option<u64> {
+        self.sample_seed
     }
 
     /// The configuration.
@@ -381,7 +407,7 @@ impl NeuralModel {
     }
 
     /// The widths of the frozen network's layers (the hidden widths, then the state delta:
-    /// a Gaussian head's log-variance columns are not frozen).
+    /// a Gaussian head's log-variance columns are frozen apart, when sampling).
     pub(crate) fn frozen_widths(&self) -> Vec<usize> {
         let mut w = self.net.sizes()[1..].to_vec();
         if let Some(last) = w.last_mut() {
@@ -445,6 +471,41 @@ impl NeuralModel {
         let last = net.n_layers() - 1;
         let (mu, inv_sigma) = (self.normalizer.input.mean(), self.normalizer.input_scale());
         let (dmu, dsig) = self.delta_stats();
+        *out.noise_mut() = match self.sample_seed.filter(|_| self.config.gaussian) {
+            None => None,
+            Some(seed) => {
+                // The log-variance columns (the last `sd` of the last layer), in normalised
+                // units; a network without hidden layers reads raw inputs, folded as below.
+                let (wi, bi) = (net.weight(last), net.bias(last));
+                let (full, inputs) = (bi.len(), wi.len() / bi.len());
+                let mut w = vec![0.0f32; if last == 0 { din } else { inputs } * sd];
+                let mut b = bi[sd..].to_vec();
+                for (r, row) in w.chunks_exact_mut(sd).enumerate() {
+                    let scale = if last == 0 { inv_sigma[r] } else { 1.0 };
+                    for (j, v) in row.iter_mut().enumerate() {
+                        let raw = wi[r * full + sd + j];
+                        *v = raw * scale;
+                        if last == 0 {
+                            b[j] -= mu[r] * scale * raw;
+                        }
+                    }
+                }
+                if last == 0 {
+                    for (k, hk) in h.unwrap_or_default().iter().enumerate() {
+                        for (j, bj) in b.iter_mut().enumerate() {
+                            *bj += hk * wi[(din + k) * full + sd + j];
+                        }
+                    }
+                }
+                Some(NoiseHead {
+                    w,
+                    b,
+                    scale: dsig.clone(),
+                    bounds: LogVarBounds::PETS,
+                    seed,
+                })
+            }
+        };
         for (i, (w, b)) in out.params_mut().enumerate() {
             // A Gaussian head's last layer: only its mean columns (the first `sd`) are frozen.
             let (wi, bi) = (net.weight(i), net.bias(i));

@@ -11,7 +11,9 @@
 //! Each control step every member adapts from the same window (its own embedding choice and
 //! gradient steps), the members in parallel. Members may carry Gaussian heads
 //! ([`ModelConfig::gaussian`]); the disagreement [`Ensemble::mean_and_std`] reports is the
-//! members' (epistemic) spread, and propagation uses each member's mean.
+//! members' (epistemic) spread. Propagation uses each member's mean, or, with
+//! [`EnsembleConfig::sample`], a draw from its Gaussian head (PETS's trajectory sampling, the
+//! noise a hash of the row so that predictions stay pure functions of their rows).
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -54,8 +56,14 @@ pub struct EnsembleConfig {
     /// Train each member on a bootstrapped copy of the data (else all on the same data, the
     /// members differing only by their initialisation and minibatches). Default true.
     pub bootstrap: bool,
-    /// Seed of the bootstrap draws and of TS1's member choice. Default 0.
+    /// Seed of the bootstrap draws, of TS1's member choice and of the draws of `sample`.
+    /// Default 0.
     pub seed: u64,
+    /// Each member predicts a draw from its Gaussian head instead of its mean (PETS's
+    /// trajectory sampling: aleatoric noise in every particle); needs members with Gaussian
+    /// heads ([`ModelConfig::gaussian`]). [`Ensemble::new`] and [`Ensemble::join`] set it on
+    /// their members; [`Ensemble::from_members`] takes its members as they are. Default false.
+    pub sample: bool,
 }
 
 impl Default for EnsembleConfig {
@@ -66,6 +74,7 @@ impl Default for EnsembleConfig {
             kappa: 0.0,
             bootstrap: true,
             seed: 0,
+            sample: false,
         }
     }
 }
@@ -355,6 +364,20 @@ impl Ensemble<NeuralModel> {
                 NeuralModel::new(state_dim, action_dim, n_tasks, cfg)
             })
             .collect::<Result<Vec<_>, _>>()?;
+        Self::join(members, config)
+    }
+
+    /// Joins trained `members` as [`Ensemble::from_members`] does and sets their sampling as
+    /// `config.sample` asks (member `k` draws with its own seed, so members holding the same
+    /// row draw independently); `sample` with a member that has no Gaussian head is an error.
+    pub fn join(mut members: Vec<NeuralModel>, config: EnsembleConfig) -> Result<Self, ModelError> {
+        for (k, m) in members.iter_mut().enumerate() {
+            let seed = config
+                .sample
+                .then(|| member_seed(config.seed ^ 0x5A3D_1E0F_77C4_9B21, k));
+            m.set_sampling(seed)
+                .map_err(|e| ModelError::Config(format!("ensemble.sample, member {k}: {e}")))?;
+        }
         Self::from_members(members, config)
     }
 

@@ -15,8 +15,8 @@ use std::cell::RefCell;
 
 use rayon::prelude::*;
 
-use crate::nn::Activation;
 use crate::nn::gemm::{Threads, matmul};
+use crate::nn::{Activation, LogVarBounds};
 
 /// One dense layer stored row-major as `(in, out)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,7 +27,29 @@ struct Dense {
     b: Vec<f32>,
 }
 
-/// A frozen MLP dynamics model over raw states and actions: `s' = s + net([s, a])`.
+/// The log-variance columns of a Gaussian head, frozen so that predictions are draws
+/// `s + Δ + σ·ε` (PETS's trajectory sampling) instead of the mean.
+///
+/// `ε` is a standard normal drawn from a hash of the row's bits, the component and `seed`, so a
+/// row's prediction still depends on that row alone (the `DynamicsModel` contract: planners
+/// split populations freely) and repeats bit for bit; two rows that differ in any bit get
+/// independent draws.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct NoiseHead {
+    /// `(last hidden, state_dim)` row-major: the raw log-variance in normalised units.
+    pub(crate) w: Vec<f32>,
+    /// Bias of the raw log-variance.
+    pub(crate) b: Vec<f32>,
+    /// The delta's standard deviation per component (normalised σ to raw units).
+    pub(crate) scale: Vec<f32>,
+    /// The soft bounds applied to the raw log-variance.
+    pub(crate) bounds: LogVarBounds,
+    /// Seed of the draws.
+    pub(crate) seed: u64,
+}
+
+/// A frozen MLP dynamics model over raw states and actions: `s' = s + net([s, a])`, or a draw
+/// around it when the network keeps a Gaussian head's noise ([`FrozenNet::samples`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrozenNet {
     state_dim: usize,
@@ -35,6 +57,7 @@ pub struct FrozenNet {
     activation: Activation,
     layers: Vec<Dense>,
     block_rows: usize,
+    noise: Option<NoiseHead>,
 }
 
 thread_local! {
@@ -81,7 +104,18 @@ impl FrozenNet {
             activation,
             layers,
             block_rows: DEFAULT_BLOCK_ROWS,
+            noise: None,
         }
+    }
+
+    /// Whether predictions are draws from a Gaussian head rather than its mean.
+    pub fn samples(&self) -> bool {
+        self.noise.is_some()
+    }
+
+    /// The noise head, to fill or clear when the network is refilled.
+    pub(crate) fn noise_mut(&mut self) -> &mut Option<NoiseHead> {
+        &mut self.noise
     }
 
     /// A network of `widths` (the outputs of each layer; the first layer reads `[s, a]`) with
@@ -144,9 +178,14 @@ impl FrozenNet {
         self.action_dim
     }
 
-    /// Multiply-add FLOPs per predicted row (2 per weight).
+    /// Multiply-add FLOPs per predicted row (2 per weight, the noise head's included).
     pub fn flops_per_row(&self) -> usize {
-        self.layers.iter().map(|l| 2 * l.inputs * l.outputs).sum()
+        let noise = self.noise.as_ref().map_or(0, |h| 2 * h.w.len());
+        self.layers
+            .iter()
+            .map(|l| 2 * l.inputs * l.outputs)
+            .sum::<usize>()
+            + noise
     }
 
     /// Widest layer.
@@ -223,10 +262,48 @@ impl FrozenNet {
                     let act = self.activation;
                     act.apply_in_place(target);
                     std::mem::swap(&mut src, &mut dst);
+                } else if let Some(head) = &self.noise {
+                    // The raw log-variance from the same last hidden layer, into the free
+                    // buffer, then the draw around the mean.
+                    let raw = &mut dst[..n * sd];
+                    for row in raw.chunks_exact_mut(sd) {
+                        row.copy_from_slice(&head.b);
+                    }
+                    matmul_acc(n, sd, layer.inputs, raw, &src[..n * layer.inputs], &head.w);
+                    for i in 0..n {
+                        let h = row_hash(
+                            head.seed,
+                            &states[i * sd..(i + 1) * sd],
+                            &actions[i * ad..(i + 1) * ad],
+                        );
+                        let rows = out[i * sd..(i + 1) * sd].iter_mut().zip(&raw[i * sd..]);
+                        for (j, (o, &r)) in rows.enumerate() {
+                            let sigma = (0.5 * head.bounds.apply(r).0).exp() * head.scale[j];
+                            *o += sigma * normal(h, j);
+                        }
+                    }
                 }
             }
         });
     }
+}
+
+/// A hash of a row's bits and `seed` (FNV-style over the words, then splitmix64's finaliser).
+fn row_hash(seed: u64, state: &[f32], action: &[f32]) -> u64 {
+    let mut h = seed ^ 0xCBF2_9CE4_8422_2325;
+    for v in state.iter().chain(action) {
+        h = (h ^ u64::from(v.to_bits())).wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    crate::model::member_seed(h, 0)
+}
+
+/// A standard normal draw for component `j` of the row hashed to `h` (Box-Muller on two
+/// 24-bit uniforms in (0, 1) from one 64-bit hash).
+fn normal(h: u64, j: usize) -> f32 {
+    let z = crate::model::member_seed(h, j + 1);
+    let u1 = ((z >> 40) as f32 + 0.5) / (1u32 << 24) as f32;
+    let u2 = (((z >> 8) & 0xFF_FFFF) as f32 + 0.5) / (1u32 << 24) as f32;
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
 /// `dst (m×n) += lhs (m×k) · rhs (k×n)`, all row-major and contiguous, single-threaded (the

@@ -197,6 +197,11 @@ impl FamilyConfig {
         }
         if let Some(e) = &self.ensemble {
             e.validate().map_err(|e| format!("ensemble: {e}"))?;
+            check(
+                !e.sample || self.model.gaussian,
+                "ensemble.sample",
+                "draws from the members' Gaussian heads: set model.gaussian = true too",
+            )?;
         }
         check(
             ag.rounds == 0 || !self.test.methods.iter().any(|m| m.uses_ensemble()),

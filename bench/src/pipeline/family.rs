@@ -240,7 +240,7 @@ impl Pipeline<'_, '_> {
         let model = members
             .into_iter()
             .collect::<Option<Vec<_>>>()
-            .map(|m| Ensemble::from_members(m, config.clone()))
+            .map(|m| Ensemble::join(m, config.clone()))
             .transpose()
             .map_err(RunnerError::from)?;
         Ok(Some((model, key)))
