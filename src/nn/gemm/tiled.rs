@@ -209,6 +209,8 @@ unsafe fn tiled_rest(
 thread_local! {
     /// Two rows of [`tiled_rest`]'s output, reused across calls.
     static REST: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// The tiled kernels' contiguous copy of a panel of B, reused across calls.
+    static PANEL: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
 /// Defines a kernel `$name::<A_T, MR, NV>(m, n, k, c, keep, a, b, c0, w)` for columns
@@ -241,15 +243,25 @@ macro_rules! tiled_kernel {
             // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
             unsafe {
                 let kv = $set1(keep);
+                let mut guard = PANEL.with(|cell| cell.take());
+                if guard.len() < k * nr {
+                    guard.resize(k * nr, 0.0);
+                }
+                let panel = guard.as_mut_ptr();
                 // Columns outside, rows inside: a panel of B (k × nr) is read once from memory
-                // and then from cache for every tile of rows.
+                // and then from cache for every tile of rows, copied to contiguous memory
+                // first (at B's own stride, a power of two for the networks' widths, its rows
+                // fall into a few cache sets and evict each other).
                 for j in (c0..c0 + cols).step_by(nr) {
+                    for i in 0..k {
+                        std::ptr::copy_nonoverlapping(b.add(i * n + j), panel.add(i * nr), nr);
+                    }
                     for p0 in (0..rows).step_by(MR) {
                         let mut acc = [[$zero(); NV]; MR];
                         for i in 0..k {
                             let mut g = [$zero(); NV];
                             for (v, g) in g.iter_mut().enumerate() {
-                                *g = $load(b.add(i * n + j + v * $lanes));
+                                *g = $load(panel.add(i * nr + v * $lanes));
                             }
                             let x = if A_T { a.add(i * m + p0) } else { a.add(p0 * k + i) };
                             for (q, acc) in acc.iter_mut().enumerate() {
@@ -272,6 +284,7 @@ macro_rules! tiled_kernel {
                         }
                     }
                 }
+                PANEL.with(|cell| cell.replace(guard));
                 let a = (a, A_T);
                 tiled_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
                 tiled_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
