@@ -9,8 +9,10 @@
 //! Every product sums each output term after term from zero, one fused multiply-add per term,
 //! then adds `keep·C` (tested against a scalar loop of that order), so no product's bits depend
 //! on the CPU's vector width, as some of gemm's did (8 lanes on AVX2, 16 on AVX-512). Sums of
-//! more than 512 terms are the exception (gemm blocks them by the cache sizes); the presets'
-//! networks and minibatches have none. A GPU device would replace this module.
+//! more than 512 terms are one chain too when the product overwrites `C` and neither operand is
+//! transposed (our kernel blocks them, the partial sums kept in `C`); otherwise gemm blocks
+//! them by the cache sizes and adds the blocks' sums. The presets' networks and minibatches
+//! have no such sums. A GPU device would replace this module.
 
 mod ordered;
 mod tiled;
@@ -97,8 +99,12 @@ pub fn matmul(
         cs: b_cs,
         rs: b_rs,
     };
+    // A long sum overwriting a plain product (the roofline's 4096³): our kernel blocks it and
+    // keeps one ordered chain per output; gemm's blocks add partial sums, and ran at 0.64× of
+    // PyTorch's speed on the AVX2 machine.
+    let long = !a_t && !b_t && k > LONG_K && keep == 0.0;
     // Which product our register-tiled kernel may take (see `Tiled`), and in which layout.
-    let route = if !b_t && (a_t || m <= SMALL_FWD_M) {
+    let route = if !b_t && (a_t || m <= SMALL_FWD_M || long) {
         Some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
         Some(Route::Transposed)
@@ -107,13 +113,15 @@ pub fn matmul(
     };
     // The kernel, when this CPU has one, the sum is short enough to give gemm's bits, and the
     // product holds at least one tile.
-    let kernel = route.filter(|_| (3..=LONG_K).contains(&k)).and_then(|r| {
-        let kernel = Tiled::detect()?;
-        // The transposed route computes Cᵀ (n × m); the direct one C (m × n).
-        let (rows, cols) = if r == Route::Direct { (m, n) } else { (n, m) };
-        let (mr, nr) = kernel.tile(cols);
-        (rows >= mr && cols >= nr).then_some(kernel)
-    });
+    let kernel = route
+        .filter(|_| (3..=LONG_K).contains(&k) || long)
+        .and_then(|r| {
+            let kernel = Tiled::detect()?;
+            // The transposed route computes Cᵀ (n × m); the direct one C (m × n).
+            let (rows, cols) = if r == Route::Direct { (m, n) } else { (n, m) };
+            let (mr, nr) = kernel.tile(cols);
+            (rows >= mr && cols >= nr).then_some(kernel)
+        });
     match (route, kernel) {
         (Some(Route::Direct), Some(kernel)) => {
             // A weight gradient `Xᵀ·dZ` summed over few rows, or a forward pass `X·W` of few
@@ -493,6 +501,29 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn long_sums_that_overwrite_are_one_ordered_chain_per_output() {
+        // Sums past `LONG_K` are blocked by our kernel (several blocks of `KC` terms and of
+        // `MC_TILES` row tiles, a last block of another length), each output still one chain
+        // of fused multiply-adds from zero: the bits of the ordered sum, on one and two
+        // threads. Shapes the tiles cover whole on both kernels (rows a multiple of 48, columns
+        // of 32).
+        for (m, n, k) in [(48, 64, 1300), (288, 96, 600), (144, 32, 2 * LONG_K + 1)] {
+            let (a, b) = inputs(m, k, n, 0.41);
+            let want = ordered(m, n, k, &vec![0.0; m * n], 0.0, &a, false, &b, false);
+            for threads in [Threads::One, Threads::Auto] {
+                let mut got = vec![f32::NAN; m * n];
+                matmul(m, n, k, &mut got, 0.0, &a, false, &b, false, threads);
+                let bad = got
+                    .iter()
+                    .zip(&want)
+                    .filter(|(g, w)| g.to_bits() != w.to_bits())
+                    .count();
+                assert_eq!(bad, 0, "{m}×{n}×{k}, {threads:?}: {bad} outputs differ");
             }
         }
     }

@@ -1,7 +1,8 @@
 //! The register-tiled kernels of [`super::matmul`]: tiles of `C` kept in vector registers while
-//! they sum, for the products of few rows that training is made of, one body for every
-//! instruction set (AVX-512, AVX2 + FMA); the rows and columns the tiles leave go through one
-//! single-threaded gemm call.
+//! they sum, for the products of few rows that training and planning are made of and for long
+//! sums that overwrite `C` (blocked by the cache sizes), one body for every instruction set
+//! (AVX-512, AVX2 + FMA); the rows and columns the tiles leave go through one single-threaded
+//! gemm call.
 
 use std::cell::RefCell;
 
@@ -211,7 +212,17 @@ thread_local! {
     static REST: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
     /// The tiled kernels' contiguous copy of a panel of B, reused across calls.
     static PANEL: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
+    /// The tiled kernels' MR-interleaved copy of a block of A's rows, reused across calls.
+    static APACK: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
 }
+
+/// Terms per block of a sum longer than [`super::LONG_K`]: a panel of B (`KC × nr`) stays in
+/// the first-level cache.
+const KC: usize = 256;
+
+/// Row tiles per block of a sum longer than [`super::LONG_K`]: a block of A (`MR · MC_TILES ×
+/// KC`) stays in the second-level cache.
+const MC_TILES: usize = 20;
 
 /// Defines a kernel `$name::<A_T, MR, NV>(m, n, k, c, keep, a, b, c0, w)` for columns
 /// `[c0, c0 + w)` of `C (m×n) = keep·C + op(A)·B` (the layouts of [`tiled_product`]; `A_T`
@@ -243,47 +254,96 @@ macro_rules! tiled_kernel {
             // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
             unsafe {
                 let kv = $set1(keep);
+                // Sums longer than `LONG_K` (only ever overwritten: `keep` 0) are blocked as
+                // BLIS blocks them, `KC` terms at a time over `MC` rows, the partial sums kept
+                // in C between blocks so that each output is still one chain of fused
+                // multiply-adds from zero; the tile of A is then copied MR-interleaved too (its
+                // rows are a long power-of-two stride apart). Shorter sums are one block.
+                let blocked = k > super::LONG_K;
+                debug_assert!(!blocked || keep == 0.0, "a blocked sum overwrites C");
+                let (kc, mc) = if blocked { (KC, MR * MC_TILES) } else { (k, rows.max(MR)) };
                 let mut guard = PANEL.with(|cell| cell.take());
-                if guard.len() < k * nr {
-                    guard.resize(k * nr, 0.0);
+                if guard.len() < kc * nr {
+                    guard.resize(kc * nr, 0.0);
                 }
                 let panel = guard.as_mut_ptr();
-                // Columns outside, rows inside: a panel of B (k × nr) is read once from memory
-                // and then from cache for every tile of rows, copied to contiguous memory
-                // first (at B's own stride, a power of two for the networks' widths, its rows
-                // fall into a few cache sets and evict each other).
-                for j in (c0..c0 + cols).step_by(nr) {
-                    for i in 0..k {
-                        std::ptr::copy_nonoverlapping(b.add(i * n + j), panel.add(i * nr), nr);
-                    }
-                    for p0 in (0..rows).step_by(MR) {
-                        let mut acc = [[$zero(); NV]; MR];
-                        for i in 0..k {
-                            let mut g = [$zero(); NV];
-                            for (v, g) in g.iter_mut().enumerate() {
-                                *g = $load(panel.add(i * nr + v * $lanes));
-                            }
-                            let x = if A_T { a.add(i * m + p0) } else { a.add(p0 * k + i) };
-                            for (q, acc) in acc.iter_mut().enumerate() {
-                                let xv = $set1(*x.add(if A_T { q } else { q * k }));
-                                for (acc, g) in acc.iter_mut().zip(g) {
-                                    *acc = $fmadd(xv, g, *acc);
+                let mut aguard = APACK.with(|cell| cell.take());
+                let pack_a = blocked && !A_T;
+                if pack_a && aguard.len() < mc * kc {
+                    aguard.resize(mc * kc, 0.0);
+                }
+                let apack = aguard.as_mut_ptr();
+                for pc in (0..k).step_by(kc) {
+                    let kb = kc.min(k - pc);
+                    let (first, last) = (pc == 0, pc + kb == k);
+                    for ic in (0..rows).step_by(mc) {
+                        let ie = (ic + mc).min(rows);
+                        if pack_a {
+                            for p0 in (ic..ie).step_by(MR) {
+                                let dst = apack.add((p0 - ic) * kb);
+                                for q in 0..MR {
+                                    let src = a.add((p0 + q) * k + pc);
+                                    for i in 0..kb {
+                                        *dst.add(i * MR + q) = *src.add(i);
+                                    }
                                 }
                             }
                         }
-                        for (q, acc) in acc.iter().enumerate() {
-                            for (v, acc) in acc.iter().enumerate() {
-                                let out = c.add((p0 + q) * n + j + v * $lanes);
-                                if keep == 0.0 {
-                                    $store(out, *acc);
-                                } else {
-                                    let old = $mul(kv, $load(out));
-                                    $store(out, $add(old, *acc));
+                        // Columns outside, rows inside: a panel of B (kb × nr) is read once
+                        // from memory and then from cache for every tile of rows, copied to
+                        // contiguous memory first (at B's own stride, a power of two for the
+                        // networks' widths, its rows fall into a few cache sets and evict each
+                        // other: 256 × 512 × 512 on one AVX2 thread ran at 65 GFLOP/s
+                        // without the copy and 89 with it, measured beside another job).
+                        for j in (c0..c0 + cols).step_by(nr) {
+                            for i in 0..kb {
+                                let src = b.add((pc + i) * n + j);
+                                std::ptr::copy_nonoverlapping(src, panel.add(i * nr), nr);
+                            }
+                            for p0 in (ic..ie).step_by(MR) {
+                                let mut acc = [[$zero(); NV]; MR];
+                                if !first {
+                                    for (q, acc) in acc.iter_mut().enumerate() {
+                                        for (v, acc) in acc.iter_mut().enumerate() {
+                                            *acc = $load(c.add((p0 + q) * n + j + v * $lanes));
+                                        }
+                                    }
+                                }
+                                for i in 0..kb {
+                                    let mut g = [$zero(); NV];
+                                    for (v, g) in g.iter_mut().enumerate() {
+                                        *g = $load(panel.add(i * nr + v * $lanes));
+                                    }
+                                    let (x, step) = if A_T {
+                                        (a.add((pc + i) * m + p0), 1)
+                                    } else if pack_a {
+                                        (apack.add((p0 - ic) * kb + i * MR).cast_const(), 1)
+                                    } else {
+                                        (a.add(p0 * k + pc + i), k)
+                                    };
+                                    for (q, acc) in acc.iter_mut().enumerate() {
+                                        let xv = $set1(*x.add(q * step));
+                                        for (acc, g) in acc.iter_mut().zip(g) {
+                                            *acc = $fmadd(xv, g, *acc);
+                                        }
+                                    }
+                                }
+                                for (q, acc) in acc.iter().enumerate() {
+                                    for (v, acc) in acc.iter().enumerate() {
+                                        let out = c.add((p0 + q) * n + j + v * $lanes);
+                                        if keep == 0.0 || !last {
+                                            $store(out, *acc);
+                                        } else {
+                                            let old = $mul(kv, $load(out));
+                                            $store(out, $add(old, *acc));
+                                        }
+                                    }
                                 }
                             }
                         }
                     }
                 }
+                APACK.with(|cell| cell.replace(aguard));
                 PANEL.with(|cell| cell.replace(guard));
                 let a = (a, A_T);
                 tiled_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
