@@ -510,9 +510,15 @@ mod tests {
         // Sums past `LONG_K` are blocked by our kernel (several blocks of `KC` terms and of
         // `MC_TILES` row tiles, a last block of another length), each output still one chain
         // of fused multiply-adds from zero: the bits of the ordered sum, on one and two
-        // threads. Shapes the tiles cover whole on both kernels (rows a multiple of 48, columns
-        // of 32).
-        for (m, n, k) in [(48, 64, 1300), (288, 96, 600), (144, 32, 2 * LONG_K + 1)] {
+        // threads; shapes the tiles cover whole on both kernels (rows a multiple of 48,
+        // columns of 32), and with rows and columns left over.
+        for (m, n, k) in [
+            (48, 64, 1300),
+            (288, 96, 600),
+            (144, 32, 2 * LONG_K + 1),
+            (50, 70, 1300),
+            (131, 18, 700),
+        ] {
             let (a, b) = inputs(m, k, n, 0.41);
             let want = ordered(m, n, k, &vec![0.0; m * n], 0.0, &a, false, &b, false);
             for threads in [Threads::One, Threads::Auto] {

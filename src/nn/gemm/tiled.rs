@@ -4,9 +4,6 @@
 //! (AVX-512, AVX2 + FMA); the rows and columns the tiles leave go through one single-threaded
 //! gemm call.
 
-use std::cell::RefCell;
-
-use gemm_common::Parallelism;
 use rayon::prelude::*;
 
 /// The register-tiled kernels for `keep·C + op(A)·B` (`op(A)` is `A` or `Aᵀ`), by instruction
@@ -100,7 +97,7 @@ pub(super) unsafe fn tiled_product(
         // SAFETY: `tiled_product`'s contract; the blocks of columns are disjoint.
         #[cfg(target_arch = "x86_64")]
         unsafe {
-            let run = match (kernel, a_t, narrow) {
+            let pick = |narrow: bool| match (kernel, a_t, narrow) {
                 (Tiled::Avx512, true, false) => tiled_avx512::<true, 8, 2>,
                 (Tiled::Avx512, false, false) => tiled_avx512::<false, 8, 2>,
                 (Tiled::Avx512, true, true) => tiled_avx512::<true, 16, 1>,
@@ -110,7 +107,15 @@ pub(super) unsafe fn tiled_product(
                 (Tiled::Avx2, true, true) => tiled_avx2::<true, 12, 1>,
                 (Tiled::Avx2, false, true) => tiled_avx2::<false, 12, 1>,
             };
-            run(m, n, k, c, keep, a, b, c0, w)
+            // Whole panels, then the columns left (a state delta's 18 = 16 + 2): in a
+            // one-register tile when they fit one register, so that less of it is padding.
+            let (full, lanes) = (w / nr * nr, kernel.lanes());
+            if full > 0 {
+                pick(narrow)(m, n, k, c, keep, a, b, c0, full);
+            }
+            if w > full {
+                pick(narrow || w - full <= lanes)(m, n, k, c, keep, a, b, c0 + full, w - full);
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -129,87 +134,7 @@ pub(super) unsafe fn tiled_product(
     }
 }
 
-/// Rows `[r0, r0 + h)` × columns `[j0, j0 + w)` of `C = keep·C + op(A)·B` (the shapes of
-/// [`tiled_product`]) by one single-threaded gemm call: the parts a register tile does not
-/// cover.
-///
-/// # Safety
-/// As for [`tiled_avx512`].
-#[allow(clippy::too_many_arguments)]
-unsafe fn tiled_rest(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: *mut f32,
-    keep: f32,
-    (a, a_t): (*const f32, bool),
-    b: *const f32,
-    (r0, h, j0, w): (usize, usize, usize, usize),
-) {
-    if h == 0 || w == 0 {
-        return;
-    }
-    // Element (r, i) of op(A) is at i·m + r when A is stored transposed, else at r·k + i.
-    let (a_cs, a_rs) = if a_t {
-        (m as isize, 1)
-    } else {
-        (1, k as isize)
-    };
-    let row = |r: usize| a.wrapping_offset(r as isize * a_rs);
-    // Rows starting at A's row `r`, written to `dst` with row stride `dst_rs`.
-    let gemm = |h: usize, dst: *mut f32, dst_rs: usize, r: usize| {
-        // SAFETY: the caller's contract; element (r, j) of B is at r·n + j, and `dst` holds
-        // h rows of w columns at stride `dst_rs`.
-        unsafe {
-            gemm_f32::gemm::f32::get_gemm_fn()(
-                h,
-                w,
-                k,
-                dst,
-                1,
-                dst_rs as isize,
-                keep != 0.0,
-                row(r),
-                a_cs,
-                a_rs,
-                b.add(j0),
-                1,
-                n as isize,
-                keep,
-                1.0,
-                false,
-                false,
-                false,
-                Parallelism::None,
-            )
-        }
-    };
-    if h == 1 && r0 > 0 {
-        // gemm's one-row path rounds `keep·C + Σ` differently from its tiles, and from ours
-        // (measured: a 9-row product with keep 1 differed in its last row). Compute the row
-        // before too, in scratch, and keep only the second one.
-        REST.with(|cell| {
-            let mut t = cell.borrow_mut();
-            t.clear();
-            t.resize(2 * w, 0.0);
-            // SAFETY: the caller's contract: C holds rows r0 - 1 and r0, columns j0..j0 + w.
-            let old = |r: usize| unsafe { std::slice::from_raw_parts(c.add(r * n + j0), w) };
-            t[..w].copy_from_slice(old(r0 - 1));
-            t[w..].copy_from_slice(old(r0));
-            gemm(2, t.as_mut_ptr(), w, r0 - 1);
-            // SAFETY: as above; nothing else writes row r0's columns meanwhile.
-            unsafe { std::slice::from_raw_parts_mut(c.add(r0 * n + j0), w) }
-                .copy_from_slice(&t[w..]);
-        });
-    } else {
-        // SAFETY: the caller's contract.
-        gemm(h, unsafe { c.add(r0 * n + j0) }, n, r0);
-    }
-}
-
 thread_local! {
-    /// Two rows of [`tiled_rest`]'s output, reused across calls.
-    static REST: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
     /// The tiled kernels' contiguous copy of a panel of B, reused across calls.
     static PANEL: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
     /// The tiled kernels' MR-interleaved copy of a block of A's rows, reused across calls.
@@ -250,7 +175,6 @@ macro_rules! tiled_kernel {
         ) {
             use std::arch::x86_64::*;
             let nr = NV * $lanes;
-            let (rows, cols) = (m / MR * MR, w / nr * nr);
             // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
             unsafe {
                 let kv = $set1(keep);
@@ -261,31 +185,42 @@ macro_rules! tiled_kernel {
                 // rows are a long power-of-two stride apart). Shorter sums are one block.
                 let blocked = k > super::LONG_K;
                 debug_assert!(!blocked || keep == 0.0, "a blocked sum overwrites C");
-                let (kc, mc) = if blocked { (KC, MR * MC_TILES) } else { (k, rows.max(MR)) };
+                let (kc, mc) = if blocked { (KC, MR * MC_TILES) } else { (k, m.next_multiple_of(MR)) };
                 let mut guard = PANEL.with(|cell| cell.take());
                 if guard.len() < kc * nr {
                     guard.resize(kc * nr, 0.0);
                 }
                 let panel = guard.as_mut_ptr();
                 let mut aguard = APACK.with(|cell| cell.take());
+                // The last tile of rows when MR does not divide m: copied MR-interleaved with
+                // zero rows after it (as a blocked sum's tiles), so that it runs in registers
+                // too and its padding rows are never stored.
+                let edge = m % MR != 0;
                 let pack_a = blocked && !A_T;
-                if pack_a && aguard.len() < mc * kc {
-                    aguard.resize(mc * kc, 0.0);
+                let need = if pack_a { mc * kc } else if edge { MR * kc } else { 0 };
+                if aguard.len() < need {
+                    aguard.resize(need, 0.0);
                 }
                 let apack = aguard.as_mut_ptr();
                 for pc in (0..k).step_by(kc) {
                     let kb = kc.min(k - pc);
                     let (first, last) = (pc == 0, pc + kb == k);
-                    for ic in (0..rows).step_by(mc) {
-                        let ie = (ic + mc).min(rows);
-                        if pack_a {
-                            for p0 in (ic..ie).step_by(MR) {
-                                let dst = apack.add((p0 - ic) * kb);
-                                for q in 0..MR {
-                                    let src = a.add((p0 + q) * k + pc);
-                                    for i in 0..kb {
-                                        *dst.add(i * MR + q) = *src.add(i);
-                                    }
+                    for ic in (0..m).step_by(mc) {
+                        let ie = (ic + mc).min(m);
+                        // Tile p0 of this block is copied to `apack + (p0 − ic)·kb` (every tile
+                        // of a blocked sum; the last tile alone when it is short).
+                        let copied = |p0: usize| pack_a || (edge && p0 + MR > m);
+                        for p0 in (ic..ie).step_by(MR).filter(|&p0| copied(p0)) {
+                            let dst = apack.add(if pack_a { (p0 - ic) * kb } else { 0 });
+                            for q in 0..MR {
+                                for i in 0..kb {
+                                    *dst.add(i * MR + q) = if p0 + q >= m {
+                                        0.0
+                                    } else if A_T {
+                                        *a.add((pc + i) * m + p0 + q)
+                                    } else {
+                                        *a.add((p0 + q) * k + pc + i)
+                                    };
                                 }
                             }
                         }
@@ -294,48 +229,83 @@ macro_rules! tiled_kernel {
                         // contiguous memory first (at B's own stride, a power of two for the
                         // networks' widths, its rows fall into a few cache sets and evict each
                         // other: 256 × 512 × 512 on one AVX2 thread ran at 65 GFLOP/s
-                        // without the copy and 89 with it, measured beside another job).
-                        for j in (c0..c0 + cols).step_by(nr) {
+                        // without the copy and 89 with it, measured beside another job). A
+                        // last, narrower panel is padded with zero columns, never stored.
+                        for j in (c0..c0 + w).step_by(nr) {
+                            let wj = nr.min(c0 + w - j);
                             for i in 0..kb {
                                 let src = b.add((pc + i) * n + j);
-                                std::ptr::copy_nonoverlapping(src, panel.add(i * nr), nr);
+                                std::ptr::copy_nonoverlapping(src, panel.add(i * nr), wj);
+                                std::ptr::write_bytes(panel.add(i * nr + wj), 0, nr - wj);
                             }
                             for p0 in (ic..ie).step_by(MR) {
+                                let hp = MR.min(m - p0);
+                                let whole = hp == MR && wj == nr;
                                 let mut acc = [[$zero(); NV]; MR];
+                                // A short tile goes through this buffer on its way to and
+                                // from C.
+                                let mut tmp = [[[0.0f32; $lanes]; NV]; MR];
                                 if !first {
                                     for (q, acc) in acc.iter_mut().enumerate() {
                                         for (v, acc) in acc.iter_mut().enumerate() {
-                                            *acc = $load(c.add((p0 + q) * n + j + v * $lanes));
+                                            let at = c.add((p0 + q) * n + j + v * $lanes);
+                                            *acc = if whole {
+                                                $load(at)
+                                            } else {
+                                                let t = &mut tmp[q][v];
+                                                for (l, t) in t.iter_mut().enumerate() {
+                                                    let col = v * $lanes + l;
+                                                    if q < hp && col < wj {
+                                                        *t = *at.add(l);
+                                                    }
+                                                }
+                                                $load(t.as_ptr())
+                                            };
                                         }
                                     }
                                 }
+                                let (xs, step) = if A_T && !copied(p0) {
+                                    (a.add(pc * m + p0), m)
+                                } else if copied(p0) {
+                                    let off = if pack_a { (p0 - ic) * kb } else { 0 };
+                                    (apack.add(off).cast_const(), MR)
+                                } else {
+                                    (a.add(p0 * k + pc), 1)
+                                };
+                                // Element (q, i) of the tile of op(A): at `xs + i·step + q·qs`.
+                                let qs = if A_T || copied(p0) { 1 } else { k };
                                 for i in 0..kb {
                                     let mut g = [$zero(); NV];
                                     for (v, g) in g.iter_mut().enumerate() {
                                         *g = $load(panel.add(i * nr + v * $lanes));
                                     }
-                                    let (x, step) = if A_T {
-                                        (a.add((pc + i) * m + p0), 1)
-                                    } else if pack_a {
-                                        (apack.add((p0 - ic) * kb + i * MR).cast_const(), 1)
-                                    } else {
-                                        (a.add(p0 * k + pc + i), k)
-                                    };
+                                    let x = xs.add(i * step);
                                     for (q, acc) in acc.iter_mut().enumerate() {
-                                        let xv = $set1(*x.add(q * step));
+                                        let xv = $set1(*x.add(q * qs));
                                         for (acc, g) in acc.iter_mut().zip(g) {
                                             *acc = $fmadd(xv, g, *acc);
                                         }
                                     }
                                 }
-                                for (q, acc) in acc.iter().enumerate() {
+                                for (q, acc) in acc.iter().enumerate().take(hp) {
                                     for (v, acc) in acc.iter().enumerate() {
                                         let out = c.add((p0 + q) * n + j + v * $lanes);
-                                        if keep == 0.0 || !last {
+                                        let plain = keep == 0.0 || !last;
+                                        if whole && plain {
                                             $store(out, *acc);
-                                        } else {
+                                        } else if whole {
                                             let old = $mul(kv, $load(out));
                                             $store(out, $add(old, *acc));
+                                        } else {
+                                            // Element by element: `keep·old + sum` rounds as
+                                            // the vector lanes do.
+                                            let t = &mut tmp[q][v];
+                                            $store(t.as_mut_ptr(), *acc);
+                                            let valid = wj.saturating_sub(v * $lanes).min($lanes);
+                                            for (l, &t) in t.iter().enumerate().take(valid) {
+                                                let o = out.add(l);
+                                                *o = if plain { t } else { keep * *o + t };
+                                            }
                                         }
                                     }
                                 }
@@ -345,9 +315,6 @@ macro_rules! tiled_kernel {
                 }
                 APACK.with(|cell| cell.replace(aguard));
                 PANEL.with(|cell| cell.replace(guard));
-                let a = (a, A_T);
-                tiled_rest(m, n, k, c, keep, a, b, (0, m, c0 + cols, w - cols));
-                tiled_rest(m, n, k, c, keep, a, b, (rows, m - rows, c0, cols));
             }
         }
     };
