@@ -141,6 +141,10 @@ thread_local! {
     static APACK: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
+/// Products of fewer rows read whole panels of B in place rather than copy them (the copy
+/// costs about what a tile of rows does with it).
+const COPY_B_MIN_ROWS: usize = 16;
+
 /// Terms per block of a sum longer than [`super::LONG_K`]: a panel of B (`KC × nr`) stays in
 /// the first-level cache.
 const KC: usize = 256;
@@ -233,10 +237,24 @@ macro_rules! tiled_kernel {
                         // last, narrower panel is padded with zero columns, never stored.
                         for j in (c0..c0 + w).step_by(nr) {
                             let wj = nr.min(c0 + w - j);
-                            for i in 0..kb {
-                                let src = b.add((pc + i) * n + j);
-                                std::ptr::copy_nonoverlapping(src, panel.add(i * nr), wj);
-                                std::ptr::write_bytes(panel.add(i * nr + wj), 0, nr - wj);
+                            // Few rows would not pay for the copy: they read B in place (a
+                            // whole panel; a narrower last one is copied and padded).
+                            let copy_b = m >= COPY_B_MIN_ROWS || wj < nr;
+                            let (bp, bs) = if copy_b {
+                                (panel.cast_const(), nr)
+                            } else {
+                                (b.add(pc * n + j), n)
+                            };
+                            for i in (0..kb).filter(|_| copy_b) {
+                                let (src, dst) = (b.add((pc + i) * n + j), panel.add(i * nr));
+                                if wj == nr {
+                                    // A length known when compiled: moves, not a memmove call.
+                                    std::ptr::copy_nonoverlapping(src, dst, NV * $lanes);
+                                } else {
+                                    for l in 0..NV * $lanes {
+                                        *dst.add(l) = if l < wj { *src.add(l) } else { 0.0 };
+                                    }
+                                }
                             }
                             for p0 in (ic..ie).step_by(MR) {
                                 let hp = MR.min(m - p0);
@@ -277,7 +295,7 @@ macro_rules! tiled_kernel {
                                 for i in 0..kb {
                                     let mut g = [$zero(); NV];
                                     for (v, g) in g.iter_mut().enumerate() {
-                                        *g = $load(panel.add(i * nr + v * $lanes));
+                                        *g = $load(bp.add(i * bs + v * $lanes));
                                     }
                                     let x = xs.add(i * step);
                                     for (q, acc) in acc.iter_mut().enumerate() {
