@@ -108,8 +108,6 @@ pub fn matmul(
         Some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
         Some(Route::Transposed)
-    } else if b_t && !a_t && m > SMALL_M && m <= SMALL_FWD_M {
-        Some(Route::Materialized)
     } else {
         None
     };
@@ -139,30 +137,6 @@ pub fn matmul(
                 let c = c.as_mut_ptr();
                 tiled_product(kernel, m, n, k, c, keep, (a.ptr, a_t), b.ptr, threads)
             };
-        }
-        (Some(Route::Materialized), Some(kernel)) => {
-            // `dZ·Wᵀ` of a larger minibatch (SAC's 256 rows): `Wᵀ` written out (k·n elements,
-            // a few µs) and the product taken as a forward pass.
-            BT.with(|cell| {
-                let mut bt = cell.take();
-                if bt.len() < k * n {
-                    bt.resize(k * n, 0.0);
-                }
-                // SAFETY: `matmul`'s assertion: `b` holds n·k elements.
-                let b = unsafe { std::slice::from_raw_parts(b.ptr as *const f32, n * k) };
-                for (j, row) in b.chunks_exact(k).enumerate() {
-                    for (i, &v) in row.iter().enumerate() {
-                        bt[i * n + j] = v;
-                    }
-                }
-                let pb = bt.as_ptr() as usize;
-                // SAFETY: `detect` found the kernel; `a` holds m·k, `bt` k·n, `c` m·n.
-                unsafe {
-                    let c = c.as_mut_ptr();
-                    tiled_product(kernel, m, n, k, c, keep, (a.ptr, false), pb, threads)
-                };
-                cell.replace(bt);
-            });
         }
         (Some(Route::Transposed), kernel) => {
             // A few rows times a transposed matrix (the backward pass's `dZ·Wᵀ`): gemm runs this
@@ -257,13 +231,9 @@ enum Route {
     /// `Cᵀ = B·Aᵀ`, then transposed back: by [`tiled_product`] after transposing `A` when it
     /// takes the product, else by gemm.
     Transposed,
-    /// `C = A·op(B)` by [`tiled_product`] after writing `op(B) = Bᵀ` out, else by gemm.
-    Materialized,
 }
 
 thread_local! {
-    /// `Bᵀ` of a [`Route::Materialized`] product, reused across calls.
-    static BT: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
     /// The transposed result of a few-row product and the transposed `A` it was computed
     /// from, reused across calls.
     static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
@@ -492,8 +462,8 @@ mod tests {
     fn every_product_gives_the_bits_of_one_ordered_sum() {
         // The bits must not depend on the CPU's vector width: one-output layers (a critic's Q,
         // through gemm's lane-summing kernels before), single rows, tiny products, products
-        // computed as their transpose or after writing a transpose out, our tiled kernels'
-        // shapes and gemm's packed ones, with sums up to the longest a network here has (512).
+        // computed as their transpose, our tiled kernels' shapes and gemm's packed ones, with
+        // sums up to the longest a network here has (512).
         let shapes = [
             (256, 1, 128),
             (128, 1, 256),
