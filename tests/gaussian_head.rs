@@ -13,7 +13,7 @@ use rand_distr::StandardNormal;
 use mac_rl::data::Dataset;
 use mac_rl::meta::{ReptileConfig, reptile_train};
 use mac_rl::model::{
-    DynamicsModel, Ensemble, EnsembleConfig, ModelConfig, NeuralModel, Propagation,
+    DynamicsModel, Ensemble, EnsembleConfig, ModelConfig, ModelError, NeuralModel, Propagation,
 };
 
 /// `s' = s + 0.5·a + σ(s)·ε`, with noise σ = 0.01 where s < 0 and 0.2 where s > 0.
@@ -34,24 +34,30 @@ fn data(seed: u64) -> Dataset {
 }
 
 fn trained(gaussian: bool) -> NeuralModel {
+    train(gaussian, 0.0, 0.01).unwrap()
+}
+
+/// The 2 × 32 network trained by REPTILE (400 iterations of 10 steps) at inner rate `lr`.
+fn train(gaussian: bool, nll_beta: f64, lr: f64) -> Result<NeuralModel, ModelError> {
     let cfg = ModelConfig {
         hidden: vec![32, 32],
         embedding_dim: 0,
         seed: 1,
         gaussian,
+        nll_beta,
         ..ModelConfig::default()
     };
-    let mut m = NeuralModel::new(1, 1, 1, cfg).unwrap();
+    let mut m = NeuralModel::new(1, 1, 1, cfg)?;
     let reptile = ReptileConfig {
         iterations: 400,
         inner_steps: 10,
-        inner_lr: 0.01,
+        inner_lr: lr,
         outer_lr: 1.0,
         seed: 2,
         ..ReptileConfig::default()
     };
-    reptile_train(&mut m, &[data(0)], &reptile, 0, |_, _| true).unwrap();
-    m
+    reptile_train(&mut m, &[data(0)], &reptile, 0, |_, _| true)?;
+    Ok(m)
 }
 
 /// Mean absolute error of the predicted next state on the noise-free dynamics at `s`.
@@ -193,4 +199,46 @@ fn a_sampling_ensemble_draws_each_rows_next_state_with_the_heads_noise() {
     );
     let mut plain = plain;
     assert!(plain.set_sampling(Some(1)).is_err());
+}
+
+#[test]
+fn beta_nll_learns_the_noise_at_a_rate_where_the_plain_likelihood_does_not() {
+    // The presets' inner rate 0.1: the plain NLL's gradients (∝ 1/σ²) make the head give up
+    // (one variance near its upper bound everywhere); β = 1 still tells the regions apart and
+    // keeps the mean as accurate as the squared error's.
+    let plain = train(true, 0.0, 0.1).unwrap();
+    let (pq, pn) = (noise_at(&plain, -0.5), noise_at(&plain, 0.5));
+    let beta = train(true, 1.0, 0.1).unwrap();
+    let (quiet, noisy) = (noise_at(&beta, -0.5), noise_at(&beta, 0.5));
+    let (eb, ep) = (
+        mean_error(&beta, -0.5),
+        mean_error(&train(false, 0.0, 0.1).unwrap(), -0.5),
+    );
+    eprintln!(
+        "rate 0.1: plain NLL noise {pq:.4} / {pn:.4}; β-NLL {quiet:.4} / {noisy:.4} \
+         (quiet / noisy); mean error where quiet: β-NLL {eb:.4}, MSE {ep:.4}"
+    );
+    assert!(
+        pn < 2.0 * pq,
+        "plain NLL separated the regions: {pq} / {pn}"
+    );
+    assert!(noisy > 4.0 * quiet, "noise {noisy} vs {quiet}");
+    assert!(
+        (0.12..0.4).contains(&noisy) && quiet < 0.06,
+        "{quiet} / {noisy}"
+    );
+    assert!(eb < 2.0 * ep + 0.01, "mean error {eb} vs {ep}");
+}
+
+#[test]
+fn nll_beta_outside_its_range_or_without_a_head_is_refused() {
+    for (gaussian, beta) in [(true, -0.1), (true, 1.5), (true, f64::NAN), (false, 0.5)] {
+        let cfg = ModelConfig {
+            gaussian,
+            nll_beta: beta,
+            ..ModelConfig::default()
+        };
+        let err = NeuralModel::new(2, 1, 1, cfg).unwrap_err().to_string();
+        assert!(err.contains("nll_beta"), "{err}");
+    }
 }

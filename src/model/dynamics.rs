@@ -39,8 +39,21 @@ pub struct ModelConfig {
     /// mean-squared-error regression).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub gaussian: bool,
+    /// β of the β-NLL a Gaussian head trains on ([`gaussian_nll`]), in `[0, 1]`: each output's
+    /// gradient weighted by `σ^(2β)`. 0, the default, is PETS's plain likelihood, whose
+    /// gradients grow as `1/σ²` and diverged under REPTILE's SGD at the presets' rates; 1 trains
+    /// the mean as the squared error does and the variance to the same fixed point. The loss
+    /// reported and used to choose embeddings is the plain NLL either way.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub nll_beta: f64,
     /// Online adaptation (FAMLE) settings.
     pub adapt: AdaptConfig,
+}
+
+/// Whether a float setting is at its default 0 (kept out of saved configurations, so older
+/// files and stage keys stay as they were).
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for ModelConfig {
@@ -52,6 +65,7 @@ impl Default for ModelConfig {
             seed: 0,
             ignored_inputs: Vec::new(),
             gaussian: false,
+            nll_beta: 0.0,
             adapt: AdaptConfig::default(),
         }
     }
@@ -135,6 +149,17 @@ impl NeuralModel {
             return Err(ModelError::Config(format!(
                 "ignored input {i} is not a state component (state has {state_dim})"
             )));
+        }
+        if !(0.0..=1.0).contains(&config.nll_beta) {
+            return Err(ModelError::Config(format!(
+                "nll_beta {} is outside [0, 1]",
+                config.nll_beta
+            )));
+        }
+        if config.nll_beta != 0.0 && !config.gaussian {
+            return Err(ModelError::Config(
+                "nll_beta weighs a Gaussian head's likelihood: it needs gaussian = true".into(),
+            ));
         }
         let mut rng = StdRng::seed_from_u64(config.seed);
         let mut sizes = vec![state_dim + action_dim + config.embedding_dim];
@@ -306,7 +331,14 @@ impl NeuralModel {
     /// ([`gaussian_nll`]). With `grad` it receives `∂L/∂pred`.
     pub fn loss_of(&self, pred: &[f32], targets: &[f32], grad: Option<&mut [f32]>) -> f32 {
         if self.config.gaussian {
-            return gaussian_nll(pred, targets, self.state_dim, grad, LogVarBounds::PETS);
+            return gaussian_nll(
+                pred,
+                targets,
+                self.state_dim,
+                grad,
+                LogVarBounds::PETS,
+                self.config.nll_beta as f32,
+            );
         }
         match grad {
             Some(g) => mse_grad(pred, targets, g),

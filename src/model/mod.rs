@@ -70,7 +70,8 @@ pub enum ModelError {
     /// model and data. The model keeps the last iteration that stayed finite.
     #[error(
         "training diverged at iteration {iteration} (task {task}): inner loss {loss}, or a \
-         non-finite weight; lower the inner learning rate"
+         non-finite weight; lower the inner learning rate (with a Gaussian head, or raise \
+         nll_beta towards 1)"
     )]
     Diverged {
         /// The 0-based iteration whose inner loop diverged.

@@ -105,13 +105,21 @@ fn softplus(x: f32) -> (f32, f32) {
 /// Gaussian negative log-likelihood of `target` (`rows × d`) under a head whose rows of `pred`
 /// are `[μ (d), raw log-variance (d)]`, the log-variance soft-bounded by `bounds`: the mean over
 /// the `rows × d` outputs of `(μ − y)²·e^(−v) + v` (twice the NLL without its constant), as
-/// PETS trains its members. With `grad` (`rows × 2d`) it receives `∂L/∂pred`. Returns the loss.
+/// PETS trains its members. Returns this loss.
+///
+/// With `grad` (`rows × 2d`) it receives the gradient of the β-NLL (Seitzer et al. 2022): each
+/// output's term weighted by `σ^(2β) = e^(βv)`, the weight held constant (a stopped gradient).
+/// `beta = 0` is the plain NLL's gradient; `beta = 1` gives the mean the mean-squared error's
+/// gradient `2(μ − y)/N` and the log-variance `(σ² − (μ − y)²)·∂v/∂r/N`, both bounded as
+/// `σ → 0`, where the plain NLL's grow as `1/σ²` (up to `e¹⁰` at PETS's lower bound). The
+/// variance it converges to is the same (`σ² = (μ − y)²` on average).
 pub fn gaussian_nll(
     pred: &[f32],
     target: &[f32],
     d: usize,
     mut grad: Option<&mut [f32]>,
     bounds: LogVarBounds,
+    beta: f32,
 ) -> f32 {
     assert!(
         d > 0
@@ -133,8 +141,10 @@ pub fn gaussian_nll(
             let inv = (-v).exp();
             sum += f64::from(e * e * inv + v);
             if let Some(g) = grad.as_deref_mut() {
-                g[r * 2 * d + j] = 2.0 * e * inv / n;
-                g[r * 2 * d + d + j] = (1.0 - e * e * inv) * dv / n;
+                // β = 0 skips the weight (its bits are the plain NLL's either way).
+                let w = if beta == 0.0 { 1.0 } else { (beta * v).exp() };
+                g[r * 2 * d + j] = w * (2.0 * e * inv) / n;
+                g[r * 2 * d + d + j] = w * ((1.0 - e * e * inv) * dv) / n;
             }
         }
     }
@@ -485,15 +495,15 @@ mod tests {
         let t = [0.1f32, 0.4, 1.0, 0.098];
         let b = LogVarBounds::PETS;
         let mut g = [0.0f32; 8];
-        let l = gaussian_nll(&p, &t, 2, Some(&mut g), b);
+        let l = gaussian_nll(&p, &t, 2, Some(&mut g), b, 0.0);
         assert!(l.is_finite());
-        assert_eq!(l, gaussian_nll(&p, &t, 2, None, b));
+        assert_eq!(l, gaussian_nll(&p, &t, 2, None, b, 0.0));
         for i in 0..8 {
             let mut q = p;
             q[i] += 1e-3;
-            let up = gaussian_nll(&q, &t, 2, None, b);
+            let up = gaussian_nll(&q, &t, 2, None, b, 0.0);
             q[i] -= 2e-3;
-            let down = gaussian_nll(&q, &t, 2, None, b);
+            let down = gaussian_nll(&q, &t, 2, None, b, 0.0);
             let fd = (up - down) / 2e-3;
             assert!(
                 (g[i] - fd).abs() < 2e-3 * (1.0 + fd.abs()),
@@ -511,6 +521,29 @@ mod tests {
         }
         // Inside the bounds the head's log-variance is nearly the raw output.
         assert!((b.apply(-3.0).0 + 3.0).abs() < 0.25);
+
+        // β-NLL: the same loss, each output's gradient weighted by e^(βv); at β = 1 the mean's
+        // gradient is the squared error's, 2(μ − y)/N, whatever the variance.
+        for beta in [0.5f32, 1.0] {
+            let mut gb = [0.0f32; 8];
+            assert_eq!(gaussian_nll(&p, &t, 2, Some(&mut gb), b, beta), l);
+            for r in 0..2 {
+                for j in 0..2 {
+                    let w = (beta * b.apply(p[r * 4 + 2 + j]).0).exp();
+                    for c in [r * 4 + j, r * 4 + 2 + j] {
+                        assert!((gb[c] - w * g[c]).abs() <= 1e-6 * (1.0 + g[c].abs() * w));
+                    }
+                    if beta == 1.0 {
+                        let mse = 2.0 * (p[r * 4 + j] - t[r * 2 + j]) / 4.0;
+                        assert!(
+                            (gb[r * 4 + j] - mse).abs() < 1e-5,
+                            "{} vs {mse}",
+                            gb[r * 4 + j]
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]
