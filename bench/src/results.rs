@@ -390,6 +390,7 @@ pub fn beyond_block(all: &[Published]) -> String {
         }
     }
     let _ = writeln!(s);
+    s.push_str(&variant_differences(&shown));
     for p in &shown {
         let _ = writeln!(
             s,
@@ -402,6 +403,76 @@ pub fn beyond_block(all: &[Published]) -> String {
             p.split,
             p.family
         );
+    }
+    s
+}
+
+/// The runs of one split and family against each other, paired by seed (the later-made run −
+/// the earlier), for every method both ran whose per-seed totals differ: the evidence a setting
+/// of the preset was chosen on (κ, sampling, a planner). A comparison with a run whose totals
+/// for the method equal one already listed is left out. Empty when no pair has such a method.
+fn variant_differences(shown: &[&Published]) -> String {
+    let made = |p: &Published| p.manifest["created_unix_seconds"].as_u64().unwrap_or(0);
+    let mut runs: Vec<&Published> = shown.to_vec();
+    runs.sort_by_key(|p| (made(p), p.preset.clone()));
+    let mut s = String::new();
+    for (j, late) in runs.iter().enumerate() {
+        let Some(lr) = late.table.rows.first() else {
+            continue;
+        };
+        for m in &lr.methods {
+            let mut against: Vec<&[f64]> = Vec::new();
+            for early in &runs[..j] {
+                if (early.split.as_str(), early.family.as_str())
+                    != (late.split.as_str(), late.family.as_str())
+                {
+                    continue;
+                }
+                let Some(b) = early
+                    .table
+                    .rows
+                    .first()
+                    .and_then(|r| r.methods.iter().find(|b| b.method == m.method))
+                else {
+                    continue;
+                };
+                if b.per_seed == m.per_seed || against.contains(&b.per_seed.as_slice()) {
+                    continue;
+                }
+                against.push(&b.per_seed);
+                // Seeded by the method, so a page regenerates to the same intervals.
+                let Some(d) = super::stats::paired_difference(
+                    &m.per_seed,
+                    &b.per_seed,
+                    200 + m.method as u64,
+                ) else {
+                    continue;
+                };
+                if s.is_empty() {
+                    s.push_str(
+                        "Runs of the same split against each other, paired by seed (the later \
+                         run − the earlier; 95 % bootstrap interval over seeds), for the \
+                         methods whose totals differ:\n\n\
+                         | later run − earlier run | split | Environment | method | difference |\n\
+                         |---|---|---|---|---|\n",
+                    );
+                }
+                let _ = writeln!(
+                    s,
+                    "| `{}` − `{}` | {} | {} | {} | {} ({}) |",
+                    late.preset,
+                    early.preset,
+                    late.split,
+                    lr.title,
+                    m.method.label(),
+                    d.verdict.word(),
+                    super::report::markdown::with_interval(d.total, d.interval)
+                );
+            }
+        }
+    }
+    if !s.is_empty() {
+        s.push('\n');
     }
     s
 }
@@ -651,6 +722,74 @@ pub fn write_pages(repo: &Path) -> RunnerResult<Vec<PathBuf>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::MethodStats;
+
+    /// A published validation summary of `family` with `methods`, made at `made`.
+    fn published(preset: &str, family: &str, made: u64, methods: Vec<MethodStats>) -> Published {
+        let mut row = crate::report::fixtures::row_of(methods);
+        row.family = family.into();
+        Published {
+            preset: preset.into(),
+            split: "validation".into(),
+            family: family.into(),
+            table: TableFile {
+                format: 1,
+                interpretation: String::new(),
+                rows: vec![row],
+                stages: Vec::new(),
+            },
+            manifest: serde_json::json!({ "created_unix_seconds": made }),
+        }
+    }
+
+    #[test]
+    fn runs_are_compared_later_minus_earlier_on_the_methods_a_change_moved() {
+        use crate::report::fixtures::stats;
+        let fmpc = stats(Method::Fmpc, &[10.0, 11.0, 12.0, 13.0, 14.0]);
+        let k0 = published(
+            "beyond-kappa0",
+            "f",
+            1,
+            vec![fmpc.clone(), stats(Method::FmpcEnsemble, &[5.0; 5])],
+        );
+        // Made later: the same FMPC (not compared), a better ensemble.
+        let k1 = published(
+            "beyond-kappa1",
+            "f",
+            2,
+            vec![fmpc.clone(), stats(Method::FmpcEnsemble, &[9.0; 5])],
+        );
+        // Another planner for FMPC, made last; another family is never compared.
+        let icem = published(
+            "beyond-icem",
+            "f",
+            3,
+            vec![stats(Method::Fmpc, &[11.0, 12.0, 13.0, 14.0, 15.0])],
+        );
+        let other = published(
+            "beyond-sample",
+            "g",
+            4,
+            vec![stats(Method::FmpcEnsemble, &[1.0; 5])],
+        );
+        let s = variant_differences(&[&icem, &other, &k1, &k0]);
+        let rows: Vec<&str> = s.lines().filter(|l| l.starts_with("| `")).collect();
+        assert_eq!(rows.len(), 2, "{s}");
+        assert!(
+            rows[0].starts_with("| `beyond-kappa1` − `beyond-kappa0` |")
+                && rows[0].contains("FMPC ensemble | holds (20 [20, 20])"),
+            "{}",
+            rows[0]
+        );
+        // iCEM against the FMPC both earlier runs share: listed once.
+        assert!(
+            rows[1].starts_with("| `beyond-icem` − `beyond-kappa0` |")
+                && rows[1].contains("| FMPC | holds (5 [5, 5])"),
+            "{}",
+            rows[1]
+        );
+        assert!(variant_differences(&[&k0, &other]).is_empty());
+    }
 
     #[test]
     fn dates_are_civil_dates() {

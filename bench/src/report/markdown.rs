@@ -491,59 +491,7 @@ fn per_task_posture_section(s: &mut String, rows: &[TableRow], methods: &[Method
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::Paired;
-    use crate::stats::paired_difference;
-
-    /// A method's figures with only the total and the per-seed totals set (the interval follows
-    /// from those when there are enough seeds).
-    fn stats(method: Method, per_seed: &[f64]) -> MethodStats {
-        MethodStats {
-            method,
-            total: per_seed.iter().sum(),
-            std: 0.0,
-            interval: crate::stats::bootstrap_sum(per_seed, 0),
-            per_task: Vec::new(),
-            per_seed: per_seed.to_vec(),
-            per_seed_mean: 0.0,
-            per_seed_std: 0.0,
-            per_step: 0.0,
-            paper: None,
-            episodes: 5,
-            resets: 0,
-            terminations: 0,
-            posture: None,
-            per_task_posture: Vec::new(),
-            promises: None,
-        }
-    }
-
-    /// A row of one environment with the given methods and their paired differences.
-    fn row_of(methods: Vec<MethodStats>) -> TableRow {
-        let paired = PAIRS
-            .iter()
-            .filter_map(|&(a, b)| {
-                let find = |m: Method| methods.iter().find(|x| x.method == m);
-                let difference = paired_difference(&find(a)?.per_seed, &find(b)?.per_seed, 0)?;
-                Some(Paired { a, b, difference })
-            })
-            .collect();
-        TableRow {
-            family: "f".into(),
-            title: "F".into(),
-            tasks: 1,
-            env_steps: 2500,
-            paper_env_steps: None,
-            split: Split::Test,
-            task_names: vec!["t".into()],
-            seeds: methods.first().map_or(0, |m| m.per_seed.len()),
-            paired,
-            methods,
-            mac_ge_fmpc: None,
-            mac_gt_rmpc: None,
-            mac_paper_ge_fmpc: None,
-            mac_paper_gt_rmpc: None,
-        }
-    }
+    use crate::report::fixtures::{row_of, stats};
 
     #[test]
     fn per_task_posture_gives_the_share_and_each_seeds_first_flip() {
