@@ -1,17 +1,19 @@
 //! Steps a URDF robot on MuJoCo the way `mac-rapier`'s `urdf_corpus` example steps it on
 //! Rapier, for a speed comparison of the two engines on the same file: MuJoCo's own URDF import
 //! (visual meshes discarded), a free joint on the root when `--floating`, a floor plane, one
-//! motor per hinge or slide joint with gear = its URDF `<limit effort>`, a 0.01 s step, and
-//! controls uniform in `[-1, 1]` redrawn every 0.05 s from a fixed seed, and the armature
-//! `mac-rapier` gives by default (gear / 1000 rad/s²; `--rated-acceleration none` for none).
+//! motor per hinge or slide joint with gear = its URDF `<limit effort>`, a 0.01 s step
+//! (`--timestep` for another: MuJoCo's own default is 0.002 s), and controls uniform in
+//! `[-1, 1]` redrawn every 0.05 s from a fixed seed, and the armature `mac-rapier` gives by
+//! default (gear / 1000 rad/s²; `--rated-acceleration none` for none).
 //!
 //! ```text
 //! cargo run --release -p mac-mujoco --example urdf_speed -- ROBOT.urdf [--floating]
 //!     [--seconds 10] [--seed 0] [--integrator Euler|implicitfast] [--print-mjcf]
-//!     [--rated-acceleration A|none]
+//!     [--rated-acceleration A|none] [--timestep DT]
 //! ```
-//! Prints the simulated time reached, whether the state stayed finite, and physics steps per
-//! second of wall time. Only robots whose collision shapes are primitives or STL/OBJ meshes
+//! Prints the simulated time reached, whether the state stayed finite, physics steps per
+//! second of wall time and simulated seconds per wall second (the figure that compares engines
+//! stepping at different time steps). Only robots whose collision shapes are primitives or STL/OBJ meshes
 //! reachable by MuJoCo's path rules load.
 
 use std::time::Instant;
@@ -23,8 +25,8 @@ use mujoco_rs::prelude::*;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-/// Physics steps per control step, as in `urdf_corpus`.
-const SUBSTEPS: usize = 5;
+/// Seconds between control draws, as in `urdf_corpus` (5 steps of 0.01 s).
+const CONTROL_PERIOD: f64 = 0.05;
 
 /// `name="…"` and `effort="…"` of every revolute, continuous and prismatic joint of the URDF,
 /// in file order, read with a plain scan (the example needs nothing more than these).
@@ -63,6 +65,7 @@ fn main() -> Result<()> {
     let (mut path, mut floating, mut seconds, mut seed) = (None, false, 10.0, 0u64);
     let (mut integrator, mut print) = ("Euler".to_string(), false);
     let mut rated_acceleration = Some(1000.0);
+    let mut timestep = 0.01f64;
     while let Some(a) = args.next() {
         let mut value = || args.next().with_context(|| format!("{a} needs a value"));
         match a.as_str() {
@@ -71,6 +74,7 @@ fn main() -> Result<()> {
             "--seed" => seed = value()?.parse()?,
             "--integrator" => integrator = value()?,
             "--print-mjcf" => print = true,
+            "--timestep" => timestep = value()?.parse()?,
             "--rated-acceleration" => {
                 let v = value()?;
                 rated_acceleration = if v == "none" { None } else { Some(v.parse()?) };
@@ -80,6 +84,10 @@ fn main() -> Result<()> {
         }
     }
     let path = path.context("usage: urdf_speed ROBOT.urdf [--floating]")?;
+    if !(timestep.is_finite() && timestep > 0.0 && timestep <= CONTROL_PERIOD) {
+        bail!("--timestep {timestep}: expected a step in (0, {CONTROL_PERIOD}] s");
+    }
+    let substeps = ((CONTROL_PERIOD / timestep).round() as usize).max(1);
     let urdf = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
     // MuJoCo's URDF extension: keep every link a body (the root's fixed children would be
     // fused into the world, leaving no body for the free joint) and drop visual meshes.
@@ -124,7 +132,7 @@ fn main() -> Result<()> {
         .collect();
     let close = mjcf.rfind("</mujoco>").context("no </mujoco>")?;
     mjcf.insert_str(close, &format!("<actuator>{motors}</actuator>"));
-    let opt = format!(r#"<option timestep="0.01" integrator="{integrator}"/>"#);
+    let opt = format!(r#"<option timestep="{timestep}" integrator="{integrator}"/>"#);
     let head = mjcf.find('>').context("empty MJCF")? + 1;
     mjcf.insert_str(head, &opt);
     if print {
@@ -133,7 +141,7 @@ fn main() -> Result<()> {
     let mut physics = MujocoPhysics::from_xml_string(mjcf, path.clone())?;
     let nu = physics.n_actuators();
     let mut rng = StdRng::seed_from_u64(seed);
-    let controls = (seconds / (physics.timestep() * SUBSTEPS as f64)).round() as usize;
+    let controls = (seconds / (physics.timestep() * substeps as f64)).round() as usize;
     let start = Instant::now();
     let mut steps = 0;
     let mut outcome = "stable".to_string();
@@ -141,9 +149,9 @@ fn main() -> Result<()> {
         let u: Vec<f64> = (0..nu).map(|_| rng.random_range(-1.0..=1.0)).collect();
         match physics
             .set_control(&u)
-            .and_then(|()| physics.step(SUBSTEPS))
+            .and_then(|()| physics.step(substeps))
         {
-            Ok(()) => steps += SUBSTEPS,
+            Ok(()) => steps += substeps,
             Err(e) => {
                 outcome = format!("diverged at {:.2} s: {e}", physics.time());
                 break;
@@ -155,11 +163,14 @@ fn main() -> Result<()> {
         }
     }
     let wall = start.elapsed().as_secs_f64();
+    let simulated = steps as f64 * physics.timestep();
     println!(
-        "{path}: {nu} actuators, {} base, {integrator}: {outcome}, {:.1} s simulated, {:.0} steps/s",
+        "{path}: {nu} actuators, {} base, {integrator}, step {} s: {outcome}, {simulated:.1} s \
+         simulated, {:.0} steps/s, {:.1} simulated s per wall s",
         if floating { "floating" } else { "fixed" },
-        steps as f64 * physics.timestep(),
-        steps as f64 / wall
+        physics.timestep(),
+        steps as f64 / wall,
+        simulated / wall
     );
     Ok(())
 }
