@@ -1,7 +1,8 @@
 //! Runs every URDF below a folder through the Rapier loader and a short random-torque rollout,
 //! printing one line per robot: whether it loaded (or why not), whether it stayed within the
-//! watchdog's bounds for the whole rollout (or when and on what it diverged), and the physics
-//! steps per second of wall time.
+//! watchdog's bounds and above the floor for the whole rollout (or when and on what it
+//! diverged, or when it was driven more than 5 cm into the floor), and the physics steps per
+//! second of wall time.
 //!
 //! ```text
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
@@ -33,6 +34,11 @@ const LEG_DROP: f64 = 0.1;
 /// Height (m) above the floor at which a fixed-base robot that would start on or through the
 /// floor is mounted instead.
 const FIXED_CLEARANCE: f64 = 0.01;
+
+/// Depth (m) of a collision shape's lowest point below the floor, read after every control
+/// step, beyond which a rollout counts as driven through the floor: deeper than the transient
+/// penetration of Rapier's soft contacts under a falling or kicking robot.
+const FLOOR_DEPTH: f64 = 0.05;
 
 struct Args {
     share: PathBuf,
@@ -121,9 +127,12 @@ enum Outcome {
     Refused(String),
     /// Loaded but has no actuator to drive.
     NoActuator,
-    /// Ran: `diverged` is `Some((time, reason))` when the watchdog stopped it.
+    /// Ran: `diverged` is `Some((time, reason))` when the watchdog stopped it, `through`
+    /// `Some((time, depth))` when a collision shape went deeper than [`FLOOR_DEPTH`] into the
+    /// floor.
     Ran {
         diverged: Option<(f64, String)>,
+        through: Option<(f64, f64)>,
         steps: usize,
         seconds: f64,
     },
@@ -186,6 +195,7 @@ fn rollout(physics: &mut RapierPhysics, seconds: f64, seed: u64) -> Outcome {
     let start = Instant::now();
     let mut steps = 0;
     let mut diverged = None;
+    let mut through = None;
     for _ in 0..control_steps {
         let u: Vec<f64> = (0..nu).map(|_| rng.random_range(-1.0..=1.0)).collect();
         let r = physics
@@ -202,9 +212,15 @@ fn rollout(physics: &mut RapierPhysics, seconds: f64, seed: u64) -> Outcome {
                 break;
             }
         }
+        // A fixed base can press a link through the floor without any bound tripping.
+        if let Some(low) = physics.lowest_point().filter(|z| *z < -FLOOR_DEPTH) {
+            through = Some((physics.time(), -low));
+            break;
+        }
     }
     Outcome::Ran {
         diverged,
+        through,
         steps,
         seconds: start.elapsed().as_secs_f64(),
     }
@@ -275,17 +291,28 @@ fn main() -> Result<()> {
             }
             Outcome::Ran {
                 diverged,
+                through,
                 steps,
                 seconds,
             } => {
                 loaded += 1;
                 let rate = format!("{:.0}", steps as f64 / seconds.max(1e-9));
-                match diverged {
-                    None => {
+                match (diverged, through) {
+                    (None, Some((t, depth))) => {
+                        format!(
+                            "through the floor | {t:.2} s | {rate} | a collision shape {depth:.2} m below it{}",
+                            if note.is_empty() {
+                                String::new()
+                            } else {
+                                format!("; {note}")
+                            }
+                        )
+                    }
+                    (None, None) => {
                         stable += 1;
                         format!("stable | {:.1} s | {rate} | {note}", args.seconds)
                     }
-                    Some((t, why)) => format!(
+                    (Some((t, why)), _) => format!(
                         "diverged | {t:.2} s | {rate} | {}{}",
                         short(&why, &args.share),
                         if note.is_empty() {
@@ -300,7 +327,7 @@ fn main() -> Result<()> {
         println!("| {name} | {base} | {dofs} | {row} |");
     }
     println!(
-        "\n{} URDF files: {loaded} loaded, {stable} stable for {} s of simulated time",
+        "\n{} URDF files: {loaded} loaded, {stable} stable and above the floor for {} s of simulated time",
         files.len(),
         args.seconds
     );

@@ -1,6 +1,7 @@
 //! Safe starts: a floating robot starts just above the floor, a dropped quadruped stays finite
-//! and comes to rest, parent-child contacts are filtered by default, and a robot that diverges
-//! at once gets an error saying what to try.
+//! and comes to rest, parent-child contacts are filtered by default, a body started deep inside
+//! the floor is pushed back up, and a robot that diverges at once gets an error saying what to
+//! try.
 
 #![allow(clippy::unwrap_used)]
 
@@ -170,4 +171,39 @@ fn a_fixed_base_on_the_floor_is_told_to_lift_it() {
     );
     // Mounted 5 cm above it, the hint is not given.
     assert!(!reason(0.05 - low).contains("start on the floor"));
+}
+
+#[test]
+fn a_body_deep_inside_the_floor_is_pushed_up_not_through_it() {
+    // A 20 cm cube (with a massless tag on a fixed joint: the backend loads articulated robots)
+    // whose centre starts 0.6 m below the floor: below the middle of the 1 m deep
+    // box the floor once was, whose contacts pushed it out through the bottom. The half-space
+    // floor pushes it up from any depth.
+    let urdf = r#"<robot name="cube"><link name="cube">
+        <inertial><mass value="1"/><inertia ixx="0.007" iyy="0.007" izz="0.007" ixy="0" ixz="0" iyz="0"/></inertial>
+        <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision>
+      </link><link name="tag">
+        <inertial><mass value="0.01"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+      </link><joint name="tag" type="fixed"><parent link="cube"/><child link="tag"/></joint></robot>"#;
+    let opts = RapierOptions {
+        base: Base::Floating,
+        auto_height: None,
+        base_pose: mac_rapier::BasePose {
+            position: [0.0, 0.0, -0.6],
+            ..Default::default()
+        },
+        ..RapierOptions::default()
+    };
+    let mut p = RapierPhysics::from_urdf_str(urdf, opts).unwrap();
+    assert!(p.lowest_point().unwrap() < -0.69);
+    p.step(200).unwrap();
+    let low = p.lowest_point().unwrap();
+    eprintln!(
+        "after 2 s: centre z {:.3}, lowest point {low:.4}",
+        p.qpos()[2]
+    );
+    assert!(
+        low > -0.01 && low < 0.01,
+        "the cube rests on the floor: lowest point {low}"
+    );
 }

@@ -319,18 +319,16 @@ fn attach_meshes(
     Ok(())
 }
 
-/// The optional floor: a large fixed box whose top is at the floor's height.
+/// The optional floor: a fixed half-space below the floor's height (a box of finite depth lets
+/// a link pushed through its top leave through its bottom; a half-space pushes it back up from
+/// any depth).
 fn add_floor(opts: &RapierOptions, ins: &mut Inserted) {
     let Some(floor) = opts.floor else { return };
     let ground = ins
         .bodies
-        .insert(RigidBodyBuilder::fixed().translation(Vector::new(
-            0.0,
-            0.0,
-            (floor.height - 0.5) as Real,
-        )));
+        .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, floor.height as Real)));
     ins.colliders.insert_with_parent(
-        ColliderBuilder::cuboid(500.0, 500.0, 0.5)
+        ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z))
             .friction(floor.friction as Real)
             .friction_combine_rule(CoefficientCombineRule::Max),
         ground,

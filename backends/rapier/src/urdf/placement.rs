@@ -75,7 +75,8 @@ pub(crate) fn looks_legged(robot: &Robot) -> bool {
 }
 
 /// The lowest world height of the colliders on `bodies` (`except` one body), or `None` if they
-/// have none.
+/// have none: the shapes' own lowest points (support points, mesh vertices), not their bounding
+/// boxes, whose corners lie below a rotated mesh or box.
 pub(crate) fn lowest_point(
     bodies: &RigidBodySet,
     colliders: &ColliderSet,
@@ -88,9 +89,33 @@ pub(crate) fn lowest_point(
         .filter_map(|(_, c)| {
             let parent = c.parent().filter(|p| on.contains(p))?;
             let pose = bodies.get(parent)?.position() * c.position_wrt_parent()?;
-            Some(f64::from(c.shape().compute_aabb(&pose).mins.z))
+            Some(f64::from(lowest_z(c.shape(), &pose)))
         })
         .reduce(f64::min)
+}
+
+/// The lowest world height of `shape` at `pose`: its support point towards −z when it is
+/// convex, its lowest vertex when it is a triangle mesh, the lowest of its parts when it is a
+/// compound, and its bounding box's floor otherwise.
+fn lowest_z(shape: &dyn Shape, pose: &Pose) -> Real {
+    if let Some(convex) = shape.as_support_map() {
+        return convex.support_point(pose, -Vector::Z).z;
+    }
+    if let Some(mesh) = shape.as_trimesh() {
+        return mesh
+            .vertices()
+            .iter()
+            .map(|v| (pose * *v).z)
+            .fold(Real::INFINITY, Real::min);
+    }
+    if let Some(compound) = shape.as_compound() {
+        return compound
+            .shapes()
+            .iter()
+            .map(|(p, part)| lowest_z(part.as_ref(), &(pose * p)))
+            .fold(Real::INFINITY, Real::min);
+    }
+    shape.compute_aabb(pose).mins.z
 }
 
 /// What to try when the robot diverges, given how it starts (`inside`: how deep its lowest
