@@ -36,6 +36,8 @@ pub enum PartShape {
         /// Radius.
         radius: f64,
     },
+    /// A half-space below the part's x-y plane (its outward normal the part's +z): the floor.
+    Plane,
     /// A triangle mesh (also convex hulls, and shapes without a closer primitive).
     Mesh {
         /// Vertices.
@@ -124,6 +126,11 @@ fn mesh(vertices: &[Vector], triangles: &[[u32; 3]]) -> PartShape {
 }
 
 fn part_shape(s: &dyn Shape) -> PartShape {
+    if let Some(h) = s.as_halfspace()
+        && h.normal.z > 0.999
+    {
+        return PartShape::Plane;
+    }
     if let Some(b) = s.as_cuboid() {
         return PartShape::Box {
             half_extents: v3(b.half_extents),
@@ -175,7 +182,8 @@ mod tests {
         let before = p.part_poses();
         assert_eq!(parts.len(), before.len());
         let floors = parts.iter().filter(|x| x.fixed).count();
-        assert_eq!(floors, 1, "the floor box");
+        assert_eq!(floors, 1, "the floor");
+        assert!(parts.iter().any(|x| x.fixed && x.shape == PartShape::Plane));
         assert!(parts.iter().any(|x| x.link.as_deref() == Some("torso")));
         assert!(
             parts

@@ -1,7 +1,7 @@
 //! Rapier episodes drawn by MuJoCo's renderer: every solid part Rapier simulates becomes a mocap
 //! body of an MJCF scene (its exact shape: boxes, spheres, capsules, cylinders, meshes), posed
-//! from Rapier's state before each frame. The floor (a large fixed box) becomes a checkered
-//! plane at its top face.
+//! from Rapier's state before each frame. The floor (a half-space, or a large fixed box) becomes
+//! a checkered plane at its top face.
 //!
 //! Why this and not a second renderer: MuJoCo's is already linked and drawn headless, and the
 //! scene needs no mapping of joint coordinates between engines (URDFs with ball, mimic or
@@ -115,12 +115,18 @@ pub fn scene_xml(
     let fmt3 = |v: [f64; 3]| format!("{} {} {}", v[0], v[1], v[2]);
     let fmt4 = |q: [f64; 4]| format!("{} {} {} {}", q[0], q[1], q[2], q[3]);
     for (i, (part, &(pos, quat))) in parts.iter().zip(poses).enumerate() {
-        if let PartShape::Box { half_extents: h } = &part.shape
-            && part.fixed
-            && h[0] >= FLOOR_HALF_EXTENT
-            && h[1] >= FLOOR_HALF_EXTENT
-        {
-            let top = [pos[0], pos[1], pos[2] + h[2]];
+        // The floor: a half-space, or a wide fixed box (a backend's own scene), drawn as a
+        // checkered plane at its top.
+        let floor = match &part.shape {
+            PartShape::Plane if part.fixed => Some(pos),
+            PartShape::Box { half_extents: h }
+                if part.fixed && h[0] >= FLOOR_HALF_EXTENT && h[1] >= FLOOR_HALF_EXTENT =>
+            {
+                Some([pos[0], pos[1], pos[2] + h[2]])
+            }
+            _ => None,
+        };
+        if let Some(top) = floor {
             let _ = writeln!(
                 world,
                 r#"    <geom name="floor{i}" type="plane" size="0 0 1" pos="{}" material="grid"/>"#,
@@ -151,6 +157,8 @@ pub fn scene_xml(
                 r#"type="cylinder" size="{radius}" fromto="0 {} 0 0 {half_height} 0""#,
                 -half_height
             ),
+            // A half-space carried by a body (the fixed one is the floor, above).
+            PartShape::Plane => r#"type="plane" size="0 0 1""#.to_string(),
             PartShape::Mesh {
                 vertices,
                 triangles,
