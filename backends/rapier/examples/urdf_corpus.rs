@@ -283,6 +283,12 @@ fn main() -> Result<()> {
         } else {
             String::new()
         };
+        // The loader notes after a failure's own text.
+        let and_note = if note.is_empty() {
+            String::new()
+        } else {
+            format!("; {note}")
+        };
         let row = match outcome {
             Outcome::Refused(why) => format!("not loaded | | | {}", short(&why, &args.share)),
             Outcome::NoActuator => {
@@ -300,12 +306,7 @@ fn main() -> Result<()> {
                 match (diverged, through) {
                     (None, Some((t, depth))) => {
                         format!(
-                            "through the floor | {t:.2} s | {rate} | a collision shape {depth:.2} m below it{}",
-                            if note.is_empty() {
-                                String::new()
-                            } else {
-                                format!("; {note}")
-                            }
+                            "through the floor | {t:.2} s | {rate} | a collision shape {depth:.2} m below it{and_note}"
                         )
                     }
                     (None, None) => {
@@ -313,13 +314,8 @@ fn main() -> Result<()> {
                         format!("stable | {:.1} s | {rate} | {note}", args.seconds)
                     }
                     (Some((t, why)), _) => format!(
-                        "diverged | {t:.2} s | {rate} | {}{}",
-                        short(&why, &args.share),
-                        if note.is_empty() {
-                            String::new()
-                        } else {
-                            format!("; {note}")
-                        }
+                        "diverged | {t:.2} s | {rate} | {}{and_note}",
+                        short(&why, &args.share)
                     ),
                 }
             }
