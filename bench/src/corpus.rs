@@ -23,6 +23,8 @@ struct CorpusRun {
 struct Counts {
     files: usize,
     loaded: usize,
+    /// Ran the full time without tripping the watchdog (stable, or a shape through the floor).
+    ran: usize,
     stable: usize,
     floating: usize,
     floating_stable: usize,
@@ -81,6 +83,7 @@ fn counts(run: &CorpusRun) -> Counts {
         c.loaded += 1;
         let stable = result == "stable";
         c.stable += usize::from(stable);
+        c.ran += usize::from(stable || result == "through the floor");
         if base == "floating" {
             c.floating += 1;
             c.floating_stable += usize::from(stable);
@@ -125,19 +128,20 @@ pub fn page_block(dir: &Path) -> RunnerResult<String> {
         main.commit, main.cpu, main.summary
     );
     s.push_str(
-        "| run | arguments | commit | loaded | stable 10 s | floating stable | fixed stable | diverged in ≤ 0.02 s |\n\
-         |---|---|---|---|---|---|---|---|\n",
+        "| run | arguments | commit | loaded | ran 10 s | stable 10 s | floating stable | fixed stable | diverged in ≤ 0.02 s |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &runs {
         let c = counts(r);
         let _ = writeln!(
             s,
-            "| {} | `{}` | {} | {} of {} | {} | {} of {} | {} of {} | {} |",
+            "| {} | `{}` | {} | {} of {} | {} | {} | {} of {} | {} of {} | {} |",
             r.name,
             r.arguments,
             r.commit,
             c.loaded,
             c.files,
+            c.ran,
             c.stable,
             c.floating_stable,
             c.floating,
@@ -146,7 +150,11 @@ pub fn page_block(dir: &Path) -> RunnerResult<String> {
             c.diverged_early
         );
     }
-    s.push('\n');
+    s.push_str(
+        "\n*Ran 10 s*: the watchdog held for the full time; *stable*: and no collision shape went \
+         more than 5 cm into the floor (checked since `5d1eff7`; in older runs both count the \
+         watchdog alone).\n\n",
+    );
     for line in &main.table {
         s.push_str(line);
         s.push('\n');
@@ -168,17 +176,18 @@ mod tests {
              | a.urdf | floating | 18 | stable | 10.0 s | 900 |  |\n\
              | b.urdf | fixed | 2 | diverged | 0.01 s | 0 | velocity |\n\
              | c.urdf | - |  | not loaded | | | why |\n\
-             | d.urdf | fixed | 0 | loaded, no actuator | | |  |\n\n\
-             4 URDF files: 3 loaded, 1 stable for 10 s of simulated time\n",
+             | d.urdf | fixed | 0 | loaded, no actuator | | |  |\n\
+             | e.urdf | fixed | 7 | through the floor | 10.0 s | 500 | down to 0.3 m |\n\n\
+             5 URDF files: 4 loaded, 2 ran 10 s, 1 of them stable\n",
         )
         .unwrap();
         let block = page_block(dir.path()).unwrap();
         assert!(
-            block.contains("**4 URDF files: 3 loaded, 1 stable"),
+            block.contains("**5 URDF files: 4 loaded, 2 ran 10 s, 1 of them stable"),
             "{block}"
         );
         assert!(
-            block.contains("| default | `(none)` | abc | 3 of 4 | 1 | 1 of 1 | 0 of 1 | 1 |"),
+            block.contains("| default | `(none)` | abc | 4 of 5 | 2 | 1 | 1 of 1 | 0 of 2 | 1 |"),
             "{block}"
         );
         assert!(block.contains("| c.urdf | - |"), "{block}");

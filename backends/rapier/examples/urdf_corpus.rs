@@ -58,6 +58,7 @@ struct Tuning {
     damping: Option<f64>,
     iterations: Option<usize>,
     timestep: Option<f64>,
+    soft_ccd: Option<f64>,
     /// `--rated-acceleration A` (`none` for no effort-scaled armature).
     rated_acceleration: Option<Option<f64>>,
     /// `--drive torque`: explicit torques instead of the default rated-speed motors.
@@ -80,6 +81,7 @@ fn parse_args() -> Result<Args> {
             "--damping" => tuning.damping = Some(value()?.parse()?),
             "--iterations" => tuning.iterations = Some(value()?.parse()?),
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
+            "--soft-ccd" => tuning.soft_ccd = Some(value()?.parse()?),
             "--rated-acceleration" => {
                 let v = value()?;
                 tuning.rated_acceleration = Some(if v == "none" { None } else { Some(v.parse()?) });
@@ -128,8 +130,8 @@ enum Outcome {
     /// Loaded but has no actuator to drive.
     NoActuator,
     /// Ran: `diverged` is `Some((time, reason))` when the watchdog stopped it, `through`
-    /// `Some((time, depth))` when a collision shape went deeper than [`FLOOR_DEPTH`] into the
-    /// floor.
+    /// `Some((first time, deepest))` when a collision shape went deeper than [`FLOOR_DEPTH`] into
+    /// the floor.
     Ran {
         diverged: Option<(f64, String)>,
         through: Option<(f64, f64)>,
@@ -147,6 +149,7 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         default_damping: tuning.damping.unwrap_or(defaults.default_damping),
         solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
         timestep: tuning.timestep.unwrap_or(defaults.timestep),
+        soft_ccd: tuning.soft_ccd.unwrap_or(defaults.soft_ccd),
         rated_acceleration: tuning
             .rated_acceleration
             .unwrap_or(defaults.rated_acceleration),
@@ -212,10 +215,11 @@ fn rollout(physics: &mut RapierPhysics, seconds: f64, seed: u64) -> Outcome {
                 break;
             }
         }
-        // A fixed base can press a link through the floor without any bound tripping.
+        // A fixed base can press a link through the floor without any bound tripping. The run
+        // goes on, so that the table still says whether the watchdog holds for the full time.
         if let Some(low) = physics.lowest_point().filter(|z| *z < -FLOOR_DEPTH) {
-            through = Some((physics.time(), -low));
-            break;
+            let (first, deepest) = through.unwrap_or((physics.time(), 0.0));
+            through = Some((first, f64::max(deepest, -low)));
         }
     }
     Outcome::Ran {
@@ -239,31 +243,41 @@ fn short(message: &str, share: &Path) -> String {
 
 fn main() -> Result<()> {
     let args = parse_args()?;
-    let mut files = urdfs(&args.share)?;
-    if !args.only.is_empty() {
-        files.retain(|f| {
-            args.only
-                .iter()
-                .any(|o| f.to_string_lossy().contains(o.as_str()))
-        });
-    }
+    // Each robot's seed is its index in the whole corpus, so `--only` reruns the same rollout.
+    let files: Vec<(usize, PathBuf)> = urdfs(&args.share)?
+        .into_iter()
+        .enumerate()
+        .filter(|(_, f)| {
+            args.only.is_empty()
+                || args
+                    .only
+                    .iter()
+                    .any(|o| f.to_string_lossy().contains(o.as_str()))
+        })
+        .collect();
     if files.is_empty() {
         bail!("no .urdf file below {}", args.share.display());
     }
     println!(
         "| robot | base | dofs | result | simulated | steps/s | note |\n|---|---|---|---|---|---|---|"
     );
-    let (mut loaded, mut stable) = (0, 0);
-    for (i, path) in files.iter().enumerate() {
+    let (mut loaded, mut stable, mut ran) = (0, 0, 0);
+    for (i, path) in &files {
         let name = path
             .strip_prefix(&args.share)
             .unwrap_or(path)
             .display()
             .to_string();
-        let (base, dofs, outcome, notes) = match load(path, &args.share, &args.tuning) {
-            Err(e) => ("-", String::new(), Outcome::Refused(e.to_string()), 0),
+        let (base, dofs, outcome, notes, defect) = match load(path, &args.share, &args.tuning) {
+            Err(e) => ("-", String::new(), Outcome::Refused(e.to_string()), 0, None),
             Ok((mut physics, base)) => {
                 let notes = physics.loader_notes().len();
+                // A note that names a defect of the file is the likely cause of a failure.
+                let defect = physics
+                    .loader_notes()
+                    .iter()
+                    .find(|n| n.contains("likely a defect"))
+                    .map(|n| short(n, &args.share));
                 let dofs = physics.qvel().len().to_string();
                 let b = if base == Base::Floating {
                     "floating"
@@ -273,8 +287,9 @@ fn main() -> Result<()> {
                 (
                     b,
                     dofs,
-                    rollout(&mut physics, args.seconds, args.seed + i as u64),
+                    rollout(&mut physics, args.seconds, args.seed + *i as u64),
                     notes,
+                    defect,
                 )
             }
         };
@@ -283,11 +298,11 @@ fn main() -> Result<()> {
         } else {
             String::new()
         };
-        // The loader notes after a failure's own text.
-        let and_note = if note.is_empty() {
-            String::new()
-        } else {
-            format!("; {note}")
+        // The loader notes after a failure's own text, led by one naming a defect of the file.
+        let and_note = match (&defect, note.is_empty()) {
+            (Some(d), _) => format!("; {d}; {note}"),
+            (None, true) => String::new(),
+            (None, false) => format!("; {note}"),
         };
         let row = match outcome {
             Outcome::Refused(why) => format!("not loaded | | | {}", short(&why, &args.share)),
@@ -305,12 +320,15 @@ fn main() -> Result<()> {
                 let rate = format!("{:.0}", steps as f64 / seconds.max(1e-9));
                 match (diverged, through) {
                     (None, Some((t, depth))) => {
+                        ran += 1;
                         format!(
-                            "through the floor | {t:.2} s | {rate} | a collision shape {depth:.2} m below it{and_note}"
+                            "through the floor | {:.1} s | {rate} | a collision shape down to {depth:.2} m below it, first at {t:.2} s{and_note}",
+                            args.seconds
                         )
                     }
                     (None, None) => {
                         stable += 1;
+                        ran += 1;
                         format!("stable | {:.1} s | {rate} | {note}", args.seconds)
                     }
                     (Some((t, why)), _) => format!(
@@ -323,7 +341,8 @@ fn main() -> Result<()> {
         println!("| {name} | {base} | {dofs} | {row} |");
     }
     println!(
-        "\n{} URDF files: {loaded} loaded, {stable} stable and above the floor for {} s of simulated time",
+        "\n{} URDF files: {loaded} loaded, {ran} ran {} s of simulated time without tripping the \
+         watchdog, {stable} of them stable and above the floor",
         files.len(),
         args.seconds
     );

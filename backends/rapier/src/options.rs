@@ -232,6 +232,14 @@ pub struct RapierOptions {
     pub mesh_dir: Option<PathBuf>,
     /// Divergence bounds.
     pub watchdog: Watchdog,
+    /// Rapier's soft continuous collision detection for every robot link: contacts are
+    /// predicted this far (m) along a link's motion in the step, so a foot swung at metres per
+    /// second meets the floor instead of sinking into it between two steps and being pushed out
+    /// over the next ones. 0 turns it off. Default 0.1: on `example-robot-data`'s floating
+    /// legged robots under random efforts at the 0.01 s step, 0 let feet of 5 of 29 sink more
+    /// than 5 cm (B1, Go1, both G1, the Solo-like `quadruped`), 0.05 m 1 (B1), 0.1 m none
+    /// (the crate's README). The shipped robots set 0, as they were measured.
+    pub soft_ccd: f64,
 }
 
 impl Default for RapierOptions {
@@ -258,6 +266,7 @@ impl Default for RapierOptions {
             floor: Some(Floor::default()),
             mesh_dir: None,
             watchdog: Watchdog::default(),
+            soft_ccd: 0.1,
         }
     }
 }

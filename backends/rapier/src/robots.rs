@@ -68,6 +68,8 @@ pub fn half_cheetah_options() -> RapierOptions {
         }),
         drive: Drive::Torque,
         rated_acceleration: None,
+        // Measured and published without it; the capsules are thick and slow.
+        soft_ccd: 0.0,
         ..RapierOptions::default()
     }
 }
@@ -123,6 +125,7 @@ pub fn ant_options() -> RapierOptions {
             height: 0.0,
             friction: 1.0,
         }),
+        soft_ccd: 0.0,
         ..RapierOptions::default()
     }
 }
@@ -144,6 +147,7 @@ pub fn pendulum_options() -> RapierOptions {
         actuators: Some(vec![ActuatorSpec::new("hinge", 2.0)]),
         drive: Drive::Torque,
         rated_acceleration: None,
+        soft_ccd: 0.0,
         ..RapierOptions::default()
     }
 }
@@ -167,6 +171,7 @@ pub fn two_link_arm_options() -> RapierOptions {
         ]),
         drive: Drive::Torque,
         rated_acceleration: None,
+        soft_ccd: 0.0,
         ..RapierOptions::default()
     }
 }

@@ -130,6 +130,13 @@ fn a_missing_file_and_bad_options_are_reported() {
         ..RapierOptions::default()
     };
     expect(&error_of("bad_dt.urdf", &text, opts), &["timestep"]);
+    for soft_ccd in [-0.1, f64::NAN] {
+        let opts = RapierOptions {
+            soft_ccd,
+            ..RapierOptions::default()
+        };
+        expect(&error_of("bad_ccd.urdf", &text, opts), &["soft_ccd"]);
+    }
     // A string is named `<string>`.
     let err = RapierPhysics::from_urdf_str("<robot", RapierOptions::default()).unwrap_err();
     expect(&err.to_string(), &["<string>"]);

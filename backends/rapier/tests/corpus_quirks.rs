@@ -85,3 +85,43 @@ fn a_binary_stl_whose_header_starts_with_solid_is_read() {
     let low = p.lowest_point().unwrap();
     assert!((low - 0.97).abs() < 1e-3, "lowest point {low}");
 }
+
+/// The arm of `mesh_arm` with a visual of the same mesh at the collision's origin, then the
+/// collision moved to `collision_xyz`.
+fn arm_with_visual(dir: &std::path::Path, collision_xyz: &str) -> String {
+    common::mesh_arm(dir, "link.stl")
+        .replace(
+            "<collision>",
+            "<visual><origin xyz=\"0.5 0 0\" rpy=\"0 1.57 0\"/>\
+             <geometry><mesh filename=\"link.stl\"/></geometry></visual>\n    <collision>",
+        )
+        .replace(
+            "<collision>\n      <origin xyz=\"0.5 0 0\"",
+            &format!("<collision>\n      <origin xyz=\"{collision_xyz}\""),
+        )
+}
+
+#[test]
+fn a_collision_mesh_metres_from_its_own_visual_is_named_as_a_likely_defect() {
+    let dir = common::temp_dir("displaced-collision");
+    // Alex's nub hands: the visual's rpy written into the collision's xyz.
+    let text = arm_with_visual(dir.path(), "0.5 1.57 0");
+    assert!(text.contains("xyz=\"0.5 1.57 0\""), "{text}");
+    let p = common::load_written(dir.path(), "typo.urdf", &text, RapierOptions::default()).unwrap();
+    let note = p
+        .loader_notes()
+        .iter()
+        .find(|n| n.contains("likely a defect"))
+        .unwrap_or_else(|| panic!("{:?}", p.loader_notes()));
+    assert!(note.contains("`arm`") && note.contains("1.57 m"), "{note}");
+    // A few millimetres between the two is modelling, not a typo.
+    let text = arm_with_visual(dir.path(), "0.5 0.004 0");
+    let p = common::load_written(dir.path(), "fine.urdf", &text, RapierOptions::default()).unwrap();
+    assert!(
+        !p.loader_notes()
+            .iter()
+            .any(|n| n.contains("likely a defect")),
+        "{:?}",
+        p.loader_notes()
+    );
+}

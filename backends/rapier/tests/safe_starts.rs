@@ -207,3 +207,48 @@ fn a_body_deep_inside_the_floor_is_pushed_up_not_through_it() {
         "the cube rests on the floor: lowest point {low}"
     );
 }
+
+#[test]
+fn a_fast_foot_meets_the_floor_instead_of_sinking_into_it() {
+    // A 2 cm ball (a foot; the tag makes it an articulated robot) 15 cm above the floor, falling
+    // at 10 m/s: 10 cm per 0.01 s step. Without soft-CCD no contact is foreseen in the second
+    // step, which ends 5 cm deep, and the floor pushes it out over the next steps; with the
+    // default prediction the contact is in the solve of the step that reaches it. (The first
+    // step only moves it: Rapier predicts from the link velocities of the last step.)
+    let urdf = r#"<robot name="foot"><link name="foot">
+        <inertial><mass value="1"/><inertia ixx="2e-4" iyy="2e-4" izz="2e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+        <collision><geometry><sphere radius="0.02"/></geometry></collision>
+      </link><link name="tag">
+        <inertial><mass value="0.01"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+      </link><joint name="tag" type="fixed"><parent link="foot"/><child link="tag"/></joint></robot>"#;
+    let deepest = |soft_ccd: f64| {
+        let opts = RapierOptions {
+            base: Base::Floating,
+            auto_height: None,
+            base_pose: mac_rapier::BasePose {
+                position: [0.0, 0.0, 0.17],
+                ..Default::default()
+            },
+            soft_ccd,
+            ..RapierOptions::default()
+        };
+        let mut p = RapierPhysics::from_urdf_str(urdf, opts).unwrap();
+        let mut qvel = vec![0.0; p.qvel().len()];
+        qvel[2] = -10.0;
+        let qpos = p.qpos();
+        p.set_state(&qpos, &qvel).unwrap();
+        let mut low = f64::INFINITY;
+        for _ in 0..20 {
+            p.step(1).unwrap();
+            low = low.min(p.lowest_point().unwrap());
+        }
+        low
+    };
+    let (without, with) = (deepest(0.0), deepest(RapierOptions::default().soft_ccd));
+    eprintln!("deepest: {without:.4} m without soft-CCD, {with:.4} m with the default");
+    assert!(without < -0.03, "without soft-CCD it sinks: {without}");
+    assert!(
+        with > -0.01,
+        "with the default it stays on the floor: {with}"
+    );
+}

@@ -224,7 +224,9 @@ fn insert_robot(cx: &Ctx<'_>, blueprint: &ColliderBuilder) -> PhysicsResult<Inse
         make_roots_fixed: !cx.floating,
         shift: base_pose,
         collider_blueprint: blueprint.clone(),
-        rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        rigid_body_blueprint: RigidBodyBuilder::dynamic()
+            .can_sleep(false)
+            .soft_ccd_prediction(opts.soft_ccd as Real),
         ..UrdfLoaderOptions::default()
     };
     let urdf = UrdfRobot::from_robot(&prepared_robot(robot), loader, &cx.src.mesh_dir);

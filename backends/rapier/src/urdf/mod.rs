@@ -81,6 +81,7 @@ impl Source {
         notes.extend(mimic::repair_leaders(&mut robot));
         notes.extend(inertia::fix_empty_joints(&mut robot));
         notes.extend(inertia::massless_shapes_note(&robot));
+        notes.extend(validate::displaced_collision_notes(&robot));
         notes.extend(robot.joints.iter().filter(|j| inverted_limit(j)).map(|j| {
             format!(
                 "joint `{}` has limit lower {} > upper {}: read as no limit, as \

@@ -146,6 +146,12 @@ fn validate_solver_options(opts: &RapierOptions) -> Result<(), String> {
     if opts.auto_height.is_some_and(|h| !h.is_finite()) {
         return Err("options.auto_height must be finite".into());
     }
+    if !(opts.soft_ccd.is_finite() && opts.soft_ccd >= 0.0) {
+        return Err(format!(
+            "options.soft_ccd must be finite and non-negative (0 turns it off), got {}",
+            opts.soft_ccd
+        ));
+    }
     Ok(())
 }
 
@@ -313,4 +319,48 @@ fn validate_joint_options(robot: &Robot, opts: &RapierOptions) -> Result<(), Str
         return Err("options.initial_joints has a non-finite value".into());
     }
     Ok(())
+}
+
+/// How far (m) a collision mesh may sit from the visual drawn with the same mesh file before the
+/// loader says so: a real offset between the two is millimetres, a typo (an angle written into
+/// `xyz`) is metres.
+pub(super) const DISPLACED_COLLISION: f64 = 0.25;
+
+/// One note per link whose collision mesh is the file of one of its visuals, with the same
+/// scale and orientation, placed more than [`DISPLACED_COLLISION`] away from it. The collision
+/// is simulated as written; the note names the likely defect of the file (Alex's `leftNub`:
+/// `xyz="0 1.57 0"` beside `rpy="0 1.57 0"` on its visual), since such a shape swings on a
+/// lever the drawing does not show and hits the floor where nothing is seen.
+pub(super) fn displaced_collision_notes(robot: &Robot) -> Vec<String> {
+    let mesh_of = |g: &Geometry| match g {
+        Geometry::Mesh { filename, scale } => Some((filename.clone(), scale.map(|s| s.0))),
+        _ => None,
+    };
+    let mut notes = Vec::new();
+    for link in &robot.links {
+        for c in &link.collision {
+            let Some(cm) = mesh_of(&c.geometry) else {
+                continue;
+            };
+            let offsets = link.visual.iter().filter_map(|v| {
+                let same = mesh_of(&v.geometry).is_some_and(|vm| vm == cm);
+                let dist = (0..3)
+                    .map(|i| (c.origin.xyz.0[i] - v.origin.xyz.0[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                same.then_some((dist, v))
+            });
+            let nearest = offsets.min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((dist, v)) = nearest.filter(|(d, _)| *d > DISPLACED_COLLISION) {
+                let file = cm.0.rsplit('/').next().unwrap_or(&cm.0).to_string();
+                notes.push(format!(
+                    "link `{}`: its collision mesh `{file}` is the mesh of its visual placed \
+                     {dist:.2} m away from it (collision xyz {:?}, visual xyz {:?}, visual rpy \
+                     {:?}): likely a defect of the file; simulated as written",
+                    link.name, c.origin.xyz.0, v.origin.xyz.0, v.origin.rpy.0
+                ));
+            }
+        }
+    }
+    notes
 }
