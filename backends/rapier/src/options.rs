@@ -235,10 +235,10 @@ pub struct RapierOptions {
     /// Rapier's soft continuous collision detection for every robot link: contacts are
     /// predicted this far (m) along a link's motion in the step, so a foot swung at metres per
     /// second meets the floor instead of sinking into it between two steps and being pushed out
-    /// over the next ones. 0 turns it off. Default 0.1: on `example-robot-data`'s floating
-    /// legged robots under random efforts at the 0.01 s step, 0 let feet of 5 of 29 sink more
-    /// than 5 cm (B1, Go1, both G1, the Solo-like `quadruped`), 0.05 m 1 (B1), 0.1 m none
-    /// (the crate's README). The shipped robots set 0, as they were measured.
+    /// over the next ones. 0 turns it off. Default 0.1, chosen on the floating legged robots
+    /// of `example-robot-data` whose feet sank more than 5 cm without it (the `legged-*` runs
+    /// of the corpus table in the crate's README). The shipped robots set 0, as they were
+    /// measured.
     pub soft_ccd: f64,
 }
 
