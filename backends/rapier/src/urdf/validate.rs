@@ -354,7 +354,7 @@ pub(super) fn displaced_collision_notes(robot: &Robot) -> Vec<String> {
             if let Some((dist, v)) = nearest.filter(|(d, _)| *d > DISPLACED_COLLISION) {
                 let file = cm.0.rsplit('/').next().unwrap_or(&cm.0).to_string();
                 notes.push(format!(
-                    "link `{}`: its collision mesh `{file}` is the mesh of its visual placed \
+                    "link `{}`: its collision mesh {file} is the mesh of its visual placed \
                      {dist:.2} m away from it (collision xyz {:?}, visual xyz {:?}, visual rpy \
                      {:?}): likely a defect of the file; simulated as written",
                     link.name, c.origin.xyz.0, v.origin.xyz.0, v.origin.rpy.0
