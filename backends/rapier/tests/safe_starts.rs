@@ -173,28 +173,43 @@ fn a_fixed_base_on_the_floor_is_told_to_lift_it() {
     assert!(!reason(0.05 - low).contains("start on the floor"));
 }
 
+/// One free body of mass 1 and moment `moment` with the collision `geometry`, and a light tag
+/// on a fixed joint (the backend loads articulated robots, not single bodies), floating with
+/// its root at height `z` (no automatic height) and the soft-CCD distance `soft_ccd`.
+fn floating_body(geometry: &str, moment: f64, z: f64, soft_ccd: f64) -> RapierPhysics {
+    let urdf = format!(
+        r#"<robot name="body"><link name="body">
+        <inertial><mass value="1"/><inertia ixx="{moment}" iyy="{moment}" izz="{moment}" ixy="0" ixz="0" iyz="0"/></inertial>
+        <collision><geometry>{geometry}</geometry></collision>
+      </link><link name="tag">
+        <inertial><mass value="0.01"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+      </link><joint name="tag" type="fixed"><parent link="body"/><child link="tag"/></joint></robot>"#
+    );
+    let opts = RapierOptions {
+        base: Base::Floating,
+        auto_height: None,
+        base_pose: mac_rapier::BasePose {
+            position: [0.0, 0.0, z],
+            ..Default::default()
+        },
+        soft_ccd,
+        ..RapierOptions::default()
+    };
+    RapierPhysics::from_urdf_str(&urdf, opts).unwrap()
+}
+
 #[test]
 fn a_body_deep_inside_the_floor_is_pushed_up_not_through_it() {
     // A 20 cm cube (with a massless tag on a fixed joint: the backend loads articulated robots)
     // whose centre starts 0.6 m below the floor: below the middle of the 1 m deep
     // box the floor once was, whose contacts pushed it out through the bottom. The half-space
     // floor pushes it up from any depth.
-    let urdf = r#"<robot name="cube"><link name="cube">
-        <inertial><mass value="1"/><inertia ixx="0.007" iyy="0.007" izz="0.007" ixy="0" ixz="0" iyz="0"/></inertial>
-        <collision><geometry><box size="0.2 0.2 0.2"/></geometry></collision>
-      </link><link name="tag">
-        <inertial><mass value="0.01"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-      </link><joint name="tag" type="fixed"><parent link="cube"/><child link="tag"/></joint></robot>"#;
-    let opts = RapierOptions {
-        base: Base::Floating,
-        auto_height: None,
-        base_pose: mac_rapier::BasePose {
-            position: [0.0, 0.0, -0.6],
-            ..Default::default()
-        },
-        ..RapierOptions::default()
-    };
-    let mut p = RapierPhysics::from_urdf_str(urdf, opts).unwrap();
+    let mut p = floating_body(
+        r#"<box size="0.2 0.2 0.2"/>"#,
+        0.007,
+        -0.6,
+        RapierOptions::default().soft_ccd,
+    );
     assert!(p.lowest_point().unwrap() < -0.69);
     p.step(200).unwrap();
     let low = p.lowest_point().unwrap();
@@ -215,24 +230,8 @@ fn a_fast_foot_meets_the_floor_instead_of_sinking_into_it() {
     // step, which ends 5 cm deep, and the floor pushes it out over the next steps; with the
     // default prediction the contact is in the solve of the step that reaches it. (The first
     // step only moves it: Rapier predicts from the link velocities of the last step.)
-    let urdf = r#"<robot name="foot"><link name="foot">
-        <inertial><mass value="1"/><inertia ixx="2e-4" iyy="2e-4" izz="2e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-        <collision><geometry><sphere radius="0.02"/></geometry></collision>
-      </link><link name="tag">
-        <inertial><mass value="0.01"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-      </link><joint name="tag" type="fixed"><parent link="foot"/><child link="tag"/></joint></robot>"#;
     let deepest = |soft_ccd: f64| {
-        let opts = RapierOptions {
-            base: Base::Floating,
-            auto_height: None,
-            base_pose: mac_rapier::BasePose {
-                position: [0.0, 0.0, 0.17],
-                ..Default::default()
-            },
-            soft_ccd,
-            ..RapierOptions::default()
-        };
-        let mut p = RapierPhysics::from_urdf_str(urdf, opts).unwrap();
+        let mut p = floating_body(r#"<sphere radius="0.02"/>"#, 2e-4, 0.17, soft_ccd);
         let mut qvel = vec![0.0; p.qvel().len()];
         qvel[2] = -10.0;
         let qpos = p.qpos();
