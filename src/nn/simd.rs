@@ -7,9 +7,10 @@
 //! Results are bit-identical on every path: Rust never contracts `a·b + c` into an FMA by
 //! itself, and `+ − × ÷ √` are correctly rounded at every width.
 
-/// The widest vector instruction set of this CPU that the kernels use: `"avx512f"`,
-/// `"avx2+fma"`, `"sse2"`, or the architecture's name off x86-64. Run records and benchmark
-/// summaries carry it, since the kernels' speed (not their results) depends on it.
+/// The widest vector instruction set of this CPU: `"avx512f"`, `"avx2+fma"`, `"sse2"`, or the
+/// architecture's name off x86-64. Run records and benchmark summaries carry it, since the
+/// kernels' speed (not their results) depends on it; whether they take the AVX-512 paths on
+/// an AVX-512 CPU is [`uses_avx512`].
 pub fn vector_isa() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
@@ -28,12 +29,53 @@ pub fn vector_isa() -> &'static str {
     }
 }
 
-/// Runs `f` compiled for AVX-512F when the CPU has it, else AVX2 + FMA, else the baseline.
+/// Whether the kernels take their AVX-512 paths: when the CPU has AVX-512F and is not an AMD
+/// CPU, unless the environment variable `MAC_RL_AVX512` says otherwise (`0`: never, `1`:
+/// whenever the CPU has AVX-512F). AMD's Zen 4 runs a 512-bit instruction as two 256-bit
+/// halves, and on such a CPU the AVX2 paths ran the benches' products faster than the AVX-512
+/// ones in one sitting (docs/performance.md). Results are bit-identical on either path; only
+/// the speed differs. Read once per process.
+pub fn uses_avx512() -> bool {
+    static CHOICE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *CHOICE.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::arch::is_x86_feature_detected!("avx512f") {
+                return false;
+            }
+            match std::env::var("MAC_RL_AVX512").as_deref() {
+                Ok("0") => false,
+                Ok("1") => true,
+                _ => !amd(),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// Whether CPUID names the vendor "AuthenticAMD".
+#[cfg(target_arch = "x86_64")]
+fn amd() -> bool {
+    // SAFETY: CPUID leaf 0 exists on every x86-64 CPU.
+    #[allow(unused_unsafe)]
+    let r = unsafe { std::arch::x86_64::__cpuid(0) };
+    let mut vendor = [0u8; 12];
+    vendor[..4].copy_from_slice(&r.ebx.to_le_bytes());
+    vendor[4..8].copy_from_slice(&r.edx.to_le_bytes());
+    vendor[8..].copy_from_slice(&r.ecx.to_le_bytes());
+    &vendor == b"AuthenticAMD"
+}
+
+/// Runs `f` compiled for AVX-512F when the kernels take that path ([`uses_avx512`]), else AVX2
+/// + FMA when the CPU has them, else the baseline.
 #[inline(always)]
 pub(crate) fn widest<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if uses_avx512() {
             // SAFETY: the CPU has AVX-512F, checked just above.
             return unsafe { avx512(f) };
         }

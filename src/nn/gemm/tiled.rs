@@ -18,10 +18,12 @@ pub(super) enum Tiled {
 }
 
 impl Tiled {
-    /// The fastest kernel this CPU runs.
+    /// The kernel to use: the AVX-512 one where the kernels take that path
+    /// ([`crate::nn::uses_avx512`]), else the AVX2 one where the CPU runs it.
     pub(super) fn detect() -> Option<Self> {
         [Self::Avx512, Self::Avx2]
             .into_iter()
+            .filter(|k| *k != Self::Avx512 || crate::nn::uses_avx512())
             .find(|k| k.runs_here())
     }
 
