@@ -326,8 +326,9 @@ fn validate_joint_options(robot: &Robot, opts: &RapierOptions) -> Result<(), Str
 /// `xyz`) is metres.
 pub(super) const DISPLACED_COLLISION: f64 = 0.25;
 
-/// One note per link whose collision mesh is the file of one of its visuals, with the same
-/// scale and orientation, placed more than [`DISPLACED_COLLISION`] away from it. The collision
+/// One note per link whose collision mesh is the file of one of its visuals, at the same
+/// scale, placed more than [`DISPLACED_COLLISION`] away from the nearest such visual (the
+/// orientations are not compared: Alex's typo left them different). The collision
 /// is simulated as written; the note names the likely defect of the file (Alex's `leftNub`:
 /// `xyz="0 1.57 0"` beside `rpy="0 1.57 0"` on its visual), since such a shape swings on a
 /// lever the drawing does not show and hits the floor where nothing is seen.
