@@ -6,6 +6,8 @@
 
 use rayon::prelude::*;
 
+use crate::nn::Avx512Kernels;
+
 /// The register-tiled kernels for `keep·C + op(A)·B` (`op(A)` is `A` or `Aᵀ`), by instruction
 /// set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -18,13 +20,34 @@ pub(super) enum Tiled {
 }
 
 impl Tiled {
-    /// The kernel to use: the AVX-512 one where the kernels take that path
-    /// ([`crate::nn::uses_avx512`]), else the AVX2 one where the CPU runs it.
-    pub(super) fn detect() -> Option<Self> {
-        [Self::Avx512, Self::Avx2]
-            .into_iter()
-            .filter(|k| *k != Self::Avx512 || crate::nn::uses_avx512())
-            .find(|k| k.runs_here())
+    /// The kernel for a product of `rows × cols` outputs (`C`, or `Cᵀ` for the transposed
+    /// route), `a_t` when it is a weight gradient `Aᵀ·B`: the one [`Self::pick`] gives under
+    /// [`crate::nn::avx512_kernels`], when this CPU runs it and its tile fits (else `None`:
+    /// gemm takes the product).
+    pub(super) fn for_shape(a_t: bool, rows: usize, cols: usize) -> Option<Self> {
+        let kernel = Self::pick(crate::nn::avx512_kernels(), a_t, rows, cols);
+        (kernel.runs_here() && kernel.fits(rows, cols)).then_some(kernel)
+    }
+
+    /// The AVX-512 kernel where `policy` gives it this shape, else the AVX2 one. Under
+    /// [`Avx512Kernels::ByShape`] that is a weight gradient or an output narrower than two
+    /// 512-bit registers, and only where the AVX-512 tile fits, so that the AVX2 tile takes
+    /// what it would leave to gemm.
+    pub(super) fn pick(policy: Avx512Kernels, a_t: bool, rows: usize, cols: usize) -> Self {
+        let avx512 = match policy {
+            Avx512Kernels::None => false,
+            Avx512Kernels::All => true,
+            Avx512Kernels::ByShape => {
+                (a_t || cols < 2 * Self::Avx512.lanes()) && Self::Avx512.fits(rows, cols)
+            }
+        };
+        if avx512 { Self::Avx512 } else { Self::Avx2 }
+    }
+
+    /// Whether `rows × cols` outputs hold at least one of this kernel's tiles.
+    fn fits(self, rows: usize, cols: usize) -> bool {
+        let (mr, nr) = self.tile(cols);
+        rows >= mr && cols >= nr
     }
 
     /// Whether this CPU has the kernel's instructions (`is_x86_feature_detected!` caches its
@@ -122,7 +145,7 @@ pub(super) unsafe fn tiled_product(
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = (kernel, m, k, c, keep, a, a_t, b, c0, w, narrow);
-            unreachable!("Tiled::detect finds no kernel off x86-64")
+            unreachable!("Tiled::for_shape finds no kernel off x86-64")
         }
     };
     if threads == 1 {
