@@ -7,7 +7,8 @@
 //! ```text
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
-//!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--timestep DT]
+//!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--pgs-iterations N]
+//!     [--timestep DT] [--soft-ccd D]
 //!     [--drive torque|rated_speed] [--rated-acceleration A|none]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
@@ -51,12 +52,13 @@ struct Args {
 }
 
 /// Option changes tried on the whole corpus (`--armature`, `--damping`, `--iterations`,
-/// `--timestep`); none by default.
+/// `--pgs-iterations`, `--timestep`, `--soft-ccd`, ...); none by default.
 #[derive(Default)]
 struct Tuning {
     armature: Option<f64>,
     damping: Option<f64>,
     iterations: Option<usize>,
+    pgs_iterations: Option<usize>,
     timestep: Option<f64>,
     soft_ccd: Option<f64>,
     /// `--rated-acceleration A` (`none` for no effort-scaled armature).
@@ -80,6 +82,7 @@ fn parse_args() -> Result<Args> {
             "--armature" => tuning.armature = Some(value()?.parse()?),
             "--damping" => tuning.damping = Some(value()?.parse()?),
             "--iterations" => tuning.iterations = Some(value()?.parse()?),
+            "--pgs-iterations" => tuning.pgs_iterations = Some(value()?.parse()?),
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
             "--soft-ccd" => tuning.soft_ccd = Some(value()?.parse()?),
             "--rated-acceleration" => {
@@ -148,6 +151,7 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         default_armature: tuning.armature.unwrap_or(defaults.default_armature),
         default_damping: tuning.damping.unwrap_or(defaults.default_damping),
         solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
+        pgs_iterations: tuning.pgs_iterations.unwrap_or(defaults.pgs_iterations),
         timestep: tuning.timestep.unwrap_or(defaults.timestep),
         soft_ccd: tuning.soft_ccd.unwrap_or(defaults.soft_ccd),
         rated_acceleration: tuning

@@ -174,7 +174,13 @@ pub struct RapierOptions {
     /// Physics step in seconds. Default 0.01 (MuJoCo's robots' step).
     pub timestep: f64,
     /// Rapier's solver iterations (its internal substeps) per physics step. Default 4.
+    /// Each substep rebuilds and factorises every multibody's mass matrix, most of the
+    /// step's cost on a legged robot.
     pub solver_iterations: usize,
+    /// Rapier's projected Gauss-Seidel iterations on the contacts and limits inside each
+    /// substep. Default 1 (Rapier's own). More of them tighten the constraints without the
+    /// mass matrix being rebuilt, a cheaper lever than `solver_iterations`.
+    pub pgs_iterations: usize,
     /// World gravity in m/s², Z up. Default `(0, 0, -9.81)`.
     pub gravity: [f64; 3],
     /// Fixed or floating root. Default [`Base::Fixed`].
@@ -247,6 +253,7 @@ impl Default for RapierOptions {
         Self {
             timestep: 0.01,
             solver_iterations: 4,
+            pgs_iterations: 1,
             gravity: [0.0, 0.0, -9.81],
             base: Base::Fixed,
             base_pose: BasePose::default(),

@@ -120,6 +120,7 @@ impl RapierPhysics {
         let params = IntegrationParameters {
             dt: options.timestep as Real,
             num_solver_iterations: options.solver_iterations,
+            num_internal_pgs_iterations: options.pgs_iterations,
             ..IntegrationParameters::default()
         };
         let nu = model.actuators.len();

@@ -130,6 +130,19 @@ fn a_missing_file_and_bad_options_are_reported() {
         ..RapierOptions::default()
     };
     expect(&error_of("bad_dt.urdf", &text, opts), &["timestep"]);
+    let opts = RapierOptions {
+        solver_iterations: 0,
+        ..RapierOptions::default()
+    };
+    expect(
+        &error_of("bad_iterations.urdf", &text, opts),
+        &["solver_iterations"],
+    );
+    let opts = RapierOptions {
+        pgs_iterations: 0,
+        ..RapierOptions::default()
+    };
+    expect(&error_of("bad_pgs.urdf", &text, opts), &["pgs_iterations"]);
     for soft_ccd in [-0.1, f64::NAN] {
         let opts = RapierOptions {
             soft_ccd,

@@ -134,6 +134,9 @@ fn validate_solver_options(opts: &RapierOptions) -> Result<(), String> {
     if opts.solver_iterations == 0 {
         return Err("solver_iterations must be at least 1".into());
     }
+    if opts.pgs_iterations == 0 {
+        return Err("pgs_iterations must be at least 1".into());
+    }
     if !(opts.default_armature.is_finite()
         && opts.default_armature >= 0.0
         && opts.default_damping.is_finite()
