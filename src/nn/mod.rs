@@ -40,7 +40,7 @@ pub mod tensors;
 pub use gemm::Threads;
 pub use mlp::Mlp;
 pub use optim::{Adam, AdamState, SgdMomentum};
-pub use simd::{Avx512Kernels, avx512_kernels, uses_avx512, vector_isa};
+pub use simd::{uses_avx512, vector_isa};
 pub use tape::{Grads, LogVarBounds, Tape, gaussian_nll, mse_grad};
 
 use rand::Rng;

@@ -9,8 +9,8 @@
 
 /// The widest vector instruction set of this CPU: `"avx512f"`, `"avx2+fma"`, `"sse2"`, or the
 /// architecture's name off x86-64. Run records and benchmark summaries carry it, since the
-/// kernels' speed (not their results) depends on it; which products take the AVX-512 paths on
-/// an AVX-512 CPU is [`avx512_kernels`].
+/// kernels' speed (not their results) depends on it; whether they take the AVX-512 paths on
+/// an AVX-512 CPU is [`uses_avx512`].
 pub fn vector_isa() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
@@ -29,70 +29,26 @@ pub fn vector_isa() -> &'static str {
     }
 }
 
-/// Which matrix products the register-tiled kernels run on their AVX-512 path; the others
-/// take the AVX2 path. Results are bit-identical on either path; only the speed differs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Avx512Kernels {
-    /// None: the CPU has no AVX-512F, or `MAC_RL_AVX512=0`.
-    None,
-    /// Every product: an AVX-512 CPU that is not AMD's, or `MAC_RL_AVX512=1`.
-    All,
-    /// The shapes on which AMD's Zen 4 ran the AVX-512 path faster (measured, one product at a
-    /// time, both paths alternated): weight gradients `Xᵀ·dZ` and outputs narrower than two
-    /// 512-bit registers (a 16-row window's input gradient, a network's last layer), 1.2-2×
-    /// faster there; wider forward products ran up to 1.6× slower, since Zen 4 executes a
-    /// 512-bit instruction as two 256-bit halves and the AVX2 tile keeps more of them in flight.
-    /// The default on an AMD CPU with AVX-512F.
-    ByShape,
-}
-
-/// Which products the kernels run on their AVX-512 path (see [`Avx512Kernels`]): all of them on
-/// an AVX-512 CPU that is not AMD's, some on AMD's, unless the environment variable
-/// `MAC_RL_AVX512` says otherwise (`0`: none, `1`: all whenever the CPU has AVX-512F). Read
-/// once per process.
-pub fn avx512_kernels() -> Avx512Kernels {
-    static CHOICE: std::sync::OnceLock<Avx512Kernels> = std::sync::OnceLock::new();
+/// Whether the kernels and element-wise loops take their AVX-512 paths: whenever the CPU has
+/// AVX-512F, unless the environment variable `MAC_RL_AVX512=0` keeps them on AVX2 (an A/B on
+/// one CPU; `1` is the default). Results are bit-identical on either path; only the speed
+/// differs. Read once per process.
+pub fn uses_avx512() -> bool {
+    static CHOICE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *CHOICE.get_or_init(|| {
         #[cfg(target_arch = "x86_64")]
         {
-            if !std::arch::is_x86_feature_detected!("avx512f") {
-                return Avx512Kernels::None;
-            }
-            match std::env::var("MAC_RL_AVX512").as_deref() {
-                Ok("0") => Avx512Kernels::None,
-                Ok("1") => Avx512Kernels::All,
-                _ if amd() => Avx512Kernels::ByShape,
-                _ => Avx512Kernels::All,
-            }
+            std::arch::is_x86_feature_detected!("avx512f")
+                && std::env::var("MAC_RL_AVX512").as_deref() != Ok("0")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            Avx512Kernels::None
+            false
         }
     })
 }
 
-/// Whether the element-wise loops (and every matrix product) take their AVX-512 paths:
-/// [`avx512_kernels`] is [`Avx512Kernels::All`]. On AMD's AVX-512 CPUs the loops take the AVX2
-/// path, which ran the benches as fast or faster there (docs/performance.md).
-pub fn uses_avx512() -> bool {
-    avx512_kernels() == Avx512Kernels::All
-}
-
-/// Whether CPUID names the vendor "AuthenticAMD".
-#[cfg(target_arch = "x86_64")]
-fn amd() -> bool {
-    // SAFETY: CPUID leaf 0 exists on every x86-64 CPU.
-    #[allow(unused_unsafe)]
-    let r = unsafe { std::arch::x86_64::__cpuid(0) };
-    let mut vendor = [0u8; 12];
-    vendor[..4].copy_from_slice(&r.ebx.to_le_bytes());
-    vendor[4..8].copy_from_slice(&r.edx.to_le_bytes());
-    vendor[8..].copy_from_slice(&r.ecx.to_le_bytes());
-    &vendor == b"AuthenticAMD"
-}
-
-/// Runs `f` compiled for AVX-512F when the loops take that path ([`uses_avx512`]), else AVX2
+/// Runs `f` compiled for AVX-512F when the kernels take that path ([`uses_avx512`]), else AVX2
 /// + FMA when the CPU has them, else the baseline.
 #[inline(always)]
 pub(crate) fn widest<R>(f: impl FnOnce() -> R) -> R {

@@ -116,12 +116,15 @@ pub fn matmul(
     let kernel = route
         .filter(|_| (3..=LONG_K).contains(&k) || long)
         .and_then(|r| {
+            let kernel = Tiled::detect()?;
             // The transposed route computes Cᵀ (n × m); the direct one C (m × n).
-            if r == Route::Transposed {
-                Tiled::for_shape(false, n, m)
+            let (rows, cols) = if r == Route::Transposed {
+                (n, m)
             } else {
-                Tiled::for_shape(a_t, m, n)
-            }
+                (m, n)
+            };
+            let (mr, nr) = kernel.tile(cols);
+            (rows >= mr && cols >= nr).then_some(kernel)
         });
     match (route, kernel) {
         (Some(Route::Direct), Some(kernel)) => {
@@ -129,7 +132,7 @@ pub fn matmul(
             // rows: gemm runs them at 5-16 and 17-40 GF/s, a kernel that keeps a tile of outputs
             // in registers while it sums at 31-77 and 37-89 GF/s on one thread (measured,
             // 512 × 512 × 16-32 and 16-256 × 256-512 × 256-512).
-            // SAFETY: `for_shape` found the kernel runs here; the lengths are asserted above.
+            // SAFETY: `detect` found the kernel; the lengths are asserted above.
             unsafe {
                 let c = c.as_mut_ptr();
                 tiled_product(kernel, m, n, k, c, keep, (a.ptr, a_t), b.ptr, threads)
@@ -159,7 +162,7 @@ pub fn matmul(
                             }
                         }
                         let (t, at) = (t.as_mut_ptr(), at.as_ptr() as usize);
-                        // SAFETY: `for_shape` found the kernel runs here; `b` holds n·k, `at` k·m, `t` n·m.
+                        // SAFETY: `detect` found the kernel; `b` holds n·k, `at` k·m, `t` n·m.
                         unsafe {
                             tiled_product(kernel, n, m, k, t, 0.0, (b.ptr, false), at, threads)
                         };
@@ -537,28 +540,6 @@ mod tests {
     }
 
     #[test]
-    fn amds_avx512_cpus_take_the_avx512_kernel_only_where_it_ran_faster() {
-        use crate::nn::Avx512Kernels::{All, ByShape, None};
-        let pick = Tiled::pick;
-        // Weight gradients and outputs narrower than 32 columns (its 16 × 16 tile).
-        assert_eq!(pick(ByShape, true, 512, 512), Tiled::Avx512);
-        assert_eq!(pick(ByShape, false, 512, 16), Tiled::Avx512);
-        assert_eq!(pick(ByShape, false, 1024, 18), Tiled::Avx512);
-        // Wide forward products and the transposed route's 32-row windows (Cᵀ has 32 columns).
-        assert_eq!(pick(ByShape, false, 16, 512), Tiled::Avx2);
-        assert_eq!(pick(ByShape, false, 512, 32), Tiled::Avx2);
-        // Where the AVX-512 tile does not fit, the AVX2 one may: 12 rows of a narrow output,
-        // a weight gradient of 6 rows.
-        assert_eq!(pick(ByShape, false, 12, 16), Tiled::Avx2);
-        assert_eq!(pick(ByShape, true, 6, 64), Tiled::Avx2);
-        // The other policies ignore the shape.
-        for (a_t, rows, cols) in [(true, 512, 512), (false, 16, 512), (false, 512, 16)] {
-            assert_eq!(pick(All, a_t, rows, cols), Tiled::Avx512);
-            assert_eq!(pick(None, a_t, rows, cols), Tiled::Avx2);
-        }
-    }
-
-    #[test]
     fn the_avx512_tiled_kernel_gives_gemms_bits() {
         if !Tiled::Avx512.runs_here() {
             return;
@@ -662,7 +643,7 @@ mod tests {
     #[test]
     fn weight_gradient_kernels_match_the_definition() {
         // Every kernel this CPU runs, not only the one `matmul` picks: an AVX-512 machine also
-        // checks the AVX2 kernel the AMD machines use. Shapes with leftover rows and columns
+        // checks the AVX2 kernel the AVX2-only machines use. Shapes with leftover rows and columns
         // for both tile sizes, and one made only of leftovers for the AVX-512 kernel.
         let kernels: Vec<_> = [Tiled::Avx512, Tiled::Avx2]
             .into_iter()

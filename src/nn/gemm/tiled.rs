@@ -6,8 +6,6 @@
 
 use rayon::prelude::*;
 
-use crate::nn::Avx512Kernels;
-
 /// The register-tiled kernels for `keep·C + op(A)·B` (`op(A)` is `A` or `Aᵀ`), by instruction
 /// set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,34 +18,13 @@ pub(super) enum Tiled {
 }
 
 impl Tiled {
-    /// The kernel for a product of `rows × cols` outputs (`C`, or `Cᵀ` for the transposed
-    /// route), `a_t` when it is a weight gradient `Aᵀ·B`: the one [`Self::pick`] gives under
-    /// [`crate::nn::avx512_kernels`], when this CPU runs it and its tile fits (else `None`:
-    /// gemm takes the product).
-    pub(super) fn for_shape(a_t: bool, rows: usize, cols: usize) -> Option<Self> {
-        let kernel = Self::pick(crate::nn::avx512_kernels(), a_t, rows, cols);
-        (kernel.runs_here() && kernel.fits(rows, cols)).then_some(kernel)
-    }
-
-    /// The AVX-512 kernel where `policy` gives it this shape, else the AVX2 one. Under
-    /// [`Avx512Kernels::ByShape`] that is a weight gradient or an output narrower than two
-    /// 512-bit registers, and only where the AVX-512 tile fits, so that the AVX2 tile takes
-    /// what it would leave to gemm.
-    pub(super) fn pick(policy: Avx512Kernels, a_t: bool, rows: usize, cols: usize) -> Self {
-        let avx512 = match policy {
-            Avx512Kernels::None => false,
-            Avx512Kernels::All => true,
-            Avx512Kernels::ByShape => {
-                (a_t || cols < 2 * Self::Avx512.lanes()) && Self::Avx512.fits(rows, cols)
-            }
-        };
-        if avx512 { Self::Avx512 } else { Self::Avx2 }
-    }
-
-    /// Whether `rows × cols` outputs hold at least one of this kernel's tiles.
-    fn fits(self, rows: usize, cols: usize) -> bool {
-        let (mr, nr) = self.tile(cols);
-        rows >= mr && cols >= nr
+    /// The kernel to use: the AVX-512 one where the kernels take that path
+    /// ([`crate::nn::uses_avx512`]), else the AVX2 one where the CPU runs it.
+    pub(super) fn detect() -> Option<Self> {
+        [Self::Avx512, Self::Avx2]
+            .into_iter()
+            .filter(|k| *k != Self::Avx512 || crate::nn::uses_avx512())
+            .find(|k| k.runs_here())
     }
 
     /// Whether this CPU has the kernel's instructions (`is_x86_feature_detected!` caches its
@@ -145,7 +122,7 @@ pub(super) unsafe fn tiled_product(
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = (kernel, m, k, c, keep, a, a_t, b, c0, w, narrow);
-            unreachable!("Tiled::for_shape finds no kernel off x86-64")
+            unreachable!("Tiled::detect finds no kernel off x86-64")
         }
     };
     if threads == 1 {
@@ -185,7 +162,7 @@ const MC_TILES: usize = 20;
 /// added to `keep·C`; the rows and columns the tiles leave go through gemm. One body for every
 /// instruction set, so that they cannot drift apart; the intrinsics are passed in.
 macro_rules! tiled_kernel {
-    ($(#[$doc:meta])* $name:ident, $feature:literal, $lanes:literal,
+    ($(#[$doc:meta])* $name:ident, $feature:literal, $lanes:literal, $vt:ty,
      $zero:ident, $set1:ident, $load:ident, $store:ident, $fmadd:ident, $mul:ident, $add:ident) => {
         $(#[$doc])*
         #[cfg(target_arch = "x86_64")]
@@ -203,6 +180,41 @@ macro_rules! tiled_kernel {
             w: usize,
         ) {
             use std::arch::x86_64::*;
+            /// The sum over the k terms of one tile, `acc` passed and returned by value so that
+            /// it stays in registers (kept in the caller's frame, the compiler stored every
+            /// accumulator to the stack after each multiply-add of the non-transposed
+            /// AVX-512 kernel, seen under `perf annotate`). Element (q, i) of
+            /// the tile of op(A) is at `xs + i·step + q·qs`; row i of the panel of B at
+            /// `bp + i·bs`.
+            #[target_feature(enable = $feature)]
+            #[inline]
+            unsafe fn sum_tile<const MR: usize, const NV: usize>(
+                mut acc: [[$vt; NV]; MR],
+                xs: *const f32,
+                step: usize,
+                qs: usize,
+                bp: *const f32,
+                bs: usize,
+                kb: usize,
+            ) -> [[$vt; NV]; MR] {
+                // SAFETY: the caller's offsets, as in the kernel's body.
+                unsafe {
+                    for i in 0..kb {
+                        let mut g = [$zero(); NV];
+                        for (v, g) in g.iter_mut().enumerate() {
+                            *g = $load(bp.add(i * bs + v * $lanes));
+                        }
+                        let x = xs.add(i * step);
+                        for (q, acc) in acc.iter_mut().enumerate() {
+                            let xv = $set1(*x.add(q * qs));
+                            for (acc, g) in acc.iter_mut().zip(g) {
+                                *acc = $fmadd(xv, g, *acc);
+                            }
+                        }
+                    }
+                }
+                acc
+            }
             let nr = NV * $lanes;
             // SAFETY (whole body): every offset stays below the lengths of the caller's contract.
             unsafe {
@@ -317,19 +329,7 @@ macro_rules! tiled_kernel {
                                 };
                                 // Element (q, i) of the tile of op(A): at `xs + i·step + q·qs`.
                                 let qs = if A_T || copied(p0) { 1 } else { k };
-                                for i in 0..kb {
-                                    let mut g = [$zero(); NV];
-                                    for (v, g) in g.iter_mut().enumerate() {
-                                        *g = $load(bp.add(i * bs + v * $lanes));
-                                    }
-                                    let x = xs.add(i * step);
-                                    for (q, acc) in acc.iter_mut().enumerate() {
-                                        let xv = $set1(*x.add(q * qs));
-                                        for (acc, g) in acc.iter_mut().zip(g) {
-                                            *acc = $fmadd(xv, g, *acc);
-                                        }
-                                    }
-                                }
+                                let acc = sum_tile(acc, xs, step, qs, bp, bs, kb);
                                 for (q, acc) in acc.iter().enumerate().take(hp) {
                                     for (v, acc) in acc.iter().enumerate() {
                                         let out = c.add((p0 + q) * n + j + v * $lanes);
@@ -370,18 +370,18 @@ tiled_kernel!(
     /// The CPU has AVX-512F; `c`, `a`, `b` hold `m·n`, `k·m`, `k·n` elements; no other thread
     /// writes columns `[c0, c0 + w)` of `c`; `MR · NV` is at most 16 (the accumulators fit in
     /// registers beside the operands).
-    tiled_avx512, "avx512f", 16,
+    tiled_avx512, "avx512f", 16, __m512,
     _mm512_setzero_ps, _mm512_set1_ps, _mm512_loadu_ps, _mm512_storeu_ps,
     _mm512_fmadd_ps, _mm512_mul_ps, _mm512_add_ps
 );
 
 tiled_kernel!(
-    /// [`tiled_kernel`] in ymm registers (8 floats each) for CPUs with AVX2 and FMA only (the
-    /// AMD machines).
+    /// [`tiled_kernel`] in ymm registers (8 floats each) for CPUs with AVX2 and FMA but no
+    /// AVX-512F.
     ///
     /// # Safety
     /// The CPU has AVX2 and FMA; `MR · NV` is at most 12; otherwise as for [`tiled_avx512`].
-    tiled_avx2, "avx2,fma", 8,
+    tiled_avx2, "avx2,fma", 8, __m256,
     _mm256_setzero_ps, _mm256_set1_ps, _mm256_loadu_ps, _mm256_storeu_ps,
     _mm256_fmadd_ps, _mm256_mul_ps, _mm256_add_ps
 );
