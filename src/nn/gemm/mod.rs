@@ -108,6 +108,9 @@ pub fn matmul(
         Some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
         Some(Route::Transposed)
+    } else if b_t && !a_t && m <= SMALL_FWD_M {
+        // An input gradient `dZ·Wᵀ` of a minibatch: the kernel writes `Wᵀ` out panel by panel.
+        Some(Route::Direct)
     } else {
         None
     };
@@ -135,7 +138,17 @@ pub fn matmul(
             // SAFETY: `detect` found the kernel; the lengths are asserted above.
             unsafe {
                 let c = c.as_mut_ptr();
-                tiled_product(kernel, m, n, k, c, keep, (a.ptr, a_t), b.ptr, threads)
+                tiled_product(
+                    kernel,
+                    m,
+                    n,
+                    k,
+                    c,
+                    keep,
+                    (a.ptr, a_t),
+                    (b.ptr, b_t),
+                    threads,
+                )
             };
         }
         (Some(Route::Transposed), kernel) => {
@@ -164,7 +177,8 @@ pub fn matmul(
                         let (t, at) = (t.as_mut_ptr(), at.as_ptr() as usize);
                         // SAFETY: `detect` found the kernel; `b` holds n·k, `at` k·m, `t` n·m.
                         unsafe {
-                            tiled_product(kernel, n, m, k, t, 0.0, (b.ptr, false), at, threads)
+                            let (lhs, rhs) = ((b.ptr, false), (at, false));
+                            tiled_product(kernel, n, m, k, t, 0.0, lhs, rhs, threads)
                         };
                     }
                     None => {
@@ -482,6 +496,11 @@ mod tests {
             (1024, 18, 512),
             (40, 24, 512),
             (160, 72, 130),
+            // An input gradient of a minibatch through the tiled kernel with B written out, and
+            // the one- and two-term sums of a one-output layer's input gradient.
+            (200, 48, 256),
+            (96, 256, 1),
+            (24, 40, 2),
         ];
         for (m, n, k) in shapes {
             let (a, b) = inputs(m, k, n, 0.37);
@@ -578,7 +597,7 @@ mod tests {
                 let mut ours = old.clone();
                 let (c, kernel) = (ours.as_mut_ptr(), Tiled::Avx512);
                 // SAFETY: the kernel runs here; the buffers have the lengths.
-                unsafe { tiled_product(kernel, m, n, k, c, keep, (pa, a_t), pb, 1) };
+                unsafe { tiled_product(kernel, m, n, k, c, keep, (pa, a_t), (pb, false), 1) };
                 let mut theirs = old;
                 let (cs, rs) = if a_t {
                     (m as isize, 1)
@@ -672,7 +691,7 @@ mod tests {
             let (a, b) = inputs(m, k, n, 0.29);
             let want = naive(m, n, k, &a, a_t, &b, false);
             let tol = 1e-5 * k as f32;
-            let (pa, pb) = ((a.as_ptr() as usize, a_t), b.as_ptr() as usize);
+            let (pa, pb) = ((a.as_ptr() as usize, a_t), (b.as_ptr() as usize, false));
             let mut c: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32).collect();
             // SAFETY: the kernel runs here; the buffers have the lengths.
             unsafe { tiled_product(kernel, m, n, k, c.as_mut_ptr(), 0.5, pa, pb, 1) };

@@ -75,9 +75,11 @@ unsafe fn ordered_body(p: Block) {
     let store = |d: *mut f32, s: f32| unsafe {
         *d = if keep == 0.0 { s } else { keep * *d + s };
     };
-    if h < ROWS && sb.cs == 1 {
-        // Few rows of a row-major `b` (a single input through a layer): a run of columns at a
-        // time, contiguous, so the sums vectorise across them.
+    if (h < ROWS || k <= 2) && sb.cs == 1 {
+        // Few rows of a row-major `b` (a single input through a layer), or a sum of one or two
+        // terms (the input gradient `dZ·Wᵀ` of a one-output layer, an outer product): a run of
+        // columns at a time, contiguous, so the sums vectorise across them and `c` is written
+        // along its rows.
         for r in 0..h {
             let ar = unsafe { a.offset(r as isize * sa.rs) };
             let mut j0 = 0;

@@ -69,9 +69,10 @@ impl Tiled {
     }
 }
 
-/// `C (m×n) = keep·C + op(A)·B` with `B` stored `k×n` and `A` stored `k×m` when `a_t` (then
-/// `op(A) = Aᵀ`), else `m×k` (row-major, at the addresses `a`, `b`) by `kernel`, on up to
-/// `threads` threads, each owning a block of whole tile columns.
+/// `C (m×n) = keep·C + op(A)·op(B)` with `A` stored `k×m` when `a_t` (then `op(A) = Aᵀ`), else
+/// `m×k`, and `B` stored `n×k` when `b_t` (then `op(B) = Bᵀ`), else `k×n` (row-major, at the
+/// addresses `a`, `b`) by `kernel`, on up to `threads` threads, each owning a block of whole
+/// tile columns.
 ///
 /// # Safety
 /// `kernel` runs here ([`Tiled::runs_here`]); `c`, `a`, `b` hold `m·n`, `k·m`, `k·n`
@@ -85,7 +86,7 @@ pub(super) unsafe fn tiled_product(
     c: *mut f32,
     keep: f32,
     (a, a_t): (usize, bool),
-    b: usize,
+    (b, b_t): (usize, bool),
     threads: usize,
 ) {
     let nr = kernel.tile(n).1;
@@ -113,15 +114,16 @@ pub(super) unsafe fn tiled_product(
             // one-register tile when they fit one register, so that less of it is padding.
             let (full, lanes) = (w / nr * nr, kernel.lanes());
             if full > 0 {
-                pick(narrow)(m, n, k, c, keep, a, b, c0, full);
+                pick(narrow)(m, n, k, c, keep, a, (b, b_t), c0, full);
             }
             if w > full {
-                pick(narrow || w - full <= lanes)(m, n, k, c, keep, a, b, c0 + full, w - full);
+                let tail = pick(narrow || w - full <= lanes);
+                tail(m, n, k, c, keep, a, (b, b_t), c0 + full, w - full);
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = (kernel, m, k, c, keep, a, a_t, b, c0, w, narrow);
+            let _ = (kernel, m, k, c, keep, a, a_t, b, b_t, c0, w, narrow);
             unreachable!("Tiled::detect finds no kernel off x86-64")
         }
     };
@@ -175,7 +177,7 @@ macro_rules! tiled_kernel {
             c: *mut f32,
             keep: f32,
             a: *const f32,
-            b: *const f32,
+            (b, b_t): (*const f32, bool),
             c0: usize,
             w: usize,
         ) {
@@ -275,14 +277,26 @@ macro_rules! tiled_kernel {
                         for j in (c0..c0 + w).step_by(nr) {
                             let wj = nr.min(c0 + w - j);
                             // Few rows would not pay for the copy: they read B in place (a
-                            // whole panel; a narrower last one is copied and padded).
-                            let copy_b = m >= COPY_B_MIN_ROWS || wj < nr;
+                            // whole panel; a narrower last one is copied and padded). A
+                            // transposed B is always copied: the copy writes it out.
+                            let copy_b = b_t || m >= COPY_B_MIN_ROWS || wj < nr;
                             let (bp, bs) = if copy_b {
                                 (panel.cast_const(), nr)
                             } else {
                                 (b.add(pc * n + j), n)
                             };
-                            for i in (0..kb).filter(|_| copy_b) {
+                            if b_t {
+                                // Column l of the panel is row j + l of the stored B, read
+                                // along it; the panel (kb × nr) stays in the first-level cache
+                                // while it is written across.
+                                for l in 0..nr {
+                                    let src = b.add((j + l.min(wj - 1)) * k + pc);
+                                    for i in 0..kb {
+                                        *panel.add(i * nr + l) = if l < wj { *src.add(i) } else { 0.0 };
+                                    }
+                                }
+                            }
+                            for i in (0..kb).filter(|_| copy_b && !b_t) {
                                 let (src, dst) = (b.add((pc + i) * n + j), panel.add(i * nr));
                                 if wj == nr {
                                     // A length known when compiled: moves, not a memmove call.
