@@ -108,8 +108,10 @@ pub fn matmul(
         Some(Route::Direct)
     } else if b_t && !a_t && m <= SMALL_M && n >= 4 * m {
         Some(Route::Transposed)
-    } else if b_t && !a_t && m <= SMALL_FWD_M {
+    } else if b_t && !a_t && m <= SMALL_FWD_M && crate::nn::uses_avx512() {
         // An input gradient `dZ·Wᵀ` of a minibatch: the kernel writes `Wᵀ` out panel by panel.
+        // Measured faster than gemm on the AVX-512 kernel only; on AVX2 an earlier version that
+        // wrote all of `Wᵀ` out first was slower than gemm, and this one is not measured there.
         Some(Route::Direct)
     } else {
         None
