@@ -685,15 +685,17 @@ mod tests {
             (40, 24, 300),
             (512, 16, 512),
         ];
-        for (kernel, a_t, (m, n, k)) in kernels
+        // Both layouts of A and of B (a transposed B is written out panel by panel).
+        let layouts = [(true, false), (false, false), (false, true), (true, true)];
+        for (kernel, (a_t, b_t), (m, n, k)) in kernels
             .iter()
-            .flat_map(|&kl| [true, false].map(|t| (kl, t)))
+            .flat_map(|&kl| layouts.map(|t| (kl, t)))
             .flat_map(|(kl, t)| shapes.map(|s| (kl, t, s)))
         {
             let (a, b) = inputs(m, k, n, 0.29);
-            let want = naive(m, n, k, &a, a_t, &b, false);
+            let want = naive(m, n, k, &a, a_t, &b, b_t);
             let tol = 1e-5 * k as f32;
-            let (pa, pb) = ((a.as_ptr() as usize, a_t), (b.as_ptr() as usize, false));
+            let (pa, pb) = ((a.as_ptr() as usize, a_t), (b.as_ptr() as usize, b_t));
             let mut c: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32).collect();
             // SAFETY: the kernel runs here; the buffers have the lengths.
             unsafe { tiled_product(kernel, m, n, k, c.as_mut_ptr(), 0.5, pa, pb, 1) };
@@ -701,7 +703,7 @@ mod tests {
                 let w = 0.5 * (i % 7) as f32 + w;
                 assert!(
                     (x - w).abs() < tol,
-                    "{kernel:?} {a_t} {m}×{n}×{k}: {x} vs {w}"
+                    "{kernel:?} {a_t} {b_t} {m}×{n}×{k}: {x} vs {w}"
                 );
             }
             let mut one = vec![f32::NAN; m * n];
@@ -710,7 +712,7 @@ mod tests {
             for (x, w) in one.iter().zip(&want) {
                 assert!(
                     (x - w).abs() < tol,
-                    "{kernel:?} {a_t} overwrite: {x} vs {w}"
+                    "{kernel:?} {a_t} {b_t} overwrite: {x} vs {w}"
                 );
             }
             let mut two = vec![f32::NAN; m * n];
@@ -718,7 +720,7 @@ mod tests {
             unsafe { tiled_product(kernel, m, n, k, two.as_mut_ptr(), 0.0, pa, pb, 2) };
             assert_eq!(
                 one, two,
-                "{kernel:?} {a_t} {m}×{n}×{k}: two threads changed it"
+                "{kernel:?} {a_t} {b_t} {m}×{n}×{k}: two threads changed it"
             );
         }
     }
