@@ -8,7 +8,7 @@
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
 //!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--pgs-iterations N]
-//!     [--timestep DT] [--soft-ccd D]
+//!     [--timestep DT] [--soft-ccd D] [--fuse]
 //!     [--drive torque|rated_speed] [--rated-acceleration A|none]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
@@ -65,6 +65,8 @@ struct Tuning {
     rated_acceleration: Option<Option<f64>>,
     /// `--drive torque`: explicit torques instead of the default rated-speed motors.
     torque: bool,
+    /// `--fuse`: merge links on fixed joints into their parents (`fuse_fixed_links`).
+    fuse: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -83,6 +85,7 @@ fn parse_args() -> Result<Args> {
             "--damping" => tuning.damping = Some(value()?.parse()?),
             "--iterations" => tuning.iterations = Some(value()?.parse()?),
             "--pgs-iterations" => tuning.pgs_iterations = Some(value()?.parse()?),
+            "--fuse" => tuning.fuse = true,
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
             "--soft-ccd" => tuning.soft_ccd = Some(value()?.parse()?),
             "--rated-acceleration" => {
@@ -152,6 +155,7 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         default_damping: tuning.damping.unwrap_or(defaults.default_damping),
         solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
         pgs_iterations: tuning.pgs_iterations.unwrap_or(defaults.pgs_iterations),
+        fuse_fixed_links: defaults.fuse_fixed_links || tuning.fuse,
         timestep: tuning.timestep.unwrap_or(defaults.timestep),
         soft_ccd: tuning.soft_ccd.unwrap_or(defaults.soft_ccd),
         rated_acceleration: tuning

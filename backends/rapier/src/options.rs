@@ -246,6 +246,14 @@ pub struct RapierOptions {
     /// of the corpus table in the crate's README). The shipped robots set 0, as they were
     /// measured.
     pub soft_ccd: f64,
+    /// Merge every link attached by a fixed joint into its parent link before the multibody is
+    /// built (one body: masses, centres of mass and inertias combined, shapes moved along),
+    /// except a root's child. Rapier rebuilds the mass matrix at every substep with one dense
+    /// product per link, fixed links included, so a legged robot with fixed feet and covers
+    /// steps faster with its dynamics unchanged beyond rounding. The merged links are listed in
+    /// the loader notes and are no longer bodies: `body_position` and the other body queries do
+    /// not know their names (their shapes are the parent's). Default false.
+    pub fuse_fixed_links: bool,
 }
 
 impl Default for RapierOptions {
@@ -274,6 +282,7 @@ impl Default for RapierOptions {
             mesh_dir: None,
             watchdog: Watchdog::default(),
             soft_ccd: 0.1,
+            fuse_fixed_links: false,
         }
     }
 }

@@ -116,6 +116,10 @@ impl RapierPhysics {
 
     fn from_source(mut src: Source, options: RapierOptions) -> PhysicsResult<Self> {
         src.mesh_paths = urdf::validate(&src, &options)?;
+        // After validation, whose messages name the file's own links.
+        if options.fuse_fixed_links {
+            src.notes.extend(urdf::fuse_fixed_links(&mut src.robot));
+        }
         let model = urdf::build(&src, &src.robot, &options)?;
         let params = IntegrationParameters {
             dt: options.timestep as Real,

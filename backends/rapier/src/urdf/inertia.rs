@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use rapier3d::na::{Matrix3, SymmetricEigen};
+use rapier3d::na::{Matrix3, Rotation3, SymmetricEigen};
 use rapier3d_urdf::urdf_rs::{Inertia, JointType, Robot};
 
 /// Negative diagonal entries up to this magnitude (kg·m²) are rounding residues, read as 0.
@@ -24,6 +24,31 @@ fn matrix(i: &Inertia) -> Matrix3<f64> {
         i.ixy, i.iyy, i.iyz, //
         i.ixz, i.iyz, i.izz,
     )
+}
+
+/// Expresses every link's inertia tensor in the frame of its centre of mass with the link's
+/// axes (`I' = R·I·Rᵀ`, the `<inertial><origin rpy>` set to zero): `rapier3d-urdf` reads only
+/// the translation of that origin, so a tensor given in rotated axes, as CAD exports write
+/// them, would act about the wrong axes.
+pub(super) fn to_link_axes(robot: &mut Robot) {
+    for link in &mut robot.links {
+        let origin = &mut link.inertial.origin;
+        let [r, p, y] = origin.rpy.0;
+        if r == 0.0 && p == 0.0 && y == 0.0 {
+            continue;
+        }
+        let rot = Rotation3::from_euler_angles(r, p, y).into_inner();
+        let m = rot * matrix(&link.inertial.inertia) * rot.transpose();
+        link.inertial.inertia = Inertia {
+            ixx: m[(0, 0)],
+            ixy: m[(0, 1)],
+            ixz: m[(0, 2)],
+            iyy: m[(1, 1)],
+            iyz: m[(1, 2)],
+            izz: m[(2, 2)],
+        };
+        origin.rpy = rapier3d_urdf::urdf_rs::Vec3([0.0; 3]);
+    }
 }
 
 /// Fixes the links' inertias in place where the fix is unambiguous, one note per link changed.
@@ -200,4 +225,28 @@ pub(super) fn fix_empty_joints(robot: &mut Robot) -> Vec<String> {
         }
     }
     notes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tensor_in_turned_axes_is_read_in_the_links_axes() {
+        // diag(1, 2, 3) in axes turned a quarter turn about z: diag(2, 1, 3) in the link's.
+        let mut r = rapier3d_urdf::urdf_rs::read_from_string(
+            r#"<robot name="r"><link name="l"><inertial><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="2" iyz="0" izz="3"/></inertial></link></robot>"#,
+        )
+        .unwrap();
+        to_link_axes(&mut r);
+        let i = &r.links[0].inertial;
+        assert_eq!(i.origin.rpy.0, [0.0; 3]);
+        assert_eq!(i.origin.xyz.0, [0.1, 0.0, 0.0]);
+        let t = &i.inertia;
+        assert!(
+            (t.ixx - 2.0).abs() < 1e-12 && (t.iyy - 1.0).abs() < 1e-12,
+            "{t:?}"
+        );
+        assert!((t.izz - 3.0).abs() < 1e-12 && t.ixy.abs() < 1e-12, "{t:?}");
+    }
 }

@@ -1,5 +1,6 @@
-//! The URDF loader: parsing and validating a URDF ([`validate`]), building the Rapier multibody
-//! from it ([`build`]), mimic joints ([`mimic`]), start-pose heuristics ([`placement`]) and
+//! The URDF loader: parsing and validating a URDF ([`validate`]), merging fixed links into
+//! their parents ([`fuse`]), building the Rapier multibody from it ([`build`]), mimic joints
+//! ([`mimic`]), start-pose heuristics ([`placement`]) and
 //! reading the state back in MuJoCo's layout ([`state`]).
 
 use std::collections::HashMap;
@@ -14,6 +15,7 @@ use crate::lenient;
 use crate::mesh::MeshCache;
 
 mod build;
+mod fuse;
 mod inertia;
 mod mimic;
 mod placement;
@@ -21,6 +23,7 @@ mod state;
 mod validate;
 
 pub(crate) use build::build;
+pub(crate) use fuse::fuse_fixed_links;
 pub(crate) use mimic::{joint_axis, update_mimics};
 pub(crate) use placement::lowest_point;
 pub(crate) use state::{read_qpos, read_qvel};
@@ -77,6 +80,7 @@ impl Source {
             .map_err(|e| model_error(label, format!("malformed URDF: {e}")))?;
         let mut robot = robot;
         let mut notes = notes;
+        inertia::to_link_axes(&mut robot);
         notes.extend(inertia::condition(&mut robot));
         notes.extend(mimic::repair_leaders(&mut robot));
         notes.extend(inertia::fix_empty_joints(&mut robot));
