@@ -33,12 +33,7 @@ fn compose(outer: &urdf_rs::Pose, inner: &urdf_rs::Pose) -> urdf_rs::Pose {
 fn mass_properties(i: &urdf_rs::Inertial, at: &urdf_rs::Pose) -> (f64, Vector3<f64>, Matrix3<f64>) {
     let (ra, ta) = frame(at);
     let (ri, ti) = frame(&i.origin);
-    let t = &i.inertia;
-    let local = Matrix3::new(
-        t.ixx, t.ixy, t.ixz, //
-        t.ixy, t.iyy, t.iyz, //
-        t.ixz, t.iyz, t.izz,
-    );
+    let local = super::inertia::matrix(&i.inertia);
     let r = (ra * ri).into_inner();
     (i.mass.value, ra * ti + ta, r * local * r.transpose())
 }
@@ -66,14 +61,7 @@ fn merged(
             rpy: urdf_rs::Vec3([0.0; 3]),
         },
         mass: urdf_rs::Mass { value: mass },
-        inertia: urdf_rs::Inertia {
-            ixx: inertia[(0, 0)],
-            ixy: inertia[(0, 1)],
-            ixz: inertia[(0, 2)],
-            iyy: inertia[(1, 1)],
-            iyz: inertia[(1, 2)],
-            izz: inertia[(2, 2)],
-        },
+        inertia: super::inertia::tensor(&inertia),
     }
 }
 

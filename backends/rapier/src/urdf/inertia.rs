@@ -18,12 +18,25 @@ pub(super) const MIN_PRINCIPAL_SHARE: f64 = 1e-3;
 /// point mass (all moments about 1e-20) gets this much about every axis.
 pub(super) const MIN_MOMENT_PER_KG: f64 = 1e-6;
 
-fn matrix(i: &Inertia) -> Matrix3<f64> {
+/// The tensor as a symmetric matrix.
+pub(super) fn matrix(i: &Inertia) -> Matrix3<f64> {
     Matrix3::new(
         i.ixx, i.ixy, i.ixz, //
         i.ixy, i.iyy, i.iyz, //
         i.ixz, i.iyz, i.izz,
     )
+}
+
+/// The URDF tensor of a symmetric matrix (its upper triangle).
+pub(super) fn tensor(m: &Matrix3<f64>) -> Inertia {
+    Inertia {
+        ixx: m[(0, 0)],
+        ixy: m[(0, 1)],
+        ixz: m[(0, 2)],
+        iyy: m[(1, 1)],
+        iyz: m[(1, 2)],
+        izz: m[(2, 2)],
+    }
 }
 
 /// Expresses every link's inertia tensor in the frame of its centre of mass with the link's
@@ -38,15 +51,7 @@ pub(super) fn to_link_axes(robot: &mut Robot) {
             continue;
         }
         let rot = Rotation3::from_euler_angles(r, p, y).into_inner();
-        let m = rot * matrix(&link.inertial.inertia) * rot.transpose();
-        link.inertial.inertia = Inertia {
-            ixx: m[(0, 0)],
-            ixy: m[(0, 1)],
-            ixz: m[(0, 2)],
-            iyy: m[(1, 1)],
-            iyz: m[(1, 2)],
-            izz: m[(2, 2)],
-        };
+        link.inertial.inertia = tensor(&(rot * matrix(&link.inertial.inertia) * rot.transpose()));
         origin.rpy = rapier3d_urdf::urdf_rs::Vec3([0.0; 3]);
     }
 }
