@@ -288,11 +288,18 @@ macro_rules! tiled_kernel {
                             if b_t {
                                 // Column l of the panel is row j + l of the stored B, read
                                 // along it; the panel (kb × nr) stays in the first-level cache
-                                // while it is written across.
+                                // while it is written across. Padding columns are zero.
                                 for l in 0..nr {
-                                    let src = b.add((j + l.min(wj - 1)) * k + pc);
-                                    for i in 0..kb {
-                                        *panel.add(i * nr + l) = if l < wj { *src.add(i) } else { 0.0 };
+                                    let dst = panel.add(l);
+                                    if l < wj {
+                                        let src = b.add((j + l) * k + pc);
+                                        for i in 0..kb {
+                                            *dst.add(i * nr) = *src.add(i);
+                                        }
+                                    } else {
+                                        for i in 0..kb {
+                                            *dst.add(i * nr) = 0.0;
+                                        }
                                     }
                                 }
                             }

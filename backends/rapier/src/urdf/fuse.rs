@@ -72,17 +72,12 @@ fn merged(
 /// the merged links, or none.
 pub(crate) fn fuse_fixed_links(robot: &mut Robot) -> Option<String> {
     let mut fused = Vec::new();
-    loop {
-        let children: std::collections::HashSet<&str> =
-            robot.joints.iter().map(|j| j.child.link.as_str()).collect();
-        let is_root = |name: &str| !children.contains(name);
-        let Some(k) = robot
-            .joints
-            .iter()
-            .position(|j| j.joint_type == JointType::Fixed && !is_root(&j.parent.link))
-        else {
-            break;
-        };
+    // Merging never makes a link a root or a root a child, so the roots are found once.
+    let children: std::collections::HashSet<String> =
+        robot.joints.iter().map(|j| j.child.link.clone()).collect();
+    let welded =
+        |j: &urdf_rs::Joint| j.joint_type == JointType::Fixed && children.contains(&j.parent.link);
+    while let Some(k) = robot.joints.iter().position(welded) {
         let joint = robot.joints.remove(k);
         let Some(c) = robot.links.iter().position(|l| l.name == joint.child.link) else {
             continue;
