@@ -11,6 +11,7 @@
 # Not part of `make test`: it downloads, and its run takes minutes.
 # Usage: bash scripts/urdf-corpus.sh [--save NAME] [extra arguments for the urdf_corpus example,
 #        e.g. --seconds 5]
+#        bash scripts/urdf-corpus.sh --fetch-only   (download or reuse the corpus, nothing else)
 set -euo pipefail
 
 VERSION=6.0.0
@@ -42,6 +43,11 @@ if [[ ! -d "${SHARE}" ]]; then
     say "corpus unpacked in ${DEST}"
 else
     say "reusing the corpus in ${DEST}"
+fi
+
+# `--fetch-only`: stop once the corpus is there (scripts/urdf-speed.sh uses it).
+if [[ "${1:-}" == "--fetch-only" ]]; then
+    exit 0
 fi
 
 cd "${ROOT}"

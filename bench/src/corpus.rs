@@ -162,6 +162,58 @@ pub fn page_block(dir: &Path) -> RunnerResult<String> {
     Ok(s)
 }
 
+/// The block of the engines' speed comparison: every committed run of
+/// `scripts/urdf-speed.sh --save NAME` (`results/urdf-speed/NAME.md`), where and how it was
+/// measured, then its table.
+pub fn speed_block(dir: &Path) -> RunnerResult<String> {
+    let mut files = Vec::new();
+    let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
+    for e in entries {
+        let p = e.map_err(|e| bad(dir, e.to_string()))?.path();
+        if p.extension().is_some_and(|x| x == "md") {
+            files.push(p);
+        }
+    }
+    if files.is_empty() {
+        return Err(bad(dir, "no run (bash scripts/urdf-speed.sh --save NAME)"));
+    }
+    files.sort();
+    let mut s = String::new();
+    for path in &files {
+        let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
+        let field = |key: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(key))
+                .map(|v| v.trim().to_string())
+                .ok_or_else(|| bad(path, format!("no `{key}` line")))
+        };
+        let table: Vec<&str> = text.lines().filter(|l| l.starts_with('|')).collect();
+        if table.len() < 3 {
+            return Err(bad(path, "no table rows"));
+        }
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "Run `{name}`, measured with `bash scripts/urdf-speed.sh --save {name}` at commit {} \
+             on {}: each setting {} times for {} s of simulated time, alternated (file \
+             `results/urdf-speed/{name}.md`).\n",
+            field("commit:")?,
+            field("cpu:")?,
+            field("repeats:")?,
+            field("seconds:")?,
+        );
+        for line in table {
+            s.push_str(line);
+            s.push('\n');
+        }
+        s.push('\n');
+    }
+    Ok(s.trim_end().to_string() + "\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,5 +243,35 @@ mod tests {
             "{block}"
         );
         assert!(block.contains("| c.urdf | - |"), "{block}");
+    }
+
+    #[test]
+    fn a_speed_run_is_rendered_with_where_it_was_measured() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(
+            speed_block(dir.path()).is_err(),
+            "an empty folder is an error"
+        );
+        std::fs::write(
+            dir.path().join("sitting.md"),
+            "commit: abc\ncpu: Some CPU\nrepeats: 3\nseconds: 10\n\n\
+             | robot | engine and settings | step | outcome | s/s | vs |\n|---|---|---|---|---|---|\n\
+             | a1.urdf | Rapier | 0.01 s | stable | 90.0 (80.0-95.0) | 1.10× |\n",
+        )
+        .unwrap();
+        let block = speed_block(dir.path()).unwrap();
+        assert!(
+            block.starts_with("Run `sitting`, measured with `bash scripts/urdf-speed.sh --save sitting` at commit abc on Some CPU: each setting 3 times for 10 s"),
+            "{block}"
+        );
+        assert!(
+            block.contains("| a1.urdf | Rapier | 0.01 s | stable | 90.0 (80.0-95.0) | 1.10× |\n"),
+            "{block}"
+        );
+        std::fs::write(dir.path().join("broken.md"), "commit: x\n").unwrap();
+        assert!(
+            speed_block(dir.path()).is_err(),
+            "a file without its fields is an error"
+        );
     }
 }

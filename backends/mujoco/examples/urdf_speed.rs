@@ -7,7 +7,7 @@
 //! default (gear / 1000 rad/s²; `--rated-acceleration none` for none).
 //!
 //! ```text
-//! cargo run --release -p mac-mujoco --example urdf_speed -- ROBOT.urdf [--floating]
+//! cargo run --release -p mac-mujoco --example urdf_speed -- ROBOT.urdf [--floating] [--fuse]
 //!     [--seconds 10] [--seed 0] [--integrator Euler|implicitfast] [--print-mjcf]
 //!     [--rated-acceleration A|none] [--timestep DT]
 //! ```
@@ -24,6 +24,10 @@ use mac_rl::physics::Physics;
 use mujoco_rs::prelude::*;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+
+/// The options, printed by `--help` and after a bad argument.
+const USAGE: &str = "usage: urdf_speed ROBOT.urdf [--floating] [--fuse] [--seconds 10] [--seed 0] \
+    [--integrator Euler|implicitfast] [--print-mjcf] [--rated-acceleration A|none] [--timestep DT]";
 
 /// Seconds between control draws, as in `urdf_corpus` (5 steps of 0.01 s).
 const CONTROL_PERIOD: f64 = 0.05;
@@ -60,9 +64,29 @@ fn efforts(urdf: &str) -> Vec<(String, f64)> {
     out
 }
 
+/// The link that is no joint's child (the first such, in file order).
+fn root_link(urdf: &str) -> Option<String> {
+    // The value of `key="…"` inside the element's own tag (up to its first `>`).
+    let attr = |key: &str, chunk: &str| -> Option<String> {
+        let head = chunk.split('>').next()?;
+        let k = head.find(&format!("{key}=\""))? + key.len() + 2;
+        head[k..].split('"').next().map(str::to_string)
+    };
+    let children: std::collections::HashSet<String> = urdf
+        .split("<child ")
+        .skip(1)
+        .filter_map(|c| attr("link", c))
+        .collect();
+    urdf.split("<link ")
+        .skip(1)
+        .filter_map(|c| attr("name", c))
+        .find(|l| !children.contains(l))
+}
+
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let (mut path, mut floating, mut seconds, mut seed) = (None, false, 10.0, 0u64);
+    let mut fuse = false;
     let (mut integrator, mut print) = ("Euler".to_string(), false);
     let mut rated_acceleration = Some(1000.0);
     let mut timestep = 0.01f64;
@@ -70,6 +94,7 @@ fn main() -> Result<()> {
         let mut value = || args.next().with_context(|| format!("{a} needs a value"));
         match a.as_str() {
             "--floating" => floating = true,
+            "--fuse" => fuse = true,
             "--seconds" => seconds = value()?.parse()?,
             "--seed" => seed = value()?.parse()?,
             "--integrator" => integrator = value()?,
@@ -79,26 +104,41 @@ fn main() -> Result<()> {
                 let v = value()?;
                 rated_acceleration = if v == "none" { None } else { Some(v.parse()?) };
             }
-            _ if a.starts_with("--") => bail!("unknown option {a}"),
+            "--help" | "-h" => {
+                println!("{USAGE}");
+                return Ok(());
+            }
+            _ if a.starts_with("--") => bail!("unknown option {a}\n{USAGE}"),
             _ => path = Some(a),
         }
     }
-    let path = path.context("usage: urdf_speed ROBOT.urdf [--floating]")?;
+    let path = path.context(USAGE)?;
     if !(timestep.is_finite() && timestep > 0.0 && timestep <= CONTROL_PERIOD) {
         bail!("--timestep {timestep}: expected a step in (0, {CONTROL_PERIOD}] s");
     }
     let substeps = ((CONTROL_PERIOD / timestep).round() as usize).max(1);
     let urdf = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
-    // MuJoCo's URDF extension: keep every link a body (the root's fixed children would be
-    // fused into the world, leaving no body for the free joint) and drop visual meshes.
+    // MuJoCo's URDF extension: drop visual meshes, and keep every link a body unless
+    // `--fuse` (MuJoCo's own URDF default, `fusestatic`, merges links on fixed joints into their
+    // parents, as `RapierOptions::fuse_fixed_links` does). The free joint goes on the root in
+    // the spec, before compiling: a root without a joint would be fused into the world.
     let robot = urdf.find("<robot").context("no <robot> element")?;
     let open = urdf[robot..].find('>').context("unclosed <robot")? + robot + 1;
     let mut text = urdf.clone();
     text.insert_str(
         open,
-        r#"<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>"#,
+        &format!(r#"<mujoco><compiler fusestatic="{fuse}" discardvisual="true"/></mujoco>"#),
     );
     let mut spec = MjSpec::from_xml_string(&text).map_err(|e| anyhow::anyhow!("MuJoCo: {e:?}"))?;
+    if floating {
+        let root = root_link(&urdf).context("no root link in the URDF")?;
+        spec.world_body_mut()
+            .child_mut(&root)
+            .with_context(|| format!("MuJoCo has no body `{root}` under the world"))?
+            .add_free_joint()
+            .set_name("root")
+            .map_err(|e| anyhow::anyhow!("naming the free joint: {e:?}"))?;
+    }
     spec.compile()
         .map_err(|e| anyhow::anyhow!("compiling {path}: {e:?}"))?;
     let mut mjcf = spec
@@ -108,14 +148,6 @@ fn main() -> Result<()> {
     let floor = r#"<geom name="floor" type="plane" size="0 0 1"/>"#;
     let world = mjcf.find("<worldbody>").context("no <worldbody>")? + "<worldbody>".len();
     mjcf.insert_str(world, floor);
-    if floating {
-        let body = mjcf[world..]
-            .find("<body")
-            .map(|k| k + world)
-            .context("no body")?;
-        let end = mjcf[body..].find('>').context("unclosed <body")? + body + 1;
-        mjcf.insert_str(end, r#"<freejoint name="root"/>"#);
-    }
     // The armature mac-rapier's defaults give (`RapierOptions::rated_acceleration`).
     if let Some(a) = rated_acceleration {
         for (n, e) in efforts(&urdf) {
@@ -165,9 +197,10 @@ fn main() -> Result<()> {
     let wall = start.elapsed().as_secs_f64();
     let simulated = steps as f64 * physics.timestep();
     println!(
-        "{path}: {nu} actuators, {} base, {integrator}, step {} s: {outcome}, {simulated:.1} s \
+        "{path}: {nu} actuators, {} base{}, {integrator}, step {} s: {outcome}, {simulated:.1} s \
          simulated, {:.0} steps/s, {:.1} simulated s per wall s",
         if floating { "floating" } else { "fixed" },
+        if fuse { " (fixed links fused)" } else { "" },
         physics.timestep(),
         steps as f64 / wall,
         simulated / wall

@@ -8,7 +8,7 @@
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
 //!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--pgs-iterations N]
-//!     [--timestep DT] [--soft-ccd D] [--fuse]
+//!     [--timestep DT] [--soft-ccd D] [--fuse] [--fast]
 //!     [--drive torque|rated_speed] [--rated-acceleration A|none]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
@@ -41,6 +41,11 @@ const FIXED_CLEARANCE: f64 = 0.01;
 /// penetration of Rapier's soft contacts under a falling or kicking robot.
 const FLOOR_DEPTH: f64 = 0.05;
 
+/// The options, printed by `--help` and after a bad argument.
+const USAGE: &str = "usage: urdf_corpus SHARE_DIR [--seconds 10] [--seed 0] [--only NAME]... \
+    [--armature A] [--damping D] [--iterations N] [--pgs-iterations N] [--timestep DT] \
+    [--soft-ccd D] [--fuse] [--fast] [--drive torque|rated_speed] [--rated-acceleration A|none]";
+
 struct Args {
     share: PathBuf,
     seconds: f64,
@@ -67,6 +72,8 @@ struct Tuning {
     torque: bool,
     /// `--fuse`: merge links on fixed joints into their parents (`fuse_fixed_links`).
     fuse: bool,
+    /// `--fast`: start from `RapierOptions::fast()` instead of the defaults.
+    fast: bool,
 }
 
 fn parse_args() -> Result<Args> {
@@ -86,6 +93,7 @@ fn parse_args() -> Result<Args> {
             "--iterations" => tuning.iterations = Some(value()?.parse()?),
             "--pgs-iterations" => tuning.pgs_iterations = Some(value()?.parse()?),
             "--fuse" => tuning.fuse = true,
+            "--fast" => tuning.fast = true,
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
             "--soft-ccd" => tuning.soft_ccd = Some(value()?.parse()?),
             "--rated-acceleration" => {
@@ -97,11 +105,15 @@ fn parse_args() -> Result<Args> {
                 "rated_speed" => tuning.torque = false,
                 other => bail!("--drive takes `torque` or `rated_speed`, not `{other}`"),
             },
-            _ if a.starts_with("--") => bail!("unknown option {a}"),
+            "--help" | "-h" => {
+                println!("{USAGE}");
+                std::process::exit(0);
+            }
+            _ if a.starts_with("--") => bail!("unknown option {a}\n{USAGE}"),
             _ => share = Some(PathBuf::from(a)),
         }
     }
-    let share = share.context("usage: urdf_corpus SHARE_DIR [--seconds S] [--seed N]")?;
+    let share = share.context(USAGE)?;
     Ok(Args {
         share,
         seconds,
@@ -148,7 +160,11 @@ enum Outcome {
 
 /// Loads `path` with the base it suggests.
 fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Base), PhysicsError> {
-    let defaults = RapierOptions::default();
+    let defaults = if tuning.fast {
+        RapierOptions::fast()
+    } else {
+        RapierOptions::default()
+    };
     let fixed = RapierOptions {
         package_paths: vec![share.to_path_buf()],
         default_armature: tuning.armature.unwrap_or(defaults.default_armature),

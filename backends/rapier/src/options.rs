@@ -256,6 +256,24 @@ pub struct RapierOptions {
     pub fuse_fixed_links: bool,
 }
 
+impl RapierOptions {
+    /// The defaults stepped for speed: one solver substep per step instead of 4, with 4
+    /// Gauss-Seidel passes on the contacts and limits inside it instead of 1. Rapier rebuilds a
+    /// multibody's mass matrix once per substep, most of a legged robot's step, so a step costs
+    /// about a third of the default's. What it gives up: constraints are solved against one
+    /// mass matrix per step, so a chain of light links coupled by mimic joints follows its
+    /// leader more loosely, and fewer robots of the corpus stay above the floor under random
+    /// full-effort torques (the `fast` rows of the corpus table in the crate's README). The
+    /// speed comparison with MuJoCo on the same URDFs, `scripts/urdf-speed.sh`, measures it.
+    pub fn fast() -> Self {
+        Self {
+            solver_iterations: 1,
+            pgs_iterations: 4,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for RapierOptions {
     fn default() -> Self {
         Self {
