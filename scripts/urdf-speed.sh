@@ -83,7 +83,7 @@ run_one() {
         local floating=""
         [[ "${base}" == floating ]] && floating="--floating"
         # shellcheck disable=SC2086
-        line="$("${bin}/urdf_speed" "${file}" ${floating} --seconds "${seconds}" \
+        line="$("${bin}/urdf_speed" "${file}" ${floating} --package-path "${SHARE}" --seconds "${seconds}" \
             --seed "${seed}" ${args})" ||
             die "urdf_speed failed on ${robot}"
         # `…, step 0.002 s: stable, 10.0 s simulated, 38802 steps/s, 77.6 simulated s per wall s`

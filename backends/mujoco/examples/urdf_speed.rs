@@ -8,13 +8,15 @@
 //!
 //! ```text
 //! cargo run --release -p mac-mujoco --example urdf_speed -- ROBOT.urdf [--floating] [--fuse]
+//!     [--package-path DIR]
 //!     [--seconds 10] [--seed 0] [--integrator Euler|implicitfast] [--print-mjcf]
 //!     [--rated-acceleration A|none] [--timestep DT]
 //! ```
 //! Prints the simulated time reached, whether the state stayed finite, physics steps per
 //! second of wall time and simulated seconds per wall second (the figure that compares engines
-//! stepping at different time steps). Only robots whose collision shapes are primitives or STL/OBJ meshes
-//! reachable by MuJoCo's path rules load.
+//! stepping at different time steps). Only robots whose collision shapes are primitives or
+//! STL/OBJ meshes load (MuJoCo reads no Collada); `package://` URIs are resolved against
+//! `--package-path`.
 
 use std::time::Instant;
 
@@ -26,67 +28,43 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 /// The options, printed by `--help` and after a bad argument.
-const USAGE: &str = "usage: urdf_speed ROBOT.urdf [--floating] [--fuse] [--seconds 10] [--seed 0] \
+const USAGE: &str = "usage: urdf_speed ROBOT.urdf [--floating] [--fuse] [--package-path DIR] [--seconds 10] [--seed 0] \
     [--integrator Euler|implicitfast] [--print-mjcf] [--rated-acceleration A|none] [--timestep DT]";
 
 /// Seconds between control draws, as in `urdf_corpus` (5 steps of 0.01 s).
 const CONTROL_PERIOD: f64 = 0.05;
 
-/// `name="…"` and `effort="…"` of every revolute, continuous and prismatic joint of the URDF,
-/// in file order, read with a plain scan (the example needs nothing more than these).
-fn efforts(urdf: &str) -> Vec<(String, f64)> {
-    let attr = |tag: &str, key: &str| -> Option<String> {
-        let k = tag.find(&format!("{key}=\""))? + key.len() + 2;
-        tag[k..].split('"').next().map(str::to_string)
-    };
-    let mut out = Vec::new();
-    for chunk in urdf.split("<joint ").skip(1) {
-        let Some(head) = chunk.split('>').next() else {
-            continue;
-        };
-        let kind = attr(head, "type").unwrap_or_default();
-        if !matches!(kind.as_str(), "revolute" | "continuous" | "prismatic") {
-            continue;
-        }
-        let Some(name) = attr(head, "name") else {
-            continue;
-        };
-        let body = chunk.split("</joint>").next().unwrap_or("");
-        let effort = body
-            .split("<limit")
-            .nth(1)
-            .and_then(|l| attr(l.split('>').next().unwrap_or(""), "effort"))
-            .and_then(|e| e.trim().parse::<f64>().ok())
-            .filter(|e| *e > 0.0)
-            .unwrap_or(1.0);
-        out.push((name, effort));
-    }
-    out
+/// Name and effort limit (1 when absent or 0, the gear `mac-rapier` gives) of every revolute,
+/// continuous and prismatic joint, in file order.
+fn efforts(robot: &urdf_rs::Robot) -> Vec<(String, f64)> {
+    use urdf_rs::JointType::{Continuous, Prismatic, Revolute};
+    robot
+        .joints
+        .iter()
+        .filter(|j| matches!(j.joint_type, Revolute | Continuous | Prismatic))
+        .map(|j| {
+            let e = j.limit.effort;
+            (j.name.clone(), if e > 0.0 { e } else { 1.0 })
+        })
+        .collect()
 }
 
 /// The link that is no joint's child (the first such, in file order).
-fn root_link(urdf: &str) -> Option<String> {
-    // The value of `key="…"` inside the element's own tag (up to its first `>`).
-    let attr = |key: &str, chunk: &str| -> Option<String> {
-        let head = chunk.split('>').next()?;
-        let k = head.find(&format!("{key}=\""))? + key.len() + 2;
-        head[k..].split('"').next().map(str::to_string)
-    };
-    let children: std::collections::HashSet<String> = urdf
-        .split("<child ")
-        .skip(1)
-        .filter_map(|c| attr("link", c))
-        .collect();
-    urdf.split("<link ")
-        .skip(1)
-        .filter_map(|c| attr("name", c))
-        .find(|l| !children.contains(l))
+fn root_link(robot: &urdf_rs::Robot) -> Option<String> {
+    let children: std::collections::HashSet<&str> =
+        robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    robot
+        .links
+        .iter()
+        .map(|l| l.name.clone())
+        .find(|l| !children.contains(l.as_str()))
 }
 
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let (mut path, mut floating, mut seconds, mut seed) = (None, false, 10.0, 0u64);
     let mut fuse = false;
+    let mut package_path: Option<String> = None;
     let (mut integrator, mut print) = ("Euler".to_string(), false);
     let mut rated_acceleration = Some(1000.0);
     let mut timestep = 0.01f64;
@@ -95,6 +73,7 @@ fn main() -> Result<()> {
         match a.as_str() {
             "--floating" => floating = true,
             "--fuse" => fuse = true,
+            "--package-path" => package_path = Some(value()?),
             "--seconds" => seconds = value()?.parse()?,
             "--seed" => seed = value()?.parse()?,
             "--integrator" => integrator = value()?,
@@ -117,8 +96,15 @@ fn main() -> Result<()> {
         bail!("--timestep {timestep}: expected a step in (0, {CONTROL_PERIOD}] s");
     }
     let substeps = ((CONTROL_PERIOD / timestep).round() as usize).max(1);
-    let urdf = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
-    // MuJoCo's URDF extension: drop visual meshes, and keep every link a body unless
+    let mut urdf = std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
+    // MuJoCo reads `package://` as a relative path: point it at the package folder instead.
+    if let Some(dir) = &package_path {
+        urdf = urdf.replace("package://", &format!("{}/", dir.trim_end_matches('/')));
+    }
+    let parsed = urdf_rs::read_from_string(&urdf).with_context(|| format!("parsing {path}"))?;
+    // MuJoCo's URDF extension: drop visual meshes, make inertias no solid body has physical
+    // (`balanceinertia`, as `mac-rapier`'s loader does by its own rule), and keep every link a
+    // body unless
     // `--fuse` (MuJoCo's own URDF default, `fusestatic`, merges links on fixed joints into their
     // parents, as `RapierOptions::fuse_fixed_links` does). The free joint goes on the root in
     // the spec, before compiling: a root without a joint would be fused into the world.
@@ -127,11 +113,11 @@ fn main() -> Result<()> {
     let mut text = urdf.clone();
     text.insert_str(
         open,
-        &format!(r#"<mujoco><compiler fusestatic="{fuse}" discardvisual="true"/></mujoco>"#),
+        &format!(r#"<mujoco><compiler fusestatic="{fuse}" discardvisual="true" balanceinertia="true"/></mujoco>"#),
     );
     let mut spec = MjSpec::from_xml_string(&text).map_err(|e| anyhow::anyhow!("MuJoCo: {e:?}"))?;
     if floating {
-        let root = root_link(&urdf).context("no root link in the URDF")?;
+        let root = root_link(&parsed).context("no root link in the URDF")?;
         spec.world_body_mut()
             .child_mut(&root)
             .with_context(|| format!("MuJoCo has no body `{root}` under the world"))?
@@ -150,14 +136,14 @@ fn main() -> Result<()> {
     mjcf.insert_str(world, floor);
     // The armature mac-rapier's defaults give (`RapierOptions::rated_acceleration`).
     if let Some(a) = rated_acceleration {
-        for (n, e) in efforts(&urdf) {
+        for (n, e) in efforts(&parsed) {
             let tag = format!("<joint name=\"{n}\"");
             if let Some(k) = mjcf.find(&tag) {
                 mjcf.insert_str(k + tag.len(), &format!(" armature=\"{}\"", e / a));
             }
         }
     }
-    let motors: String = efforts(&urdf)
+    let motors: String = efforts(&parsed)
         .iter()
         .filter(|(n, _)| mjcf.contains(&format!("name=\"{n}\"")))
         .map(|(n, e)| format!(r#"<motor joint="{n}" gear="{e}" ctrlrange="-1 1"/>"#))

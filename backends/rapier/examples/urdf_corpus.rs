@@ -44,7 +44,8 @@ const FLOOR_DEPTH: f64 = 0.05;
 /// The options, printed by `--help` and after a bad argument.
 const USAGE: &str = "usage: urdf_corpus SHARE_DIR [--seconds 10] [--seed 0] [--only NAME]... \
     [--armature A] [--damping D] [--iterations N] [--pgs-iterations N] [--timestep DT] \
-    [--soft-ccd D] [--fuse] [--fast] [--drive torque|rated_speed] [--rated-acceleration A|none]";
+    [--soft-ccd D] [--fuse] [--fast] [--drive torque|rated_speed] \
+    [--rated-acceleration A|none]";
 
 struct Args {
     share: PathBuf,

@@ -125,6 +125,12 @@ impl RapierPhysics {
             dt: options.timestep as Real,
             num_solver_iterations: options.solver_iterations,
             num_internal_pgs_iterations: options.pgs_iterations,
+            // Rapier's swept CCD off (no CCD substep; the soft CCD stays): it never moves a
+            // multibody link (every corpus rollout, under two seeds, and the shipped robots'
+            // random rollouts came out bit-identical without it), yet every step it integrates
+            // each swept convex hull's faces for its centroid, the most expensive part of the
+            // step on a robot with mesh collision shapes.
+            max_ccd_substeps: 0,
             ..IntegrationParameters::default()
         };
         let nu = model.actuators.len();
