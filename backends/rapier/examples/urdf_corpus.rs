@@ -8,7 +8,7 @@
 //! bash scripts/urdf-corpus.sh                # downloads the corpus, then runs this
 //! cargo run --release -p mac-rapier --example urdf_corpus -- SHARE_DIR [--seconds 10] [--seed 0]
 //!     [--only NAME]... [--armature A] [--damping D] [--iterations N] [--pgs-iterations N]
-//!     [--timestep DT] [--soft-ccd D] [--fuse] [--fast]
+//!     [--timestep DT] [--soft-ccd D] [--fuse] [--fast] [--max-hull-vertices N|none]
 //!     [--drive torque|rated_speed] [--rated-acceleration A|none]
 //! ```
 //! `SHARE_DIR` is searched recursively for `*.urdf` and is the package path of `package://` URIs.
@@ -44,8 +44,8 @@ const FLOOR_DEPTH: f64 = 0.05;
 /// The options, printed by `--help` and after a bad argument.
 const USAGE: &str = "usage: urdf_corpus SHARE_DIR [--seconds 10] [--seed 0] [--only NAME]... \
     [--armature A] [--damping D] [--iterations N] [--pgs-iterations N] [--timestep DT] \
-    [--soft-ccd D] [--fuse] [--fast] [--drive torque|rated_speed] \
-    [--rated-acceleration A|none]";
+    [--soft-ccd D] [--fuse] [--fast] [--max-hull-vertices N|none] \
+    [--drive torque|rated_speed] [--rated-acceleration A|none]";
 
 struct Args {
     share: PathBuf,
@@ -75,6 +75,8 @@ struct Tuning {
     fuse: bool,
     /// `--fast`: start from `RapierOptions::fast()` instead of the defaults.
     fast: bool,
+    /// `--max-hull-vertices N|none`.
+    max_hull_vertices: Option<Option<usize>>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -95,6 +97,10 @@ fn parse_args() -> Result<Args> {
             "--pgs-iterations" => tuning.pgs_iterations = Some(value()?.parse()?),
             "--fuse" => tuning.fuse = true,
             "--fast" => tuning.fast = true,
+            "--max-hull-vertices" => {
+                let v = value()?;
+                tuning.max_hull_vertices = Some(if v == "none" { None } else { Some(v.parse()?) });
+            }
             "--timestep" => tuning.timestep = Some(value()?.parse()?),
             "--soft-ccd" => tuning.soft_ccd = Some(value()?.parse()?),
             "--rated-acceleration" => {
@@ -173,6 +179,9 @@ fn load(path: &Path, share: &Path, tuning: &Tuning) -> Result<(RapierPhysics, Ba
         solver_iterations: tuning.iterations.unwrap_or(defaults.solver_iterations),
         pgs_iterations: tuning.pgs_iterations.unwrap_or(defaults.pgs_iterations),
         fuse_fixed_links: defaults.fuse_fixed_links || tuning.fuse,
+        max_hull_vertices: tuning
+            .max_hull_vertices
+            .unwrap_or(defaults.max_hull_vertices),
         timestep: tuning.timestep.unwrap_or(defaults.timestep),
         soft_ccd: tuning.soft_ccd.unwrap_or(defaults.soft_ccd),
         rated_acceleration: tuning

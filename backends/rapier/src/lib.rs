@@ -18,7 +18,8 @@
 //!
 //! ## Features
 //! - Load a URDF from a file or a string; fixed or floating base ([`Base`]); Z-up gravity;
-//!   configurable physics step and Rapier solver iterations ([`RapierOptions`]).
+//!   configurable physics step and Rapier solver iterations ([`RapierOptions`]);
+//!   [`RapierOptions::fast`] steps with one substep for speed.
 //! - MuJoCo's generalised-coordinate layout (see [`RapierPhysics`]), so a task written for the
 //!   MuJoCo robots runs on their URDF twins in [`robots`].
 //! - [`view`]: every collider's shape and world pose, for renderers (`mac-bench video` draws
@@ -48,8 +49,10 @@
 //!   implicit joint damping and dry friction; armature and joint springs, which URDF cannot
 //!   express, come from [`JointExtras`].
 //! - Collision shapes from `<collision>`: boxes, cylinders, spheres, capsules, and STL, OBJ and
-//!   Collada (`.dae`) meshes with their `<scale>`. Links that move get the mesh's convex hull (or a convex decomposition), links that never move keep
-//!   the triangles ([`MeshShapes`]). Mesh paths may be relative, absolute, `file://` or
+//!   Collada (`.dae`) meshes with their `<scale>`. Links that move get the mesh's convex hull
+//!   (or a convex decomposition), cut down to at most 128 vertices
+//!   ([`RapierOptions::max_hull_vertices`]); links that never move keep the triangles
+//!   ([`MeshShapes`]). Mesh paths may be relative, absolute, `file://` or
 //!   `package://` URIs, resolved as ROS tools do (see [`RapierOptions::package_paths`]).
 //! - Safe starts: parent-child contacts are filtered ([`RapierOptions::parent_child_collisions`]),
 //!   a floating robot starts with its lowest point just above the floor
@@ -99,6 +102,11 @@
 //!   the digit (see `robots/README.md`).
 //! - Empty links on fixed joints (pure frames such as `tool0`) are merged away by the loader and
 //!   have no body to query.
+//! - Speed: Rapier rebuilds a multibody's dense mass matrix at every solver substep, one product
+//!   per link, so a legged robot at the default four substeps steps well below MuJoCo's speed;
+//!   [`RapierOptions::fast`] is one substep, at some cost in stability (the crate's README
+//!   compares both engines on the same URDFs). Rapier's swept CCD is off: it never moves a
+//!   multibody link, and the soft CCD ([`RapierOptions::soft_ccd`]) does its work.
 
 mod custom;
 mod geom;

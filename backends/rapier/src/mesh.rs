@@ -279,25 +279,41 @@ fn conversion(mode: MeshShapes, moving: bool) -> Conversion {
     }
 }
 
-type CacheKey = (PathBuf, [u32; 3], Conversion);
+type CacheKey = (PathBuf, [u32; 3], Conversion, Option<usize>);
+
+/// A convex hull cut down to `RapierOptions::max_hull_vertices`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HullReduction {
+    /// Vertices of the mesh's full hull.
+    pub full: usize,
+    /// Vertices kept.
+    pub kept: usize,
+    /// How far (m) the farthest vertex of the full hull lies outside the kept one.
+    pub deviation: f32,
+}
 
 /// Meshes already read and converted, shared by every build of one URDF (limb scaling rebuilds
 /// the robot; a convex decomposition is slow).
 #[derive(Debug, Default)]
 pub(crate) struct MeshCache {
     raw: Mutex<HashMap<PathBuf, RawMesh>>,
-    shapes: Mutex<HashMap<CacheKey, (SharedShape, Pose)>>,
+    shapes: Mutex<HashMap<CacheKey, Converted>>,
 }
+
+/// A mesh's shape, its pose in the mesh's frame, and how its hull was cut down, if it was.
+type Converted = (SharedShape, Pose, Option<HullReduction>);
 
 impl MeshCache {
     /// The collision shape of the mesh at `path`, scaled by `scale`, for a link that moves or
-    /// not, with the pose of the shape in the mesh's frame.
+    /// not, with the pose of the shape in the mesh's frame; a convex hull keeps at most
+    /// `max_hull` vertices.
     pub fn shape(
         &self,
         path: &Path,
         scale: [f64; 3],
         mode: MeshShapes,
         moving: bool,
+        max_hull: Option<usize>,
     ) -> Result<(SharedShape, Pose), String> {
         let s = scale.map(|v| v as f32);
         if s.iter()
@@ -309,9 +325,9 @@ impl MeshCache {
             ));
         }
         let conv = conversion(mode, moving);
-        let key = (path.to_path_buf(), s.map(f32::to_bits), conv);
-        if let Some(hit) = lock(&self.shapes).get(&key) {
-            return Ok(hit.clone());
+        let key = (path.to_path_buf(), s.map(f32::to_bits), conv, max_hull);
+        if let Some((shape, pose, _)) = lock(&self.shapes).get(&key) {
+            return Ok((shape.clone(), *pose));
         }
         let raw = {
             let mut raw = lock(&self.raw);
@@ -324,9 +340,21 @@ impl MeshCache {
                 }
             }
         };
-        let shape = convert(&raw, s, conv).map_err(|e| format!("mesh {}: {e}", path.display()))?;
-        lock(&self.shapes).insert(key, shape.clone());
-        Ok(shape)
+        let converted = convert(&raw, s, conv, max_hull)
+            .map_err(|e| format!("mesh {}: {e}", path.display()))?;
+        let (shape, pose) = (converted.0.clone(), converted.1);
+        lock(&self.shapes).insert(key, converted);
+        Ok((shape, pose))
+    }
+
+    /// Every hull cut down so far, with its mesh file.
+    pub fn hull_reductions(&self) -> Vec<(PathBuf, HullReduction)> {
+        let mut out: Vec<(PathBuf, HullReduction)> = lock(&self.shapes)
+            .iter()
+            .filter_map(|(key, (_, _, r))| r.map(|r| (key.0.clone(), r)))
+            .collect();
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
     }
 }
 
@@ -339,7 +367,8 @@ fn convert(
     raw: &RawMesh,
     scale: [f32; 3],
     conv: Conversion,
-) -> Result<(SharedShape, Pose), String> {
+    max_hull: Option<usize>,
+) -> Result<Converted, String> {
     let sv = Vector::new(scale[0], scale[1], scale[2]);
     let vertices: Vec<Vector> = raw
         .vertices
@@ -361,20 +390,124 @@ fn convert(
             .or_else(|_| MeshConverter::TriMesh.convert(vertices, faces))
             .map_err(|e| e.to_string())
     };
+    let plain = |r: Result<(SharedShape, Pose), String>| r.map(|(s, p)| (s, p, None));
     match conv {
-        Conversion::TriMesh => trimesh(vertices, faces),
-        Conversion::Hull | Conversion::Decomposition => {
-            let converter = if conv == Conversion::Hull {
-                MeshConverter::ConvexHull
-            } else {
-                MeshConverter::ConvexDecomposition
+        Conversion::TriMesh => plain(trimesh(vertices, faces)),
+        Conversion::Hull => {
+            // The full hull's vertices cut down when there are more than `max_hull`; the
+            // shape is then the hull of those kept (the original vertices otherwise).
+            let reduced = max_hull.and_then(|cap| {
+                let (hull, _) = rapier3d::parry::transformation::try_convex_hull(&vertices).ok()?;
+                reduce_hull(&hull, cap)
+            });
+            let (points, reduction) = match reduced {
+                Some((kept, r)) => (kept, Some(r)),
+                None => (vertices.clone(), None),
             };
+            match SharedShape::convex_hull(&points) {
+                Some(shape) => Ok((shape, Pose::IDENTITY, reduction)),
+                // A flat mesh has no hull: keep its triangles.
+                None => plain(trimesh(vertices, faces)),
+            }
+        }
+        Conversion::Decomposition => {
             // A flat mesh has no hull: keep its triangles.
-            converter
-                .convert(vertices.clone(), faces.clone())
-                .or_else(|_| trimesh(vertices, faces))
+            plain(
+                MeshConverter::ConvexDecomposition
+                    .convert(vertices.clone(), faces.clone())
+                    .or_else(|_| trimesh(vertices, faces)),
+            )
         }
     }
+}
+
+/// One loader note for the hulls cut down (`max_hull_vertices`), naming the one that lost the
+/// most, or `None` when none was.
+pub(crate) fn hull_note(reductions: &[(PathBuf, HullReduction)]) -> Option<String> {
+    let (path, worst) = reductions
+        .iter()
+        .max_by(|a, b| a.1.deviation.total_cmp(&b.1.deviation))?;
+    let name = path
+        .file_name()
+        .unwrap_or(path.as_os_str())
+        .to_string_lossy();
+    Some(format!(
+        "{} collision hull(s) cut down to at most {} vertices (`max_hull_vertices`): the \
+         farthest dropped vertex lies {:.1} mm outside what is kept (mesh `{name}`, {} of {} \
+         vertices kept)",
+        reductions.len(),
+        reductions.iter().map(|(_, r)| r.kept).max().unwrap_or(0),
+        worst.deviation * 1000.0,
+        worst.kept,
+        worst.full
+    ))
+}
+
+/// The outward planes `(normal, offset)` of the hull of `points`, or `None` when they span no
+/// volume.
+fn hull_planes(points: &[Vector]) -> Option<Vec<(Vector, f32)>> {
+    let (v, faces) = rapier3d::parry::transformation::try_convex_hull(points).ok()?;
+    if faces.len() < 4 {
+        return None;
+    }
+    let centre = v.iter().copied().sum::<Vector>() / v.len() as f32;
+    let planes = faces
+        .iter()
+        .filter_map(|f| {
+            let (a, b, c) = (v[f[0] as usize], v[f[1] as usize], v[f[2] as usize]);
+            let mut n = (b - a).cross(c - a).try_normalize()?;
+            if n.dot(centre - a) > 0.0 {
+                n = -n;
+            }
+            Some((n, n.dot(a)))
+        })
+        .collect();
+    Some(planes)
+}
+
+/// The vertices of a convex hull (`hull`, all of them extreme points) cut down to at most `cap`,
+/// or `None` when it has no more than `cap` or no volume. Greedy, as qhull's vertex limit that
+/// MuJoCo's `maxhullvert` uses: start from the extreme points along the three axes, then add
+/// the vertex farthest outside the hull of those kept until `cap` are kept, so the kept hull
+/// lies inside the full one and misses its farthest-out parts last.
+fn reduce_hull(hull: &[Vector], cap: usize) -> Option<(Vec<Vector>, HullReduction)> {
+    if hull.len() <= cap {
+        return None;
+    }
+    let mut kept: Vec<usize> = Vec::with_capacity(cap);
+    for axis in [Vector::X, Vector::Y, Vector::Z] {
+        for d in [axis, -axis] {
+            let k = (0..hull.len()).max_by(|&i, &j| hull[i].dot(d).total_cmp(&hull[j].dot(d)))?;
+            if !kept.contains(&k) {
+                kept.push(k);
+            }
+        }
+    }
+    // How far each vertex lies outside the hull of the kept ones, and the farthest.
+    let farthest = |kept: &[usize]| -> Option<(usize, f32)> {
+        let points: Vec<Vector> = kept.iter().map(|&k| hull[k]).collect();
+        let planes = hull_planes(&points)?;
+        (0..hull.len())
+            .map(|i| {
+                let out = planes
+                    .iter()
+                    .map(|(n, d)| n.dot(hull[i]) - d)
+                    .fold(f32::NEG_INFINITY, f32::max);
+                (i, out)
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let mut worst = farthest(&kept)?;
+    while kept.len() < cap && worst.1 > 0.0 {
+        kept.push(worst.0);
+        worst = farthest(&kept)?;
+    }
+    let reduction = HullReduction {
+        full: hull.len(),
+        kept: kept.len(),
+        deviation: worst.1.max(0.0),
+    };
+    Some((kept.into_iter().map(|k| hull[k]).collect(), reduction))
 }
 
 /// Writes a binary STL file of `triangles` (for tests and examples that build their own
@@ -406,4 +539,64 @@ pub fn write_obj(path: &Path, vertices: &[[f32; 3]], faces: &[[u32; 3]]) -> std:
         let _ = writeln!(text, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1);
     }
     std::fs::write(path, text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `n` points spread evenly over a sphere of radius `r` (a Fibonacci lattice).
+    fn sphere(n: usize, r: f32) -> Vec<Vector> {
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+                let rho = (1.0 - z * z).sqrt();
+                let a = golden * i as f32;
+                Vector::new(rho * a.cos(), rho * a.sin(), z) * r
+            })
+            .collect()
+    }
+
+    /// How far the farthest of `points` lies outside the hull of `kept`.
+    fn outside(points: &[Vector], kept: &[Vector]) -> f32 {
+        let planes = hull_planes(kept).unwrap();
+        points
+            .iter()
+            .map(|p| {
+                planes
+                    .iter()
+                    .map(|(n, d)| n.dot(*p) - d)
+                    .fold(f32::NEG_INFINITY, f32::max)
+            })
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn a_hull_is_cut_down_to_the_limit_inside_the_full_one() {
+        let points = sphere(400, 0.1);
+        let (kept, r) = reduce_hull(&points, 32).unwrap();
+        assert_eq!((r.full, r.kept, kept.len()), (400, 32, 32));
+        // Every kept vertex is one of the hull's, so the kept hull lies inside it.
+        assert!(kept.iter().all(|k| points.contains(k)));
+        // The reported deviation is how far out the dropped vertices are, and it is small
+        // against the radius: 32 well-spread vertices of a 0.1 m sphere miss 1.2 cm of it.
+        let measured = outside(&points, &kept);
+        assert!((measured - r.deviation).abs() < 1e-6, "{measured} {r:?}");
+        assert!(r.deviation > 0.005 && r.deviation < 0.02, "{r:?}");
+        // More vertices, closer.
+        let (_, r64) = reduce_hull(&points, 64).unwrap();
+        assert!(r64.deviation < r.deviation, "{r64:?} {r:?}");
+    }
+
+    #[test]
+    fn a_hull_within_the_limit_or_without_volume_is_left_alone() {
+        let points = sphere(40, 1.0);
+        assert!(reduce_hull(&points, 40).is_none());
+        assert!(reduce_hull(&points, 64).is_none());
+        let flat: Vec<Vector> = (0..100)
+            .map(|i| Vector::new((i % 10) as f32, (i / 10) as f32, 0.0))
+            .collect();
+        assert!(reduce_hull(&flat, 8).is_none());
+    }
 }

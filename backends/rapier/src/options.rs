@@ -254,6 +254,17 @@ pub struct RapierOptions {
     /// the loader notes and are no longer bodies: `body_position` and the other body queries do
     /// not know their names (their shapes are the parent's). Default false.
     pub fuse_fixed_links: bool,
+    /// At most this many vertices on the convex hull of a moving link's collision mesh (MuJoCo's
+    /// `maxhullvert`). Rapier bounds a convex shape by transforming every vertex of it at every
+    /// step, so a hull of hundreds of CAD vertices costs more than the rest of the step. A
+    /// larger hull is cut down greedily: the extreme points along the axes, then the vertex
+    /// farthest outside what is kept, until the limit; the kept hull lies inside the full one,
+    /// and the loader notes how far out (mm) the farthest dropped vertex lies. `None` keeps
+    /// every vertex; at least 4. Default `Some(128)`: of none, 32, 64 and 128 on the corpus of
+    /// the crate's README (seed 0; the `hull-*` rows of its options table), the fewest that
+    /// kept as many robots stable as whole hulls, checked again under seed 1. The shipped
+    /// robots have no meshes.
+    pub max_hull_vertices: Option<usize>,
 }
 
 impl RapierOptions {
@@ -301,6 +312,7 @@ impl Default for RapierOptions {
             watchdog: Watchdog::default(),
             soft_ccd: 0.1,
             fuse_fixed_links: false,
+            max_hull_vertices: Some(128),
         }
     }
 }

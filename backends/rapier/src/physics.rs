@@ -121,6 +121,8 @@ impl RapierPhysics {
             src.notes.extend(urdf::fuse_fixed_links(&mut src.robot));
         }
         let model = urdf::build(&src, &src.robot, &options)?;
+        src.notes
+            .extend(crate::mesh::hull_note(&src.meshes.hull_reductions()));
         let params = IntegrationParameters {
             dt: options.timestep as Real,
             num_solver_iterations: options.solver_iterations,

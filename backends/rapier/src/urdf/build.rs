@@ -310,6 +310,7 @@ fn attach_meshes(
                     scale.map(|s| s.0).unwrap_or([1.0; 3]),
                     cx.opts.mesh_shapes,
                     !still.contains(l.name.as_str()),
+                    cx.opts.max_hull_vertices,
                 )
                 .map_err(|e| cx.err(format!("link `{}`: {e}", l.name)))?;
             let mut collider = blueprint.clone().position(pose_of(&c.origin) * local);

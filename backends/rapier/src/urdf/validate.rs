@@ -134,6 +134,12 @@ fn validate_solver_options(opts: &RapierOptions) -> Result<(), String> {
     if opts.solver_iterations == 0 {
         return Err("solver_iterations must be at least 1".into());
     }
+    if opts.max_hull_vertices.is_some_and(|n| n < 4) {
+        return Err(format!(
+            "max_hull_vertices {:?}: a hull with volume has at least 4 vertices (None keeps them all)",
+            opts.max_hull_vertices
+        ));
+    }
     if opts.pgs_iterations == 0 {
         return Err("pgs_iterations must be at least 1".into());
     }
