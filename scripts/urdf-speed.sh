@@ -101,24 +101,43 @@ for ((r = 1; r <= repeats; r++)); do
     done
 done
 
+# Per setting: how its rollouts ended, and the median and range of simulated seconds per wall
+# second over those that ran the whole time (a diverged run's speed says nothing).
+summary() {
+    awk -F'\t' -v r="$1" -v k="$2" '$1 == r && $2 == k' "${raw}" | sort -t$'\t' -k4,4n |
+        awk -F'\t' -v label="$3" -v step="$4" -v ref="${5:-}" -v want="$6" '
+            {
+                if ($3 ~ /^diverged|^non-finite/) {
+                    diverged++
+                    split($3, w, " "); t = w[3] + 0
+                    if (diverged == 1 || t > latest) latest = t
+                } else {
+                    if ($3 == "stable") stable++; else through++
+                    v[++n] = $4
+                }
+            }
+            END {
+                total = stable + through + diverged
+                outcome = sprintf("stable %d of %d", stable, total)
+                if (through) outcome = outcome sprintf(", through the floor %d", through)
+                if (diverged) outcome = outcome sprintf(", diverged %d (by %.2f s)", diverged, latest)
+                if (n == 0) { if (want == "median") print ""; else printf "| %s | %s s | %s | - | - |\n", label, step, outcome; exit }
+                m = v[int((n + 1) / 2)]
+                if (want == "median") { print m; exit }
+                ratio = (ref > 0) ? sprintf("%.2f×", m / ref) : "-"
+                printf "| %s | %s s | %s | %.1f (%.1f-%.1f) | %s |\n", label, step, outcome, m, v[1], v[n], ratio
+            }'
+}
+
 table="$(
-    printf '| robot | engine and settings | step | outcome | simulated s per wall s (median, range of %s) | vs MuJoCo at its default |\n' "${repeats}"
+    printf '| robot | engine and settings | step | rollouts | simulated s per wall s (median, range) | vs MuJoCo at its default |\n'
     printf '|---|---|---|---|---|---|\n'
     for robot in "${robots[@]}"; do
-        ref="$(awk -F'\t' -v r="${robot}" '$1 == r && $2 == "mujoco-default" { print $4 }' "${raw}" |
-            sort -n | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }')"
+        ref="$(summary "${robot}" mujoco-default - - "" median)"
         for s in "${settings[@]}"; do
             IFS='|' read -r key label engine step args <<<"${s}"
-            awk -F'\t' -v r="${robot}" -v k="${key}" '$1 == r && $2 == k' "${raw}" | sort -t$'\t' -k4,4n |
-                awk -F'\t' -v label="${label}" -v step="${step}" -v ref="${ref}" '
-                    { v[NR] = $4; o[$3] = 1; robot = $1 }
-                    END {
-                        m = v[int((NR + 1) / 2)]; outcome = ""
-                        for (x in o) outcome = outcome (outcome == "" ? "" : "; ") x
-                        ratio = (ref > 0) ? sprintf("%.2f×", m / ref) : "-"
-                        printf "| %s | %s | %s s | %s | %.1f (%.1f-%.1f) | %s |\n",
-                            robot, label, step, outcome, m, v[1], v[NR], ratio
-                    }'
+            printf '| %s ' "${robot}"
+            summary "${robot}" "${key}" "${label}" "${step}" "${ref}" row
         done
     done
 )"

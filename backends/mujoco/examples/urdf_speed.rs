@@ -171,7 +171,12 @@ fn main() -> Result<()> {
         {
             Ok(()) => steps += substeps,
             Err(e) => {
-                outcome = format!("diverged at {:.2} s: {e}", physics.time());
+                // MuJoCo has reset the state (and its clock): the error holds the time.
+                let at = match &e {
+                    mac_rl::physics::PhysicsError::Diverged { time, .. } => *time,
+                    _ => physics.time(),
+                };
+                outcome = format!("diverged at {at:.2} s: {e}");
                 break;
             }
         }

@@ -54,8 +54,9 @@ struct MujocoState {
 ///   specification and recompiles it (see the crate documentation), so each task is exact and
 ///   absolute. Actuator gains multiply the control in [`Physics::set_control`].
 /// - [`Physics::step`] runs `mj_step` `n` times and reports [`PhysicsError::Diverged`] when MuJoCo
-///   flags a bad position, velocity or acceleration (MuJoCo then resets the data itself) or the
-///   state is not finite.
+///   flags a bad position, velocity or acceleration (MuJoCo then resets the data itself, and the
+///   step stops there; the error's time is the one that substep reached) or the state is not
+///   finite.
 /// - Body queries bring the kinematics up to date lazily: after `mj_step`, MuJoCo's body poses
 ///   describe the state *before* the last integration, so the first query after a step runs
 ///   `mj_kinematics` (and `mj_comPos`, `mj_comVel`) on the current state. Tasks that observe only
@@ -318,28 +319,31 @@ impl Physics for MujocoPhysics {
 
     fn step(&mut self, n_substeps: usize) -> PhysicsResult<()> {
         let d = self.data.get_mut();
-        let before = Self::instability_counts(d);
-        for _ in 0..n_substeps {
-            d.step();
-        }
         self.kinematics_stale.set(true);
-        let after = Self::instability_counts(d);
         const WHAT: [&str; 3] = ["position", "velocity", "acceleration"];
-        if let Some(k) = (0..3).find(|&k| after[k] > before[k]) {
-            let w = d.warning();
-            let code = [
-                MjtWarning::mjWARN_BADQPOS,
-                MjtWarning::mjWARN_BADQVEL,
-                MjtWarning::mjWARN_BADQACC,
-            ][k];
-            let dof = w[code as usize].lastinfo;
-            return Err(PhysicsError::Diverged {
-                time: d.time(),
-                reason: format!(
-                    "MuJoCo found a NaN, infinite or huge {} at dof {dof} and reset the state",
-                    WHAT[k]
-                ),
-            });
+        for _ in 0..n_substeps {
+            // Checked after every substep: MuJoCo resets the state (time included) when it
+            // finds a bad one, so the time of the divergence is the one reached by this substep.
+            let before = Self::instability_counts(d);
+            let reached = d.time() + d.model().opt().timestep;
+            d.step();
+            let after = Self::instability_counts(d);
+            if let Some(k) = (0..3).find(|&k| after[k] > before[k]) {
+                let w = d.warning();
+                let code = [
+                    MjtWarning::mjWARN_BADQPOS,
+                    MjtWarning::mjWARN_BADQVEL,
+                    MjtWarning::mjWARN_BADQACC,
+                ][k];
+                let dof = w[code as usize].lastinfo;
+                return Err(PhysicsError::Diverged {
+                    time: reached,
+                    reason: format!(
+                        "MuJoCo found a NaN, infinite or huge {} at dof {dof} and reset the state",
+                        WHAT[k]
+                    ),
+                });
+            }
         }
         let bad = d.qpos().iter().chain(d.qvel()).position(|v| !v.is_finite());
         if let Some(i) = bad {

@@ -121,9 +121,14 @@ fn exploding_state_is_a_divergence_error() {
     v[3] = 1e12;
     p.set_state(&p.qpos0(), &v)
         .expect("finite state is accepted");
+    // The divergence's time is the substep that reached the bad state (MuJoCo then resets the
+    // data, its clock included, and stepping stops there).
+    let dt = p.timestep();
     match p.step(5) {
-        Err(PhysicsError::Diverged { reason, .. }) => {
-            assert!(reason.contains("MuJoCo"), "{reason}")
+        Err(PhysicsError::Diverged { reason, time }) => {
+            assert!(reason.contains("MuJoCo"), "{reason}");
+            // 10¹² rad/s is caught in the first substep, not after the five.
+            assert!((time - dt).abs() < 1e-12, "{time} {dt}");
         }
         other => panic!("expected Diverged, got {other:?}"),
     }
