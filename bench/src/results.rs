@@ -10,8 +10,8 @@
 //!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`), `docs/results.md`
 //!   (`results`), `docs/deviations.md` (`deviations`), `docs/analysis/quick-preset.md`
 //!   (`quick-tuning`) and `docs/performance.md` (`performance`, from the benchmark summaries
-//!   of [`super::performance`]) and `backends/rapier/README.md` (`urdf-corpus`, from
-//!   [`super::corpus`]); `mac-bench docs` writes them, and a
+//!   of [`super::performance`]) and `backends/rapier/README.md` (`urdf-corpus` and
+//!   `urdf-speed`, from [`super::corpus`]); `mac-bench docs` writes them, and a
 //!   test fails when the committed pages differ from what this renders.
 
 use std::fmt::Write as _;
@@ -676,6 +676,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "backends/rapier/README.md",
             "urdf-corpus",
             super::corpus::page_block(&repo.join("results/urdf-corpus"))?,
+        ),
+        (
+            "backends/rapier/README.md",
+            "urdf-speed",
+            super::corpus::speed_block(&repo.join("results/urdf-speed"))?,
         ),
         ("docs/analysis/beyond.md", "beyond", beyond_block(&all)),
         (
