@@ -64,18 +64,15 @@ fi
 if [[ -z "${save}" ]]; then
     exec "${CARGO:-cargo}" run --release -p mac-rapier --example urdf_corpus -- "${SHARE}" "$@"
 fi
-commit="$(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)"
-if [[ -n "$(git status --porcelain --untracked-files=no -- . ':!results' 2>/dev/null)" ]]; then
-    commit="${commit}-dirty"
-fi
-cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)"
+# shellcheck source=scripts/result-header.sh
+source "${ROOT}/scripts/result-header.sh"
+header="$(result_header)"
 mkdir -p results/urdf-corpus
 out="results/urdf-corpus/${save}.md"
 tmp="$(mktemp)"
 "${CARGO:-cargo}" run --release -p mac-rapier --example urdf_corpus -- "${SHARE}" "$@" >"${tmp}"
 {
-    printf 'commit: %s\n' "${commit}"
-    printf 'cpu: %s\n' "${cpu:-unknown}"
+    printf '%s\n' "${header}"
     printf 'arguments: %s\n\n' "${*:-(none)}"
     cat "${tmp}"
 } >"${out}"

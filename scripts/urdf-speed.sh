@@ -144,16 +144,12 @@ table="$(
 printf '%s\n' "${table}"
 
 if [[ -n "${save}" ]]; then
-    commit="$(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)"
-    if [[ -n "$(git status --porcelain --untracked-files=no -- . ':!results' 2>/dev/null)" ]]; then
-        commit="${commit}-dirty"
-    fi
-    cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)"
+    # shellcheck source=scripts/result-header.sh
+    source "${ROOT}/scripts/result-header.sh"
     mkdir -p results/urdf-speed
     out="results/urdf-speed/${save}.md"
     {
-        printf 'commit: %s\n' "${commit}"
-        printf 'cpu: %s\n' "${cpu:-unknown}"
+        result_header
         printf 'repeats: %s\n' "${repeats}"
         printf 'robots: %s\n' "${robots[*]}"
         printf 'seconds: %s\n\n' "${seconds}"

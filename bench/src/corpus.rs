@@ -3,7 +3,7 @@
 //! main table, every file a row of the table of option changes.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::{RunnerError, RunnerResult};
 
@@ -40,24 +40,45 @@ fn bad(path: &Path, message: impl Into<String>) -> RunnerError {
     }
 }
 
+/// The saved runs of a results folder: its `*.md` files, sorted.
+fn md_files(dir: &Path) -> RunnerResult<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
+    for e in entries {
+        let p = e.map_err(|e| bad(dir, e.to_string()))?.path();
+        if p.extension().is_some_and(|x| x == "md") {
+            files.push(p);
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
+/// The value of the `key` line (`commit:`, `cpu:`, ...) heading a saved run.
+fn header_field(text: &str, key: &str, path: &Path) -> RunnerResult<String> {
+    text.lines()
+        .find_map(|l| l.strip_prefix(key))
+        .map(|v| v.trim().to_string())
+        .ok_or_else(|| bad(path, format!("no `{key}` line")))
+}
+
+/// A saved run's name: its file's stem.
+fn run_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
 fn read_run(path: &Path) -> RunnerResult<CorpusRun> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
-    let field = |key: &str| {
-        text.lines()
-            .find_map(|l| l.strip_prefix(key))
-            .map(|v| v.trim().to_string())
-            .ok_or_else(|| bad(path, format!("no `{key}` line")))
-    };
+    let field = |key: &str| header_field(&text, key, path);
     let summary = text
         .lines()
         .find(|l| l.contains(" URDF files: "))
         .ok_or_else(|| bad(path, "no summary line (`… URDF files: …`)"))?
         .to_string();
     Ok(CorpusRun {
-        name: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        name: run_name(path),
         commit: field("commit:")?,
         cpu: field("cpu:")?,
         arguments: field("arguments:")?,
@@ -103,14 +124,10 @@ fn counts(run: &CorpusRun) -> Counts {
 /// The block: where and how the main table was measured, the table of option changes (one row
 /// per saved run), then the main table.
 pub fn page_block(dir: &Path) -> RunnerResult<String> {
-    let mut runs = Vec::new();
-    let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
-    for e in entries {
-        let p = e.map_err(|e| bad(dir, e.to_string()))?.path();
-        if p.extension().is_some_and(|x| x == "md") {
-            runs.push(read_run(&p)?);
-        }
-    }
+    let mut runs = md_files(dir)?
+        .iter()
+        .map(|p| read_run(p))
+        .collect::<RunnerResult<Vec<_>>>()?;
     runs.sort_by(|a, b| (a.name != "default", &a.name).cmp(&(b.name != "default", &b.name)));
     let main = runs
         .first()
@@ -166,35 +183,19 @@ pub fn page_block(dir: &Path) -> RunnerResult<String> {
 /// `scripts/urdf-speed.sh --save NAME` (`results/urdf-speed/NAME.md`), where and how it was
 /// measured, then its table.
 pub fn speed_block(dir: &Path) -> RunnerResult<String> {
-    let mut files = Vec::new();
-    let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
-    for e in entries {
-        let p = e.map_err(|e| bad(dir, e.to_string()))?.path();
-        if p.extension().is_some_and(|x| x == "md") {
-            files.push(p);
-        }
-    }
+    let files = md_files(dir)?;
     if files.is_empty() {
         return Err(bad(dir, "no run (bash scripts/urdf-speed.sh --save NAME)"));
     }
-    files.sort();
     let mut s = String::new();
     for path in &files {
         let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
-        let field = |key: &str| {
-            text.lines()
-                .find_map(|l| l.strip_prefix(key))
-                .map(|v| v.trim().to_string())
-                .ok_or_else(|| bad(path, format!("no `{key}` line")))
-        };
+        let field = |key: &str| header_field(&text, key, path);
         let table: Vec<&str> = text.lines().filter(|l| l.starts_with('|')).collect();
         if table.len() < 3 {
             return Err(bad(path, "no table rows"));
         }
-        let name = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let name = run_name(path);
         let _ = writeln!(
             s,
             "Run `{name}`, measured with `bash scripts/urdf-speed.sh --save {name}` at commit {} \
