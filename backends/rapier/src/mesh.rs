@@ -483,6 +483,9 @@ fn reduce_hull(hull: &[Vector], cap: usize) -> Option<(Vec<Vector>, HullReductio
             }
         }
     }
+    // A limit below the six extreme points keeps the first of them (a flat set then falls
+    // back to the whole hull).
+    kept.truncate(cap);
     // How far each vertex lies outside the hull of the kept ones, and the farthest.
     let farthest = |kept: &[usize]| -> Option<(usize, f32)> {
         let points: Vec<Vector> = kept.iter().map(|&k| hull[k]).collect();
