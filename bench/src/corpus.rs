@@ -33,7 +33,7 @@ struct Counts {
     diverged_early: usize,
 }
 
-fn bad(path: &Path, message: impl Into<String>) -> RunnerError {
+pub(crate) fn bad(path: &Path, message: impl Into<String>) -> RunnerError {
     RunnerError::File {
         path: path.to_path_buf(),
         message: message.into(),
@@ -41,7 +41,7 @@ fn bad(path: &Path, message: impl Into<String>) -> RunnerError {
 }
 
 /// The saved runs of a results folder: its `*.md` files, sorted.
-fn md_files(dir: &Path) -> RunnerResult<Vec<PathBuf>> {
+pub(crate) fn md_files(dir: &Path) -> RunnerResult<Vec<PathBuf>> {
     let mut files = Vec::new();
     let entries = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
     for e in entries {
@@ -55,7 +55,7 @@ fn md_files(dir: &Path) -> RunnerResult<Vec<PathBuf>> {
 }
 
 /// The value of the `key` line (`commit:`, `cpu:`, ...) heading a saved run.
-fn header_field(text: &str, key: &str, path: &Path) -> RunnerResult<String> {
+pub(crate) fn header_field(text: &str, key: &str, path: &Path) -> RunnerResult<String> {
     text.lines()
         .find_map(|l| l.strip_prefix(key))
         .map(|v| v.trim().to_string())
@@ -63,7 +63,7 @@ fn header_field(text: &str, key: &str, path: &Path) -> RunnerResult<String> {
 }
 
 /// A saved run's name: its file's stem.
-fn run_name(path: &Path) -> String {
+pub(crate) fn run_name(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()

@@ -76,6 +76,7 @@ pub mod backends;
 mod config;
 pub mod corpus;
 pub mod deviations;
+pub mod fresh_clone;
 mod metatest;
 pub mod oracle;
 pub mod paper;

@@ -7,7 +7,8 @@
 //!   `results/<preset>/<split>/<family>/`, one folder per family, no model files;
 //! - [`load`] reads that tree back;
 //! - [`generated_pages`] renders the blocks between `<!-- generated:NAME begin -->` and
-//!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`), `docs/results.md`
+//!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`, and `fresh-clone` from
+//!   [`super::fresh_clone`]), `docs/results.md`
 //!   (`results`), `docs/deviations.md` (`deviations`), `docs/analysis/quick-preset.md`
 //!   (`quick-tuning`) and `docs/performance.md` (`performance`, from the benchmark summaries
 //!   of [`super::performance`]) and `backends/rapier/README.md` (`urdf-corpus` and
@@ -640,7 +641,8 @@ pub fn quick_tuning_block(validation_root: &Path) -> RunnerResult<String> {
 }
 
 /// The pages with their generated blocks rendered from `repo/results` and the shipped presets:
-/// `(path relative to repo, new text)` for `README.md`, `docs/results.md`,
+/// `(path relative to repo, new text)` for `README.md` (the headline, and the fresh-clone
+/// records of [`super::fresh_clone`]), `docs/results.md`,
 /// `docs/deviations.md`, `docs/analysis/quick-preset.md`, `docs/performance.md`,
 /// `backends/rapier/README.md` (the URDF corpus of [`super::corpus`]) and
 /// `docs/analysis/planners.md` (the planners on the true dynamics of [`super::oracle`]) and
@@ -656,6 +658,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
     let mut pages: Vec<(PathBuf, String)> = Vec::new();
     for (rel, name, body) in [
         ("README.md", "headline", headline(&all)),
+        (
+            "README.md",
+            "fresh-clone",
+            super::fresh_clone::page_block(&repo.join("results/fresh-clone"))?,
+        ),
         ("docs/results.md", "results", results_page(&all)),
         (
             "docs/deviations.md",
