@@ -72,6 +72,7 @@
 //! - A stage folder is trusted once its completion marker exists and its sealed files match
 //!   their checksums; delete `cache/` to force a rerun.
 
+pub mod ablation;
 pub mod backends;
 mod config;
 pub mod corpus;

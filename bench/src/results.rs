@@ -9,7 +9,8 @@
 //! - [`generated_pages`] renders the blocks between `<!-- generated:NAME begin -->` and
 //!   `<!-- generated:NAME end -->` markers of `README.md` (`headline`, and `fresh-clone` from
 //!   [`super::fresh_clone`]), `docs/results.md`
-//!   (`results`), `docs/deviations.md` (`deviations`), `docs/analysis/quick-preset.md`
+//!   (`results`), `docs/deviations.md` (`deviations`, and `ablation` from [`super::ablation`]),
+//!   `docs/analysis/quick-preset.md`
 //!   (`quick-tuning`) and `docs/performance.md` (`performance`, from the benchmark summaries
 //!   of [`super::performance`]) and `backends/rapier/README.md` (`urdf-corpus` and
 //!   `urdf-speed`, from [`super::corpus`]); `mac-bench docs` writes them, and a
@@ -668,6 +669,11 @@ pub fn generated_pages(repo: &Path) -> RunnerResult<Vec<(PathBuf, String)>> {
             "docs/deviations.md",
             "deviations",
             super::deviations::shipped_presets_block(repo)?,
+        ),
+        (
+            "docs/deviations.md",
+            "ablation",
+            super::ablation::ablation_block(&all, "quick", "half_cheetah_disabled"),
         ),
         (
             "docs/analysis/quick-preset.md",
