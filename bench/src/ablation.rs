@@ -7,34 +7,21 @@
 
 use std::fmt::Write as _;
 
-use super::Method;
 use super::report::markdown::with_interval;
 use super::results::Published;
+use super::{Method, RunConfig};
 
-/// The `[mac]` table a run resolved for `family` (the family's overrides over the top level).
+/// The `[mac]` settings a run resolved for `family`, through the runner's own resolution of
+/// presets (defaults, the family's overrides, `--set`), as a TOML table; empty when the
+/// manifest holds no configuration that loads.
 fn mac_table(p: &Published, family: &str) -> toml::Table {
-    let config: toml::Table = p
-        .manifest
+    p.manifest
         .get("config_toml")
         .and_then(serde_json::Value::as_str)
-        .and_then(|t| t.parse().ok())
-        .unwrap_or_default();
-    let mut mac = config
-        .get("mac")
-        .and_then(toml::Value::as_table)
-        .cloned()
-        .unwrap_or_default();
-    if let Some(over) = config
-        .get("overrides")
-        .and_then(|o| o.get(family))
-        .and_then(|f| f.get("mac"))
-        .and_then(toml::Value::as_table)
-    {
-        for (k, v) in over {
-            mac.insert(k.clone(), v.clone());
-        }
-    }
-    mac
+        .and_then(|t| RunConfig::from_toml(t, "a published manifest").ok())
+        .and_then(|c| c.resolve(family).ok())
+        .and_then(|f| toml::Table::try_from(&f.mac).ok())
+        .unwrap_or_default()
 }
 
 /// Short text of a TOML value: floats as the shortest decimal of their `f32` (the planner's

@@ -88,8 +88,8 @@ mod tests {
 
     #[test]
     fn a_record_renders_as_one_line_with_its_figures() {
-        let dir = std::env::temp_dir().join(format!("mac-fresh-clone-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
         std::fs::write(
             dir.join("amd-avx2+fma.md"),
             "commit: 0123456789ab\ncpu: AMD EPYC\ndate: 2026-12-25\nkind: amd-avx2+fma\n\
@@ -106,7 +106,7 @@ mod tests {
              table: differs (mac 11000 against 11734)\n",
         )
         .unwrap();
-        let block = page_block(&dir).unwrap();
+        let block = page_block(dir).unwrap();
         let lines: Vec<&str> = block.lines().collect();
         assert_eq!(lines.len(), 2, "{block}");
         assert!(lines[0].contains("`make test` passed in 14.1 min, 230 tests passed, 0 failed"));
@@ -119,7 +119,6 @@ mod tests {
                 .unwrap()
                 .starts_with("No record yet")
         );
-        assert!(page_block(&dir).is_err());
-        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(page_block(dir).is_err());
     }
 }
